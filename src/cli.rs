@@ -80,6 +80,9 @@ struct ReportArgs {
     /// The real HDRI of the real-world case.
     #[arg(long, default_value = "assets/hdri/courtyard.exr")]
     hdri: PathBuf,
+    /// Run one part only: still filters (filters.md) or motion blur (motion.md).
+    #[arg(long, value_enum)]
+    only: Option<worldproj::report::Section>,
 }
 
 #[derive(Args)]
@@ -244,10 +247,11 @@ pub fn run() -> Result<()> {
                 out: a.out.clone(),
                 quick: a.quick,
                 hdri: a.hdri,
+                only: a.only,
             })?;
             println!("{md}");
             eprintln!(
-                "wrote {}/filters.md, filters.png, resolution.png",
+                "wrote the report under {} (filters.md, filters.png, resolution.png; motion.md, motion.png)",
                 a.out.display()
             );
             Ok(())

@@ -63,6 +63,9 @@ pub struct FilterOptions {
     /// The faces a render can read (from planning, see [`crate::plan`]); others are neither
     /// baked nor mip-mapped, and read as black. All six by default.
     pub faces: [bool; 6],
+    /// Largest ratio of length to width of a swept (motion-blurred) region; longer ones are
+    /// filtered on a coarser level.
+    pub max_swept_anisotropy: f64,
 }
 
 impl Default for FilterOptions {
@@ -72,6 +75,7 @@ impl Default for FilterOptions {
             lod_bias: -0.5,
             bake_size: None,
             faces: [true; 6],
+            max_swept_anisotropy: 16.0,
         }
     }
 }
@@ -191,6 +195,8 @@ pub struct Sampler {
     opts: FilterOptions,
     /// Texel tables of the levels small enough for whole-sphere filtering.
     sphere: Vec<(usize, Vec<SphereTexel>)>,
+    /// `2^lod_bias`.
+    lod_scale: f64,
 }
 
 impl Sampler {
@@ -205,6 +211,7 @@ impl Sampler {
                 filter,
                 opts,
                 sphere: vec![],
+                lod_scale: opts.lod_bias.exp2(),
             });
         }
         let (mip, below) = match world {
@@ -239,6 +246,7 @@ impl Sampler {
             filter,
             opts,
             sphere,
+            lod_scale: opts.lod_bias.exp2(),
         })
     }
 
@@ -328,6 +336,84 @@ impl Sampler {
         } else {
             mip.base().bilinear(p) * (1.0 - t) + ewa() * t
         }
+    }
+
+    /// What a pixel sees while its footprint `fp` moves along the path through `from`, `fp.dir`
+    /// and `to` (directions at the start, middle and end of a stretch of the shutter, open
+    /// as a box over it): the still EWA kernel integrated along the path, modelled in the
+    /// plane of the face holding `fp.dir` as the chord from `from` to `to` plus the middle's
+    /// offset from the chord's middle times `4 t (1 - t)` at time `t` (a parabolic arc
+    /// across, uneven speed along). The integral along the path is closed-form (see
+    /// [`capsule_on_level`]), and exact for a pixel moving at constant speed along a line in
+    /// the face, the case of a pan, where great circles are straight. Chains of such paths
+    /// meet without seams, since their sum is the integral along the chain.
+    ///
+    /// Point filters, wide footprints (the whole-sphere path) and motion that leaves the
+    /// face's side of the sphere fall back to one Gaussian with the segment's variance,
+    /// [`crate::motion::swept`].
+    pub fn sample_swept(&self, fp: &Footprint, from: DVec3, to: DVec3) -> Option<Vec3> {
+        let (World::Pyramid { mip, below }, Filter::Ewa) = (&self.world, self.filter) else {
+            return self.sample(fp);
+        };
+        let gaussian = || self.sample(&crate::motion::swept(fp, to - from, 1.0 / 12.0));
+        let bound = (fp.dx.length_squared() + fp.dy.length_squared()).sqrt();
+        if bound.is_nan() || bound > SPHERE_RADIUS || !(from - to).is_finite() {
+            return gaussian();
+        }
+        let base = mip.base();
+        let p = match base.locate(fp.dir, *below)? {
+            Err(c) => return Some(c),
+            Ok(p) => p,
+        };
+        let (face, n0) = (p.face, base.size as f64);
+        // The three points in the face's plane, in level-0 texels.
+        let plane = |d: DVec3| -> Option<DVec2> {
+            let m = d.dot(face.normal());
+            (m > 0.3).then(|| {
+                DVec2::new(
+                    (d.dot(face.right()) / m + 1.0) * 0.5 * n0,
+                    (d.dot(face.down()) / m + 1.0) * 0.5 * n0,
+                )
+            })
+        };
+        let (Some(a), Some(b), Some(c)) = (plane(from), plane(to), plane(fp.dir)) else {
+            return gaussian();
+        };
+        let Some(still) = self.texel_axes(mip, p, fp) else {
+            return self.sample(fp);
+        };
+        let motion = b - a;
+        let centre = (a + b) * 0.5;
+        let bow = c - centre;
+        // The level: where the still ellipse's minor axis is about a texel, or coarser, so that
+        // the swept region is at most `max_swept_anisotropy` times longer than wide and the
+        // cost stays bounded however far the pixel moves.
+        let length = 0.5 * motion.length() + bow.length() + still.major;
+        if !length.is_finite() || length < 1.0 || motion.length() < 0.01 {
+            // Within a texel, motion included, or hardly moving: the still lookup is as good.
+            return self.sample(fp);
+        }
+        let lod =
+            floor_log2(still.minor.max(length / self.opts.max_swept_anisotropy) * self.lod_scale)
+                .max(0) as usize;
+        let centre_uv = FaceUv {
+            face,
+            uv: centre / n0,
+        };
+        // One level, the finer of the two around `lod`, where the kernel is at least as wide as
+        // wanted and not clamped to a texel: its discrete weights change smoothly with the
+        // footprint, and the variance match keeps the change at the switch to the next level
+        // small. Blending two levels, as the still lookup does, measured 1.4x slower for
+        // errors within 5% on the report's motion cases (2026-12-13).
+        let l = &mip.levels[lod.min(mip.levels.len() - 1)];
+        Some(capsule_on_level(
+            l,
+            centre_uv,
+            &still,
+            motion,
+            bow,
+            l.size as f64 / n0,
+        ))
     }
 
     fn ewa_sphere(&self, mip: &MipCube, fp: &Footprint, ax: Axes) -> Vec3 {
@@ -462,6 +548,27 @@ fn blend_levels(mip: &MipCube, lod: f64, f: impl Fn(&CubeMap) -> Vec3) -> Vec3 {
 /// Largest number of texels one elliptical lookup may visit.
 const MAX_TAPS: i64 = 1 << 12;
 
+/// `log2(x).floor()` for a positive finite `x`, from its exponent bits (subnormals count as
+/// the smallest normal's exponent, which no caller gets near).
+#[inline]
+fn floor_log2(x: f64) -> i64 {
+    ((x.to_bits() >> 52) & 0x7ff) as i64 - 1023
+}
+
+/// `x.floor() as i64` without a libm call (x86-64 before SSE4.1 has no rounding
+/// instruction); `x` finite and well within the i64 range, as texel coordinates are.
+#[inline]
+fn floor_i(x: f64) -> i64 {
+    let t = x as i64;
+    t - ((t as f64) > x) as i64
+}
+
+#[inline]
+fn ceil_i(x: f64) -> i64 {
+    let t = x as i64;
+    t + ((t as f64) < x) as i64
+}
+
 /// EWA on one level. `ax` is in level-0 texels; `scale` converts to this level's texels.
 fn ewa_on_level(level: &CubeMap, p: FaceUv, ax: &Axes, scale: f64) -> Vec3 {
     let n = level.size as f64;
@@ -469,14 +576,8 @@ fn ewa_on_level(level: &CubeMap, p: FaceUv, ax: &Axes, scale: f64) -> Vec3 {
     let (a, b, c) = ax.quadratic(scale);
     let det = a * c - 0.25 * b * b;
     let (hx, hy) = ((c / det).sqrt(), (a / det).sqrt());
-    let (x0, x1) = (
-        (xc - 0.5 - hx).ceil() as i64,
-        (xc - 0.5 + hx).floor() as i64,
-    );
-    let (y0, y1) = (
-        (yc - 0.5 - hy).ceil() as i64,
-        (yc - 0.5 + hy).floor() as i64,
-    );
+    let (x0, x1) = (ceil_i(xc - 0.5 - hx), floor_i(xc - 0.5 + hx));
+    let (y0, y1) = (ceil_i(yc - 0.5 - hy), floor_i(yc - 0.5 + hy));
     if (x1 - x0 + 1).saturating_mul(y1 - y0 + 1) > MAX_TAPS || !det.is_finite() || det <= 0.0 {
         return level.bilinear(p);
     }
@@ -494,8 +595,8 @@ fn ewa_on_level(level: &CubeMap, p: FaceUv, ax: &Axes, scale: f64) -> Vec3 {
             continue;
         }
         let root = disc.sqrt();
-        let lo = ((xc - 0.5 + (-bb - root) / (2.0 * a)).ceil() as i64).max(x0);
-        let hi = ((xc - 0.5 + (-bb + root) / (2.0 * a)).floor() as i64).min(x1);
+        let lo = (ceil_i(xc - 0.5 + (-bb - root) / (2.0 * a))).max(x0);
+        let hi = (floor_i(xc - 0.5 + (-bb + root) / (2.0 * a))).min(x1);
         for x in lo..=hi {
             let px = x as f64 + 0.5 - xc;
             let r2 = a * px * px + bb * px + c * py * py;
@@ -510,6 +611,296 @@ fn ewa_on_level(level: &CubeMap, p: FaceUv, ax: &Axes, scale: f64) -> Vec3 {
                 wsum += w;
             }
         }
+    }
+    if wsum > 0.0 {
+        (sum / wsum).as_vec3()
+    } else {
+        level.bilinear(p)
+    }
+}
+
+/// `G(u) = integral of exp(-2 t^2) over [0, u]`, tabulated on [-1, 1] for linear interpolation.
+fn gauss_integral_table() -> &'static [f32; 513] {
+    static T: OnceLock<[f32; 513]> = OnceLock::new();
+    T.get_or_init(|| {
+        // Simpson's rule on each interval from the table's previous entry.
+        let g = |t: f64| (-2.0 * t * t).exp();
+        let mut out = [0.0f32; 513];
+        let h = 2.0 / 512.0;
+        let mut acc = 0.0f64;
+        for i in 257..=512 {
+            let (t0, t1) = ((i - 257) as f64 * h, (i - 256) as f64 * h);
+            acc += h / 6.0 * (g(t0) + 4.0 * g(0.5 * (t0 + t1)) + g(t1));
+            out[i] = acc as f32;
+            out[512 - i] = -acc as f32;
+        }
+        out
+    })
+}
+
+#[inline]
+fn gauss_integral(u: f64) -> f64 {
+    let x = (u.clamp(-1.0, 1.0) + 1.0) * 256.0;
+    let i = (x as usize).min(511);
+    let t = x - i as f64;
+    let g = gauss_integral_table();
+    g[i] as f64 * (1.0 - t) + g[i + 1] as f64 * t
+}
+
+/// `exp(-2 e2)` over e2 in [0, 1) at 1024 points.
+fn exp_table() -> &'static [f32; 1024] {
+    static T: OnceLock<[f32; 1024]> = OnceLock::new();
+    T.get_or_init(|| std::array::from_fn(|i| (-2.0 * (i as f64 + 0.5) / 1024.0).exp() as f32))
+}
+
+/// The swept kernel where the segment covers the whole chord across the disc at squared
+/// distance `e2` from its line, `2 exp(-2 e2) G(h) - 2 exp(-2) h` with `h = sqrt(1 - e2)`,
+/// tabulated over e2 in [0, 1) at 1024 points.
+fn capsule_interior_table() -> &'static [f32; 1024] {
+    static T: OnceLock<[f32; 1024]> = OnceLock::new();
+    T.get_or_init(|| {
+        std::array::from_fn(|i| {
+            let e2 = (i as f64 + 0.5) / 1024.0;
+            let h = (1.0 - e2).sqrt();
+            // G(h) by Simpson's rule on 64 intervals.
+            let g = |t: f64| (-2.0 * t * t).exp();
+            let k = 64;
+            let dt = h / k as f64;
+            let gh: f64 = (0..k)
+                .map(|j| {
+                    let t0 = j as f64 * dt;
+                    dt / 6.0 * (g(t0) + 4.0 * g(t0 + 0.5 * dt) + g(t0 + dt))
+                })
+                .sum();
+            (2.0 * (-2.0 * e2).exp() * gh - 2.0 * (-2.0f64).exp() * h) as f32
+        })
+    })
+}
+
+/// The interior of one row of a swept kernel: the chord coordinates `e` (across) and `a`
+/// (along) at the first texel and their steps, and the path's shape.
+struct Run {
+    e: f32,
+    de: f32,
+    a: f32,
+    da: f32,
+    sag: f32,
+    sag_k: f32,
+    gamma: f32,
+}
+
+impl Run {
+    /// The weighted sum and the weight of texels `lo..=hi`, read through `fetch`.
+    #[inline]
+    fn sum(&self, curved: bool, lo: i64, hi: i64, fetch: impl Fn(i64) -> Vec3) -> (Vec3, f32) {
+        let interior = capsule_interior_table();
+        let (mut e, mut a) = (self.e, self.a);
+        let (mut sum, mut wsum) = (Vec3::ZERO, 0.0f32);
+        if curved {
+            // Measured from the arc; the run spans the band the arc sweeps, wider than the
+            // kernel, so some of its texels have no weight.
+            for x in lo..=hi {
+                let d = e - self.sag + self.sag_k * a * a;
+                let d2 = d * d;
+                if d2 < 1.0 {
+                    let w = interior[((d2 * 1024.0) as u32).min(1023) as usize]
+                        * (1.0 + self.gamma * a);
+                    sum += fetch(x) * w;
+                    wsum += w;
+                }
+                e += self.de;
+                a += self.da;
+            }
+        } else {
+            for x in lo..=hi {
+                let w =
+                    interior[((e * e * 1024.0) as u32).min(1023) as usize] * (1.0 + self.gamma * a);
+                sum += fetch(x) * w;
+                wsum += w;
+                e += self.de;
+                a += self.da;
+            }
+        }
+        (sum, wsum)
+    }
+}
+
+/// Below this sag (across the chord, in units of the kernel's radius), a swept path is
+/// filtered as straight.
+const SLIGHT_SAG: f64 = 0.2;
+
+/// The still kernel swept along a path, on one level: the EWA kernel of `ax` (level-0
+/// texels; `scale` converts) integrated along a parabolic arc from `p - motion / 2` to
+/// `p + motion / 2` that passes `bow` off `p` at its middle (all in level-0 texels).
+///
+/// In coordinates where the still ellipse is the unit disc (after the variance match of
+/// [`Axes::quadratic`]), a texel at distance `e` across the path and `a` along it from its
+/// middle, the path of length `L`, gets
+/// `integral over u in [a - L/2, a + L/2], |u| < h of exp(-2 (e^2 + u^2)) - exp(-2) du`,
+/// with `h = sqrt(1 - e^2)`: `exp(-2 e^2) (G(u1) - G(u0)) - exp(-2) (u1 - u0)`. That is exact
+/// for a straight path; for a bowed one `e` is measured from the arc (the offset across at
+/// `a`), which holds while the arc turns little over the kernel's width (the split in
+/// [`crate::motion`] sees to it).
+fn capsule_on_level(
+    level: &CubeMap,
+    p: FaceUv,
+    ax: &Axes,
+    motion: DVec2,
+    bow: DVec2,
+    scale: f64,
+) -> Vec3 {
+    let n = level.size as f64;
+    let (xc, yc) = (p.uv.x * n, p.uv.y * n);
+    let box_semi2 = 1.0 / 3.0;
+    let m = ((ax.major * scale).powi(2) - box_semi2).max(1.0).sqrt();
+    let nn = ((ax.minor * scale).powi(2) - box_semi2).max(1.0).sqrt();
+    let (e1, e2) = (DVec2::new(ax.c, ax.s), DVec2::new(-ax.s, ax.c));
+    // Whitening W: d -> (e1 . d / m, e2 . d / n).
+    let white = |d: DVec2| DVec2::new(e1.dot(d) / m, e2.dot(d) / nn);
+    let (mt, bt) = (motion * scale, bow * scale);
+    let mw = white(mt);
+    let len = mw.length();
+    if !len.is_finite() || len <= 1e-6 || !bt.is_finite() {
+        return ewa_on_level(level, p, ax, scale);
+    }
+    let along = mw / len;
+    let across = DVec2::new(-along.y, along.x);
+    // Row vectors: W^T v, so that g . d is the whitened coordinate along v.
+    let wt = |v: DVec2| e1 * (v.x / m) + e2 * (v.y / nn);
+    let (g_along, g_across) = (wt(along), wt(across));
+    let half = 0.5 * len;
+    // The path: at time t in [0, 1], the chord's point plus the bow times 4 t (1 - t). Across
+    // the chord that is an arc, offset sag (1 - a^2 / half^2) at `a`; along it, uneven speed,
+    // which to first order is a time density along the path of 1 + gamma a (the middle
+    // `beta` ahead of the chord's middle: gamma = 8 beta / len^2).
+    let mut sag = white(bt).dot(across);
+    let mut centre = DVec2::new(xc, yc);
+    if sag.abs() < SLIGHT_SAG {
+        // Slightly bowed: the straight kernel on the chord moved two thirds of the way to the
+        // arc (the least-squares line through a parabola), within 0.13 of the disc's radius
+        // of it everywhere; cheaper than following the arc.
+        let shift = bt - mt * (bt.dot(mt) / mt.length_squared().max(1e-300));
+        centre += shift * (2.0 / 3.0);
+        sag = 0.0;
+    }
+    let (xc, yc) = (centre.x, centre.y);
+    let curved = sag != 0.0;
+    let sag_k = sag / (half * half);
+    let gamma = (8.0 * white(bt).dot(along) / (len * len)).clamp(-0.9 / half, 0.9 / half);
+    // Bounding box: the ellipse's box grown by half the motion each way, and by the bow.
+    let hx = (m * m * ax.c * ax.c + nn * nn * ax.s * ax.s).sqrt() + 0.5 * mt.x.abs() + bt.x.abs();
+    let hy = (m * m * ax.s * ax.s + nn * nn * ax.c * ax.c).sqrt() + 0.5 * mt.y.abs() + bt.y.abs();
+    let (x0, x1) = (ceil_i(xc - 0.5 - hx), floor_i(xc - 0.5 + hx));
+    let (y0, y1) = (ceil_i(yc - 0.5 - hy), floor_i(yc - 0.5 + hy));
+    // Area: the ellipse plus the band it sweeps (half-width (1 + |sag| / 2) / |g_across|).
+    let area = std::f64::consts::PI * m * nn + mt.length() * (2.0 + sag.abs()) / g_across.length();
+    if area.is_nan() || area > MAX_TAPS as f64 {
+        return level.bilinear(p);
+    }
+    let img = level.face(p.face);
+    let inside = x0 >= 0 && y0 >= 0 && x1 < img.width as i64 && y1 < img.height as i64;
+    let floor = (-2.0f64).exp();
+    // The x-range of a row where |g . d - c| < r: an interval (or all, or none).
+    let span = |g: DVec2, py: f64, c: f64, r: f64| -> Option<(f64, f64)> {
+        let k = g.y * py - c;
+        if g.x.abs() < 1e-12 {
+            return (k.abs() < r).then_some((f64::NEG_INFINITY, f64::INFINITY));
+        }
+        let (u, v) = ((-r - k) / g.x, (r - k) / g.x);
+        Some((u.min(v), u.max(v)))
+    };
+    // The band the arc sweeps, across the chord: centred half the sag off it.
+    let (band_c, band_r) = (0.5 * sag, 1.0 + 0.5 * sag.abs());
+    let exp_table = exp_table();
+    // Rows are summed in f32 (a few dozen taps), rows into f64.
+    let (mut sum, mut wsum) = (DVec3::ZERO, 0.0f64);
+    for y in y0..=y1 {
+        let py = y as f64 + 0.5 - yc;
+        let (Some(s1), Some(s2)) = (
+            span(g_across, py, band_c, band_r),
+            span(g_along, py, 0.0, half + 1.0),
+        ) else {
+            continue;
+        };
+        let lo = ceil_i(xc - 0.5 + s1.0.max(s2.0)).max(x0);
+        let hi = floor_i(xc - 0.5 + s1.1.min(s2.1)).min(x1);
+        if hi < lo {
+            continue;
+        }
+        let texels = inside.then(|| &img.pixels[y as usize * img.width..][..img.width]);
+        let fetch = |x: i64| match texels {
+            Some(row) => row[x as usize],
+            None => level.texel(p.face, x as isize, y as isize),
+        };
+        // Both chord coordinates are linear in x along the row.
+        let (e_row, a_row) = (g_across.y * py, g_along.y * py);
+        let (mut rsum, mut rw) = (Vec3::ZERO, 0.0f32);
+        // The interior: where the whole chord across the disc lies within the path, the
+        // weight depends on the distance across alone (most of a long path's taps).
+        let (i_lo, i_hi) = match span(g_along, py, 0.0, half - 1.0) {
+            Some(s3) if half > 1.0 => (
+                ceil_i(xc - 0.5 + s1.0.max(s3.0)).max(lo),
+                floor_i(xc - 0.5 + s1.1.min(s3.1)).min(hi),
+            ),
+            _ => (hi + 1, hi),
+        };
+        if i_lo <= i_hi {
+            // f32 from here, stepping along the row.
+            let x0f = i_lo as f64 + 0.5 - xc;
+            // There the density's odd part integrates to zero: the weight is the density at
+            // the texel times the straight kernel's.
+            let run = Run {
+                e: (g_across.x * x0f + e_row) as f32,
+                de: g_across.x as f32,
+                a: (g_along.x * x0f + a_row) as f32,
+                da: g_along.x as f32,
+                sag: sag as f32,
+                sag_k: sag_k as f32,
+                gamma: gamma as f32,
+            };
+            let (s, w) = match texels {
+                Some(row) => run.sum(curved, i_lo, i_hi, |x| row[x as usize]),
+                None => run.sum(curved, i_lo, i_hi, |x| {
+                    level.texel(p.face, x as isize, y as isize)
+                }),
+            };
+            rsum += s;
+            rw += w;
+        }
+        // The ends: the general case.
+        for x in (lo..i_lo.min(hi + 1)).chain((i_hi + 1).max(lo)..=hi) {
+            let px = x as f64 + 0.5 - xc;
+            let a = g_along.x * px + a_row;
+            let mut e = g_across.x * px + e_row;
+            if a.abs() < half {
+                e -= sag - sag_k * a * a;
+            }
+            let e2 = e * e;
+            if e2 >= 1.0 {
+                continue;
+            }
+            let h = (1.0 - e2).sqrt();
+            let (u0, u1) = ((a - half).max(-h), (a + half).min(h));
+            if u1 <= u0 {
+                continue;
+            }
+            // The density 1 + gamma (a - u) at the path point u behind the texel: the
+            // kernel's integral and its first moment, both closed-form.
+            let ex = exp_table[((e2 * 1024.0) as usize).min(1023)] as f64;
+            let w0 = ex * (gauss_integral(u1) - gauss_integral(u0)) - floor * (u1 - u0);
+            let w1 = ex
+                * 0.25
+                * (exp_table[((u0 * u0 * 1024.0) as usize).min(1023)] as f64
+                    - exp_table[((u1 * u1 * 1024.0) as usize).min(1023)] as f64)
+                - floor * 0.5 * (u1 * u1 - u0 * u0);
+            let w = ((1.0 + gamma * a) * w0 - gamma * w1) as f32;
+            if w > 0.0 {
+                rsum += fetch(x) * w;
+                rw += w;
+            }
+        }
+        sum += rsum.as_dvec3();
+        wsum += rw as f64;
     }
     if wsum > 0.0 {
         (sum / wsum).as_vec3()

@@ -3,14 +3,17 @@
 //! the region it sweeps is filtered with the same elliptical machinery as a still pixel.
 //!
 //! For each output pixel the shutter interval is split adaptively on a dyadic grid of times:
-//! a segment is kept whole where the pixel's path is close to straight (its midpoint lies
-//! within a fraction of a pixel of the chord), stays on one cube face, and its footprint
-//! changes size little; otherwise it is halved. Each kept segment is one ellipse: the still
-//! footprint at the segment's middle, stretched along the chord (by a box's variance,
-//! `|m|^2 / 12`, when one segment spans the shutter; wider in a chain, so that neighbouring
-//! ellipses overlap without ripples), and weighted by the shutter curve's integral over the
-//! segment. Point filters (nearest, bilinear) instead split until each
-//! segment moves less than a pixel, which is temporal supersampling.
+//! a segment is kept whole where the pixel's path is close to a great circle (a straight line
+//! in the plane of every cube face), short, and of nearly constant footprint size in the
+//! plane of the face it crosses; otherwise it is halved. Each kept segment is one lookup of
+//! [`Sampler::sample_swept`]: the still EWA kernel at the segment's middle, integrated in
+//! closed form along the segment, and weighted by the shutter curve's integral over it.
+//! Segments of a chain meet without seams, since the kernels add up to the integral along
+//! the chain. Point filters (nearest, bilinear) instead split until each segment moves less
+//! than a pixel, which is temporal supersampling.
+//!
+//! A camera that only turns (the same lens all through the shutter, the usual case) has each
+//! pixel's footprint computed once and turned with the camera.
 
 use glam::{DVec2, DVec3, Vec3};
 use rayon::prelude::*;
@@ -72,20 +75,6 @@ impl Shutter {
             }
         }
     }
-
-    /// The time spread given to a segment's ellipse, as a fraction of its chord squared. A
-    /// segment that is the whole shutter gets a box's own variance, 1/12. Segments of a chain
-    /// get 1/4 (a Gaussian as wide as half the segment): Gaussians placed a segment apart with
-    /// the box's variance would leave ripples of about 38% between them (ghost edges), with
-    /// 1/4 under 2%, at the cost of a total variance larger than the box's by 2 / N^2 for N
-    /// segments.
-    fn variance_factor(&self, whole: bool) -> f64 {
-        if whole {
-            1.0 / 12.0
-        } else {
-            0.25
-        }
-    }
 }
 
 /// Tuning of the adaptive split.
@@ -106,7 +95,7 @@ impl Default for MotionOptions {
     fn default() -> Self {
         MotionOptions {
             max_depth: 6,
-            straightness: 0.25,
+            straightness: 0.5,
             size_ratio: 1.5,
             min_segments: 1,
         }
@@ -159,6 +148,9 @@ pub fn render_motion(
         .iter()
         .map(|&t| view_at(t))
         .collect::<Result<Vec<_>>>()?;
+    // A camera that only turns (the same lens throughout): each pixel's footprint is computed
+    // once, in the camera's frame, and turned with it.
+    let rigid = views.iter().all(|v| v.flat == views[0].flat);
     let point = !sampler.filter().needs_pyramid();
     let mut img = Image::new(width, height);
     let refused = std::sync::atomic::AtomicUsize::new(0);
@@ -167,60 +159,95 @@ pub fn render_motion(
         .par_chunks_mut(width)
         .enumerate()
         .for_each(|(y, row)| {
-            let mut cache: Vec<Option<Option<Footprint>>> = vec![None; n + 1];
+            // Footprints at the grid times, stamped with the pixel they belong to (resetting
+            // the whole cache per pixel would cost more than the few entries a pixel uses).
+            let mut cache: Vec<(usize, Option<Footprint>)> = vec![(usize::MAX, None); n + 1];
+            let mut stack = Vec::with_capacity(2 * opts.max_depth as usize + 2);
             for (x, px) in row.iter_mut().enumerate() {
-                cache.iter_mut().for_each(|c| *c = None);
                 let uv = DVec2::new((x as f64 + 0.5) * sx, (y as f64 + 0.5) * sy);
+                let local = if rigid {
+                    views[0].flat.dir_jacobian(uv)
+                } else {
+                    None
+                };
+                if rigid && local.is_none() {
+                    // Outside the lens's image (a fisheye's corners) at every time.
+                    *px = Vec3::ZERO;
+                    continue;
+                }
                 let mut at = |i: usize| -> Option<Footprint> {
-                    *cache[i].get_or_insert_with(|| {
-                        views[i].dir_jacobian(uv).map(|j| Footprint {
+                    let (stamp, fp) = &mut cache[i];
+                    if *stamp == x {
+                        return *fp;
+                    }
+                    *stamp = x;
+                    *fp = (|| {
+                        let j = match local {
+                            Some(j) => {
+                                let m = views[i].world_from_view;
+                                crate::projection::DirJacobian {
+                                    dir: m * j.dir,
+                                    d_du: m * j.d_du,
+                                    d_dv: m * j.d_dv,
+                                }
+                            }
+                            None => views[i].dir_jacobian(uv)?,
+                        };
+                        Some(Footprint {
                             dir: j.dir,
                             dx: j.d_du * sx,
                             dy: j.d_dv * sy,
                         })
-                    })
+                    })();
+                    *fp
                 };
                 let (mut sum, mut wsum) = (DVec3::ZERO, 0.0f64);
-                let mut stack = vec![(0usize, n)];
+                stack.clear();
+                stack.push((0usize, n));
                 while let Some((i, j)) = stack.pop() {
+                    let k = (i + j) / 2;
                     let (Some(a), Some(b)) = (at(i), at(j)) else {
                         if j - i > 1 {
-                            let k = (i + j) / 2;
                             stack.push((k, j));
                             stack.push((i, k));
                         }
                         continue;
                     };
-                    let k = (i + j) / 2;
-                    let pixel =
-                        a.dx.length()
-                            .max(a.dy.length())
-                            .max(b.dx.length().max(b.dy.length()));
-                    let chord = b.dir - a.dir;
-                    // A triangle shutter's density varies along a segment; eight or more segments
-                    // make each close to a box.
-                    let coarse = (shutter.curve == ShutterCurve::Triangle && j - i > n / 8)
-                        || (j - i) * opts.min_segments > n;
-                    let keep = !coarse
-                        && (j - i == 1 || {
-                            let Some(m) = at(k) else {
+                    let mid = if j - i >= 2 {
+                        match at(k) {
+                            Some(m) => m,
+                            None => {
                                 stack.push((k, j));
                                 stack.push((i, k));
                                 continue;
-                            };
-                            if point {
-                                chord.length() <= pixel
-                            } else {
-                                let off = (m.dir - (a.dir + b.dir).normalize()).length();
-                                let size = |f: &Footprint| f.dx.length() + f.dy.length();
-                                let ratio =
-                                    size(&a).max(size(&b)) / size(&a).min(size(&b)).max(1e-300);
-                                off <= opts.straightness * pixel
-                                    && ratio <= opts.size_ratio
-                                    && CubeFace::of_dir(a.dir) == CubeFace::of_dir(b.dir)
-                                    && CubeFace::of_dir(m.dir) == CubeFace::of_dir(a.dir)
                             }
-                        });
+                        }
+                    } else {
+                        Footprint {
+                            dir: (a.dir + b.dir).normalize(),
+                            dx: (a.dx + b.dx) * 0.5,
+                            dy: (a.dy + b.dy) * 0.5,
+                        }
+                    };
+                    // A triangle shutter's density varies along a segment; eight or more
+                    // segments make each close to a box.
+                    let coarse = (shutter.curve == ShutterCurve::Triangle && j - i > n / 8)
+                        || (j - i) * opts.min_segments > n;
+                    let keep = !coarse
+                        && (j - i == 1
+                            || if point {
+                                (b.dir - a.dir).length() <= pixel_size(&a).max(pixel_size(&b))
+                            } else {
+                                let quarters = if j - i >= 4 {
+                                    match (at((i + k) / 2), at((k + j) / 2)) {
+                                        (Some(q1), Some(q3)) => Some((q1, q3)),
+                                        _ => None,
+                                    }
+                                } else {
+                                    None
+                                };
+                                one_segment(&a, &mid, &b, quarters, opts)
+                            });
                     if !keep {
                         stack.push((k, j));
                         stack.push((i, k));
@@ -230,22 +257,12 @@ pub fn render_motion(
                     if w <= 0.0 {
                         continue;
                     }
-                    // The segment's middle: the grid point there, or the two ends' mean.
-                    let mid = if j - i >= 2 {
-                        at(k).expect("checked above")
+                    let v = if point {
+                        sampler.sample(&mid)
                     } else {
-                        Footprint {
-                            dir: (a.dir + b.dir).normalize(),
-                            dx: (a.dx + b.dx) * 0.5,
-                            dy: (a.dy + b.dy) * 0.5,
-                        }
+                        sampler.sample_swept(&mid, a.dir, b.dir)
                     };
-                    let fp = if point {
-                        mid
-                    } else {
-                        swept(&mid, chord, shutter.variance_factor(i == 0 && j == n))
-                    };
-                    match sampler.sample(&fp) {
+                    match v {
                         Some(v) => {
                             sum += v.as_dvec3() * w;
                             wsum += w;
@@ -269,3 +286,82 @@ pub fn render_motion(
     }
     Ok(img)
 }
+
+/// The larger axis of a footprint (direction change per pixel).
+fn pixel_size(f: &Footprint) -> f64 {
+    f.dx.length().max(f.dy.length())
+}
+
+/// Whether the path through footprints `a`, `m`, `b` (start, middle, end of a stretch of the
+/// shutter; `quarters` at a quarter and three quarters of it, where the grid has them) is
+/// filtered well enough by one swept kernel ([`Sampler::sample_swept`]): in the plane of the
+/// middle's face, where great circles are straight lines, the path must follow the kernel's
+/// model (the chord's point at each time, plus the middle's offset from the chord's middle
+/// times 4 t (1 - t)) within `opts.straightness` pixels at its quarter points, turn by less
+/// than `MAX_SLOPE`, stay within reach of the face, and keep its footprint's size within
+/// `opts.size_ratio`.
+fn one_segment(
+    a: &Footprint,
+    m: &Footprint,
+    b: &Footprint,
+    quarters: Option<(Footprint, Footprint)>,
+    opts: &MotionOptions,
+) -> bool {
+    if (b.dir - a.dir).length() > MAX_CHORD {
+        return false;
+    }
+    let face = CubeFace::of_dir(m.dir);
+    let normal = face.normal();
+    let (ca, cm, cb) = (a.dir.dot(normal), m.dir.dot(normal), b.dir.dot(normal));
+    if ca.min(cb) < MIN_FACE_COS {
+        return false;
+    }
+    // Size: the pixel's own (lens distortion, zoom) and the face's stretch (the gnomonic
+    // scale goes as 1 / cos^2 of the angle from the face's axis).
+    let size = |f: &Footprint| f.dx.length() + f.dy.length();
+    let stretch = |c: f64| (cm / c).powi(2).max((c / cm).powi(2));
+    let ratio = size(a).max(size(b)) / size(a).min(size(b)).max(1e-300);
+    if ratio.max(stretch(ca)).max(stretch(cb)) > opts.size_ratio {
+        return false;
+    }
+    // The model path in the face's plane.
+    let plane = |d: DVec3| d / d.dot(normal);
+    let (pa, pb, pm) = (plane(a.dir), plane(b.dir), plane(m.dir));
+    let chord = pb - pa;
+    let c2 = chord.length_squared();
+    let bow = pm - (pa + pb) * 0.5;
+    let bow_across = if c2 > 1e-300 {
+        bow - chord * (bow.dot(chord) / c2)
+    } else {
+        bow
+    };
+    if 16.0 * bow_across.length_squared() > MAX_SLOPE * MAX_SLOPE * c2 {
+        return false;
+    }
+    // Uneven speed: the kernel's time density along the path must stay positive.
+    let bow_along = bow - bow_across;
+    if 64.0 * bow_along.length_squared() > c2 {
+        return false;
+    }
+    // The quarter points against the model: the chord's point plus the bow times 4 t (1 - t).
+    let Some((q1, q3)) = quarters else {
+        return true;
+    };
+    let model = |t: f64| pa + chord * t + bow * (4.0 * t * (1.0 - t));
+    let worst = (plane(q1.dir) - model(0.25))
+        .length()
+        .max((plane(q3.dir) - model(0.75)).length());
+    // A pixel in the plane, at the middle (the tangential scale, 1 / cos).
+    worst <= opts.straightness * pixel_size(a).max(pixel_size(b)).max(pixel_size(m)) / cm
+}
+
+/// Largest turn of a swept kernel's arc: the slope of its parabola at the ends
+/// (4 bow / chord; 0.5 is about 27 degrees).
+const MAX_SLOPE: f64 = 0.5;
+
+/// Longest chord (radians, about) one swept kernel may cover.
+const MAX_CHORD: f64 = 0.7;
+
+/// A segment's ends must lie within about 55 degrees of the middle's face axis: half a face
+/// beyond its edge.
+const MIN_FACE_COS: f64 = 0.57;

@@ -29,6 +29,16 @@ pub struct ReportOptions {
     pub quick: bool,
     /// The real HDRI used by the real-world case.
     pub hdri: PathBuf,
+    /// Which sections to run.
+    pub only: Option<Section>,
+}
+
+/// The report's two parts: still filters (filters.md and its plots) and motion blur
+/// (motion.md, motion.png).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Section {
+    Still,
+    Motion,
 }
 
 /// One method's figures on one case.
@@ -198,6 +208,25 @@ fn cube_world(content: &Content, n: usize, faces: [bool; 6]) -> Result<CubeMap> 
 pub fn run(opts: &ReportOptions) -> Result<String> {
     std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
     let reps = if opts.quick { 1 } else { 3 };
+    let mut md = String::new();
+    if opts.only != Some(Section::Motion) {
+        md.push_str(&still_section(opts, reps)?);
+    }
+    if opts.only != Some(Section::Still) {
+        let (motion, rows) = motion_section(opts, reps)?;
+        write_text(&opts.out.join("motion.md"), &motion)?;
+        plot_motion(&opts.out.join("motion.png"), &rows)?;
+        md.push_str(&motion);
+    }
+    Ok(md)
+}
+
+fn write_text(path: &Path, text: &str) -> Result<()> {
+    std::fs::write(path, text).map_err(|e| Error::io(path, e))
+}
+
+/// The still filters against the reference: writes filters.md, filters.png, resolution.png.
+fn still_section(opts: &ReportOptions, reps: usize) -> Result<String> {
     let ref_n = if opts.quick { 12 } else { 24 };
     let mut rows: Vec<Row> = vec![];
     let mut notes = String::new();
@@ -349,10 +378,8 @@ pub fn run(opts: &ReportOptions) -> Result<String> {
         eprintln!("report: {} done", case.name);
     }
     let curve = resolution_curve(opts, reps)?;
-    let mut md = markdown(&rows, &notes, &seam_line, &curve, &minified, opts);
-    md.push_str(&motion_section(opts, reps)?);
-    std::fs::write(opts.out.join("filters.md"), &md)
-        .map_err(|e| Error::io(opts.out.join("filters.md"), e))?;
+    let md = markdown(&rows, &notes, &seam_line, &curve, &minified, opts);
+    write_text(&opts.out.join("filters.md"), &md)?;
     plot_filters(&opts.out.join("filters.png"), &rows)?;
     plot_curve(&opts.out.join("resolution.png"), &curve)?;
     Ok(md)
@@ -361,7 +388,7 @@ pub fn run(opts: &ReportOptions) -> Result<String> {
 /// The motion cases: swept EWA ellipses against temporal supersampling (bilinear or EWA per
 /// sub-frame), all against a reference of 64 sub-frames x 16 samples of the pixel filter of
 /// the analytic world per pixel. Box shutter of 180 degrees centred on frame 0.
-fn motion_section(opts: &ReportOptions, reps: usize) -> Result<String> {
+fn motion_section(opts: &ReportOptions, reps: usize) -> Result<(String, Vec<Row>)> {
     use crate::motion::{render_motion, MotionOptions, Shutter, ShutterCurve};
     let (w, h) = if opts.quick { (128, 72) } else { (256, 144) };
     let n = if opts.quick { 256 } else { 512 };
@@ -416,13 +443,17 @@ fn motion_section(opts: &ReportOptions, reps: usize) -> Result<String> {
     let mut md = String::from("\n## Motion blur\n\n");
     let _ = writeln!(
         md,
-        "Box shutter of 180 degrees. `swept ewa` is this step's filter (a chain of swept ellipses per pixel); \
-         `N sub-frames` average N still frames across the shutter. Reference: 64 sub-frames x 4x4 samples of the \
-         pixel filter per pixel of the analytic world. Frames {w}x{h}, cube {n}^2.\n"
+        "Box shutter of 180 degrees. `swept ewa` is this step's filter: per pixel, the still EWA kernel \
+         integrated in closed form along the pixel's path (a chain of arcs where the path bends), \
+         with the defaults; the `swept ewa, ...` rows change one default each. `N sub-frames` average N \
+         still frames across the shutter. Errors are relative RMSE of Reinhard tone-mapped values against \
+         64 sub-frames x 4x4 samples of the exact pixel filter per pixel of the analytic world; times are \
+         medians of {reps} runs on this machine. Frames {w}x{h}, cube {n}^2.\n"
     );
     let _ = writeln!(md, "| motion | method | ms / frame | rel. RMSE | PSNR dB |");
     let _ = writeln!(md, "| --- | --- | ---: | ---: | ---: |");
     let mut goals = String::new();
+    let mut rows = vec![];
     let mut pan_err = 0.0;
     for (name, f, half, flat, rot) in &cases {
         let view_at = |t: f64| -> Result<View> { Ok(View::new(*flat, rot(t))) };
@@ -463,6 +494,14 @@ fn motion_section(opts: &ReportOptions, reps: usize) -> Result<String> {
                 "| {name} | {method} | {ms:.1} | {:.4} | {:.1} |",
                 e.rel_rmse, e.psnr
             );
+            rows.push(Row {
+                case: name.to_string(),
+                method,
+                ms,
+                rel_rmse: e.rel_rmse,
+                psnr: e.psnr,
+                max_abs: e.max_abs,
+            });
             Ok(e.rel_rmse)
         };
         let (ms_swept, img) = timed(reps, || {
@@ -477,6 +516,61 @@ fn motion_section(opts: &ReportOptions, reps: usize) -> Result<String> {
             )
         })?;
         let err_swept = row("swept ewa".into(), ms_swept, &img)?;
+        // Ablations: each changes one default.
+        let defaults = MotionOptions::default();
+        let fopts = FilterOptions::default();
+        let variants: Vec<(String, MotionOptions, FilterOptions)> = vec![
+            (
+                format!("swept ewa, straightness {} px", defaults.straightness * 4.0),
+                MotionOptions {
+                    straightness: defaults.straightness * 4.0,
+                    ..defaults
+                },
+                fopts,
+            ),
+            (
+                "swept ewa, at least 4 segments".into(),
+                MotionOptions {
+                    min_segments: 4,
+                    ..defaults
+                },
+                fopts,
+            ),
+            (
+                format!(
+                    "swept ewa, swept anisotropy {}",
+                    fopts.max_swept_anisotropy * 2.0
+                ),
+                defaults,
+                FilterOptions {
+                    max_swept_anisotropy: fopts.max_swept_anisotropy * 2.0,
+                    ..fopts
+                },
+            ),
+            (
+                format!(
+                    "swept ewa, swept anisotropy {}",
+                    fopts.max_swept_anisotropy / 2.0
+                ),
+                defaults,
+                FilterOptions {
+                    max_swept_anisotropy: fopts.max_swept_anisotropy / 2.0,
+                    ..fopts
+                },
+            ),
+        ];
+        for (label, mopts, fo) in variants {
+            let sampler = if fo == fopts {
+                None
+            } else {
+                Some(Sampler::new(world.clone(), Filter::Ewa, fo)?)
+            };
+            let s = sampler.as_ref().unwrap_or(&ewa);
+            let (ms, img) = timed(reps, || {
+                render_motion(s, &view_at, 0.0, &shutter, w, h, &mopts)
+            })?;
+            row(label, ms, &img)?;
+        }
         let (ms_still, img) = timed(reps, || render_flat_with(&ewa, &view_at(0.0)?, w, h))?;
         row("still ewa (no blur)".into(), ms_still, &img)?;
         let mut ss32 = (0.0, 0.0);
@@ -526,7 +620,7 @@ fn motion_section(opts: &ReportOptions, reps: usize) -> Result<String> {
         eprintln!("report: motion {name} done");
     }
     let _ = writeln!(md, "\n### Motion goals, as measured\n\n{goals}");
-    Ok(md)
+    Ok((md, rows))
 }
 
 /// RMSE (tone-mapped) of pixels whose footprint crosses a face edge, and of the others.
@@ -819,6 +913,97 @@ fn plot_filters(path: &Path, rows: &[Row]) -> Result<()> {
             chart
                 .draw_series(LineSeries::new(ss, &BLACK))
                 .map_err(plot_err)?;
+            chart
+                .configure_series_labels()
+                .label_font(("sans-serif", 10))
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()
+                .map_err(plot_err)?;
+        }
+        root.present().map_err(plot_err)?;
+    }
+    save_rgb(path, buf, w, h)
+}
+
+/// Speed against error for each motion case: the two temporal-supersampling curves (bilinear
+/// and EWA per sub-frame, 4 to 64 sub-frames) and the swept-EWA points.
+fn plot_motion(path: &Path, rows: &[Row]) -> Result<()> {
+    use plotters::prelude::*;
+    register_font();
+    let (w, h) = (1500u32, 900u32);
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let mut cases: Vec<&str> = vec![];
+        for r in rows {
+            if !cases.contains(&r.case.as_str()) {
+                cases.push(&r.case);
+            }
+        }
+        for (panel, case) in root.split_evenly((2, 3)).iter().zip(&cases) {
+            let pts: Vec<&Row> = rows.iter().filter(|r| r.case == *case).collect();
+            let (tmin, tmax) = pts
+                .iter()
+                .fold((f64::MAX, 0.0f64), |(a, b), r| (a.min(r.ms), b.max(r.ms)));
+            let (emin, emax) = pts.iter().fold((f64::MAX, 0.0f64), |(a, b), r| {
+                (a.min(r.rel_rmse), b.max(r.rel_rmse))
+            });
+            let mut chart = ChartBuilder::on(panel)
+                .caption(*case, ("sans-serif", 17))
+                .margin(8)
+                .x_label_area_size(32)
+                .y_label_area_size(48)
+                .build_cartesian_2d(
+                    (tmin.max(1e-3) / 1.5..tmax * 1.5).log_scale(),
+                    (emin.max(1e-6) / 1.5..emax * 1.5).log_scale(),
+                )
+                .map_err(plot_err)?;
+            chart
+                .configure_mesh()
+                .x_desc("ms / frame")
+                .y_desc("rel. RMSE")
+                .x_labels(6)
+                .y_labels(6)
+                .x_label_formatter(&|v| short(*v))
+                .y_label_formatter(&|v| short(*v))
+                .light_line_style(WHITE)
+                .label_style(("sans-serif", 11))
+                .draw()
+                .map_err(plot_err)?;
+            for (label, colour) in [("bilinear", MAGENTA), ("ewa", BLUE)] {
+                let suffix = format!("sub-frames, {label}");
+                let line: Vec<(f64, f64)> = pts
+                    .iter()
+                    .filter(|r| r.method.ends_with(&suffix))
+                    .map(|r| (r.ms, r.rel_rmse))
+                    .collect();
+                chart
+                    .draw_series(LineSeries::new(line.clone(), colour.stroke_width(2)))
+                    .map_err(plot_err)?
+                    .label(format!("4..64 {suffix}"))
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], colour));
+                chart
+                    .draw_series(line.into_iter().map(|p| Circle::new(p, 3, colour.filled())))
+                    .map_err(plot_err)?;
+            }
+            for (label, colour) in [
+                ("swept ewa", RED),
+                ("still ewa (no blur)", RGBColor(120, 120, 120)),
+            ] {
+                if let Some(r) = pts.iter().find(|r| r.method == label) {
+                    chart
+                        .draw_series(std::iter::once(TriangleMarker::new(
+                            (r.ms, r.rel_rmse),
+                            7,
+                            colour.filled(),
+                        )))
+                        .map_err(plot_err)?
+                        .label(label)
+                        .legend(move |(x, y)| TriangleMarker::new((x, y), 5, colour.filled()));
+                }
+            }
             chart
                 .configure_series_labels()
                 .label_font(("sans-serif", 10))

@@ -169,8 +169,43 @@ fn uniform_pan_blurs_a_stripe_by_the_motion() {
         (energy / want_energy - 1.0).abs() < 0.03,
         "energy {energy:.2} px vs {want_energy:.2}"
     );
-    // 10%-90% ramp on the left edge, in pixels: a box of M pixels ramps over 0.8 M; the
-    // variance-matched kernel about the same, plus the pixel filter.
+    // The whole profile: the stripe convolved with the box of the motion and the pixel
+    // filter, integrated by brute force (256 shutter times x 4x4 samples of the exact pixel
+    // filter per pixel, on the analytic stripe).
+    let truth = worldproj::reference::render_motion_reference(
+        &view_at,
+        -0.5,
+        0.5,
+        w,
+        h,
+        256,
+        4,
+        &|d: DVec3| {
+            Some(Vec3::splat(if d.x.atan2(-d.z).abs() < stripe / 2.0 {
+                1.0
+            } else {
+                0.0
+            }))
+        },
+    )
+    .unwrap();
+    let trow: Vec<f64> = (0..w).map(|x| truth.get(x, h / 2).x as f64).collect();
+    let worst = row
+        .iter()
+        .zip(&trow)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    let rms = (row
+        .iter()
+        .zip(&trow)
+        .map(|(a, b)| (a - b).powi(2))
+        .sum::<f64>()
+        / w as f64)
+        .sqrt();
+    eprintln!("profile against brute force: max {worst:.4}, rms {rms:.4}");
+    assert!(worst < 0.03 && rms < 0.01, "max {worst}, rms {rms}");
+    // 10%-90% ramp on the left edge, in pixels: a box of M pixels ramps over 0.8 M, plus the
+    // pixel filter.
     let motion_px = rate * px_per_rad;
     let first = |level: f64| row.iter().position(|&v| v >= level).unwrap() as f64;
     let ramp = first(0.9 * row.iter().cloned().fold(0.0, f64::max))

@@ -1,5 +1,5 @@
-//! The report command runs end to end (quick mode) and writes a table with every view and
-//! method, and two PNG plots.
+//! The report command runs end to end (quick mode) and writes tables with every view, motion
+//! and method, and three PNG plots.
 
 mod common;
 
@@ -47,6 +47,7 @@ fn quick_report_writes_table_and_plots() {
         }
     }
     assert!(md.contains("Seams (cube corner view, EWA)"));
+    let md = std::fs::read_to_string(out.join("motion.md")).unwrap();
     for motion in [
         "fast pan",
         "tilt through the zenith",
@@ -62,7 +63,12 @@ fn quick_report_writes_table_and_plots() {
             );
         }
     }
-    for (png, w, h) in [("filters.png", 1600, 800), ("resolution.png", 800, 450)] {
+    assert!(md.contains("Motion goals, as measured"));
+    for (png, w, h) in [
+        ("filters.png", 1600, 800),
+        ("resolution.png", 800, 450),
+        ("motion.png", 1500, 900),
+    ] {
         let img = ::image::open(out.join(png)).unwrap();
         assert_eq!((img.width(), img.height()), (w, h), "{png}");
     }
