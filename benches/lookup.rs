@@ -156,5 +156,72 @@ fn filtered(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, kernels, conversions, filtered);
+/// Swept (motion-blurred) lookups on the same cube: a pixel of about one texel moving 4, 16
+/// and 64 texels in a straight line, and 16 texels along an arc; and, for comparison, the
+/// still EWA lookup of the same footprint.
+fn swept(c: &mut Criterion) {
+    use worldproj::filter::{FilterOptions, Footprint, Sampler};
+    let n = 509;
+    let mut cube = CubeMap::new(n, false);
+    for (i, f) in cube.faces.iter_mut().enumerate() {
+        *f = noise_image(n, n, 200 + i as u64);
+    }
+    let world = World::Cube {
+        cube,
+        below: BelowHorizon::Error,
+    };
+    let sampler = match Sampler::new(world, Filter::Ewa, FilterOptions::default()) {
+        Ok(s) => s,
+        Err(e) => panic!("{e}"),
+    };
+    let mut rng = Rng(6);
+    let texel = std::f64::consts::FRAC_PI_2 / n as f64;
+    let mut g = c.benchmark_group("swept");
+    for (label, moved, bow) in [
+        ("still", 0.0, 0.0),
+        ("4 texels", 4.0, 0.0),
+        ("16 texels", 16.0, 0.0),
+        ("64 texels", 64.0, 0.0),
+        ("16 texels, arc", 16.0, 2.0),
+    ] {
+        // Pixels within 30 degrees of a face's axis, moving in a random direction.
+        let paths: Vec<(Footprint, DVec3, DVec3)> = (0..2048)
+            .map(|_| {
+                let dir = loop {
+                    let d = random_dir(&mut rng);
+                    if d.abs().max_element() > 0.87 {
+                        break d;
+                    }
+                };
+                let (a, b) = dir.any_orthonormal_pair();
+                let t = rng.next_f64() * std::f64::consts::TAU;
+                let (m, across) = (a * t.cos() + b * t.sin(), b * t.cos() - a * t.sin());
+                let half = m * (0.5 * moved * texel);
+                let from = (dir - half + across * (bow * texel)).normalize();
+                let to = (dir + half + across * (bow * texel)).normalize();
+                let fp = Footprint {
+                    dir,
+                    dx: a * texel,
+                    dy: b * texel,
+                };
+                (fp, from, to)
+            })
+            .collect();
+        g.throughput(Throughput::Elements(paths.len() as u64));
+        g.bench_function(label, |bch| {
+            bch.iter(|| {
+                for (fp, from, to) in &paths {
+                    black_box(if moved == 0.0 {
+                        sampler.sample(fp)
+                    } else {
+                        sampler.sample_swept(fp, *from, *to)
+                    });
+                }
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, kernels, conversions, filtered, swept);
 criterion_main!(benches);

@@ -75,7 +75,7 @@ impl Default for FilterOptions {
             lod_bias: -0.5,
             bake_size: None,
             faces: [true; 6],
-            max_swept_anisotropy: 16.0,
+            max_swept_anisotropy: 32.0,
         }
     }
 }
@@ -690,6 +690,22 @@ struct Run {
 }
 
 impl Run {
+    /// [`Run::sum`] of a straight path over texels in memory.
+    #[inline]
+    fn sum_straight(&self, texels: &[Vec3]) -> (Vec3, f32) {
+        let interior = capsule_interior_table();
+        let (mut e, mut a) = (self.e, self.a);
+        let (mut sum, mut wsum) = (Vec3::ZERO, 0.0f32);
+        for t in texels {
+            let w = interior[((e * e * 1024.0) as u32).min(1023) as usize] * (1.0 + self.gamma * a);
+            sum += *t * w;
+            wsum += w;
+            e += self.de;
+            a += self.da;
+        }
+        (sum, wsum)
+    }
+
     /// The weighted sum and the weight of texels `lo..=hi`, read through `fetch`.
     #[inline]
     fn sum(&self, curved: bool, lo: i64, hi: i64, fetch: impl Fn(i64) -> Vec3) -> (Vec3, f32) {
@@ -723,6 +739,59 @@ impl Run {
         }
         (sum, wsum)
     }
+}
+
+/// The swept kernel's weight (see [`capsule_on_level`]) at a texel near one end of a path at
+/// least as long as the disc is wide (`half >= 1`): squared distance `e2 < 1` across,
+/// `a` along from the middle, time density `1 + gamma a`. Only the near end cuts the
+/// integral over the disc's chord, at `u = a - half` (or `-(a + half)` at the start), so with
+/// `h = sqrt(1 - e2)`, the integral over `[u, h]` of the kernel is
+/// `W0 = interior(e2) / 2 - (exp(-2 e2) G(u) - exp(-2) u)` and of `u` times it
+/// `W1 = (exp(-2 e2) exp(-2 u^2) - exp(-2)) / 4 - exp(-2) (h^2 - u^2) / 2`
+/// (as `exp(-2 e2) exp(-2 h^2) = exp(-2)`); no square root is taken.
+#[inline]
+fn end_weight(e2: f64, a: f64, half: f64, gamma: f64) -> f32 {
+    let floor = (-2.0f64).exp();
+    let h2 = 1.0 - e2;
+    // Mirrored at the start, so that the cut is always at the lower limit.
+    let (u, sign) = if a > 0.0 {
+        (a - half, 1.0)
+    } else {
+        (-(a + half), -1.0)
+    };
+    if u >= 0.0 && u * u >= h2 {
+        return 0.0;
+    }
+    let full = capsule_interior_table()[((e2 * 1024.0) as usize).min(1023)] as f64;
+    if u < 0.0 && u * u >= h2 {
+        return (full * (1.0 + gamma * a)) as f32;
+    }
+    let exps = exp_table();
+    let ex = exps[((e2 * 1024.0) as usize).min(1023)] as f64;
+    let w0 = 0.5 * full - (ex * gauss_integral(u) - floor * u);
+    let eu = exps[((u * u * 1024.0) as usize).min(1023)] as f64;
+    let w1 = 0.25 * (ex * eu - floor) - 0.5 * floor * (h2 - u * u);
+    ((1.0 + gamma * a) * w0 - gamma * sign * w1) as f32
+}
+
+/// [`end_weight`] for a path shorter than the disc is wide, where both ends may cut the
+/// integral: over `[max(a - half, -h), min(a + half, h)]`.
+fn short_weight(e2: f64, a: f64, half: f64, gamma: f64) -> f32 {
+    let floor = (-2.0f64).exp();
+    let h = (1.0 - e2).sqrt();
+    let (u0, u1) = ((a - half).max(-h), (a + half).min(h));
+    if u1 <= u0 {
+        return 0.0;
+    }
+    let exps = exp_table();
+    let ex = exps[((e2 * 1024.0) as usize).min(1023)] as f64;
+    let w0 = ex * (gauss_integral(u1) - gauss_integral(u0)) - floor * (u1 - u0);
+    let w1 = ex
+        * 0.25
+        * (exps[((u0 * u0 * 1024.0) as usize).min(1023)] as f64
+            - exps[((u1 * u1 * 1024.0) as usize).min(1023)] as f64)
+        - floor * 0.5 * (u1 * u1 - u0 * u0);
+    ((1.0 + gamma * a) * w0 - gamma * w1) as f32
 }
 
 /// Below this sag (across the chord, in units of the kernel's radius), a swept path is
@@ -799,7 +868,6 @@ fn capsule_on_level(
     }
     let img = level.face(p.face);
     let inside = x0 >= 0 && y0 >= 0 && x1 < img.width as i64 && y1 < img.height as i64;
-    let floor = (-2.0f64).exp();
     // The x-range of a row where |g . d - c| < r: an interval (or all, or none).
     let span = |g: DVec2, py: f64, c: f64, r: f64| -> Option<(f64, f64)> {
         let k = g.y * py - c;
@@ -811,7 +879,6 @@ fn capsule_on_level(
     };
     // The band the arc sweeps, across the chord: centred half the sag off it.
     let (band_c, band_r) = (0.5 * sag, 1.0 + 0.5 * sag.abs());
-    let exp_table = exp_table();
     // Rows are summed in f32 (a few dozen taps), rows into f64.
     let (mut sum, mut wsum) = (DVec3::ZERO, 0.0f64);
     for y in y0..=y1 {
@@ -859,6 +926,7 @@ fn capsule_on_level(
                 gamma: gamma as f32,
             };
             let (s, w) = match texels {
+                Some(row) if !curved => run.sum_straight(&row[i_lo as usize..=i_hi as usize]),
                 Some(row) => run.sum(curved, i_lo, i_hi, |x| row[x as usize]),
                 None => run.sum(curved, i_lo, i_hi, |x| {
                     level.texel(p.face, x as isize, y as isize)
@@ -867,8 +935,8 @@ fn capsule_on_level(
             rsum += s;
             rw += w;
         }
-        // The ends: the general case.
-        for x in (lo..i_lo.min(hi + 1)).chain((i_hi + 1).max(lo)..=hi) {
+        // The ends, where the path starts or stops within the disc.
+        let mut end = |x: i64| {
             let px = x as f64 + 0.5 - xc;
             let a = g_along.x * px + a_row;
             let mut e = g_across.x * px + e_row;
@@ -877,27 +945,23 @@ fn capsule_on_level(
             }
             let e2 = e * e;
             if e2 >= 1.0 {
-                continue;
+                return;
             }
-            let h = (1.0 - e2).sqrt();
-            let (u0, u1) = ((a - half).max(-h), (a + half).min(h));
-            if u1 <= u0 {
-                continue;
-            }
-            // The density 1 + gamma (a - u) at the path point u behind the texel: the
-            // kernel's integral and its first moment, both closed-form.
-            let ex = exp_table[((e2 * 1024.0) as usize).min(1023)] as f64;
-            let w0 = ex * (gauss_integral(u1) - gauss_integral(u0)) - floor * (u1 - u0);
-            let w1 = ex
-                * 0.25
-                * (exp_table[((u0 * u0 * 1024.0) as usize).min(1023)] as f64
-                    - exp_table[((u1 * u1 * 1024.0) as usize).min(1023)] as f64)
-                - floor * 0.5 * (u1 * u1 - u0 * u0);
-            let w = ((1.0 + gamma * a) * w0 - gamma * w1) as f32;
+            let w = if half >= 1.0 {
+                end_weight(e2, a, half, gamma)
+            } else {
+                short_weight(e2, a, half, gamma)
+            };
             if w > 0.0 {
                 rsum += fetch(x) * w;
                 rw += w;
             }
+        };
+        for x in lo..i_lo.min(hi + 1) {
+            end(x);
+        }
+        for x in (i_hi + 1).max(lo)..=hi {
+            end(x);
         }
         sum += rsum.as_dvec3();
         wsum += rw as f64;
@@ -968,6 +1032,46 @@ pub fn bake(world: &World, n: usize, faces: [bool; 6]) -> crate::error::Result<C
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The swept kernel's closed forms (interior, ends, short paths) against quadrature of the
+    /// still kernel along the path, with the time density `1 + gamma p` at path point `p`.
+    #[test]
+    fn swept_weights_match_quadrature() {
+        let brute = |e2: f64, a: f64, half: f64, gamma: f64| {
+            let n = 20000;
+            let mut sum = 0.0;
+            for i in 0..n {
+                let p = -half + 2.0 * half * (i as f64 + 0.5) / n as f64;
+                let u = a - p;
+                if e2 + u * u < 1.0 {
+                    let k = (-2.0 * (e2 + u * u)).exp() - (-2.0f64).exp();
+                    sum += (1.0 + gamma * p) * k;
+                }
+            }
+            sum * 2.0 * half / n as f64
+        };
+        let mut rng = crate::reference::Rng(7);
+        let mut worst = 0.0f64;
+        for _ in 0..400 {
+            let e2 = rng.next_f64() * 0.999;
+            let half = 0.05 + 6.0 * rng.next_f64();
+            let gamma = (rng.next_f64() - 0.5) * 1.8 / half;
+            let a = (rng.next_f64() * 2.0 - 1.0) * (half + 1.2);
+            let got = if a.abs() <= half - 1.0 {
+                capsule_interior_table()[((e2 * 1024.0) as usize).min(1023)] as f64
+                    * (1.0 + gamma * a)
+            } else if half >= 1.0 {
+                end_weight(e2, a, half, gamma) as f64
+            } else {
+                short_weight(e2, a, half, gamma) as f64
+            };
+            let want = brute(e2, a, half, gamma);
+            // Relative to the kernel's peak integral across the disc (about 0.9).
+            worst = worst.max((got - want).abs());
+        }
+        eprintln!("swept weights: worst {worst:.5}");
+        assert!(worst < 0.01, "worst {worst}");
+    }
 
     /// KERNEL_VARIANCE is the kernel's marginal variance over the unit disc, by quadrature;
     /// and the table reproduces the kernel.

@@ -447,13 +447,14 @@ fn motion_section(opts: &ReportOptions, reps: usize) -> Result<(String, Vec<Row>
          integrated in closed form along the pixel's path (a chain of arcs where the path bends), \
          with the defaults; the `swept ewa, ...` rows change one default each. `N sub-frames` average N \
          still frames across the shutter. Errors are relative RMSE of Reinhard tone-mapped values against \
-         64 sub-frames x 4x4 samples of the exact pixel filter per pixel of the analytic world; times are \
+         at least 256 sub-frames (more for fast motion, listed below the table) x 2x2 samples of the exact pixel filter per pixel and sub-frame, of the analytic world; times are \
          medians of {reps} runs on this machine. Frames {w}x{h}, cube {n}^2.\n"
     );
     let _ = writeln!(md, "| motion | method | ms / frame | rel. RMSE | PSNR dB |");
     let _ = writeln!(md, "| --- | --- | ---: | ---: | ---: |");
     let mut goals = String::new();
     let mut rows = vec![];
+    let mut ref_notes = vec![];
     let mut pan_err = 0.0;
     for (name, f, half, flat, rot) in &cases {
         let view_at = |t: f64| -> Result<View> { Ok(View::new(*flat, rot(t))) };
@@ -475,16 +476,21 @@ fn motion_section(opts: &ReportOptions, reps: usize) -> Result<(String, Vec<Row>
             };
             Some(f_ref(d))
         };
+        // At least two sub-frames per pixel the fastest pixel moves, and four times the most
+        // any compared method uses, so that the reference's own steps stay out of the figures.
+        let moved = most_pixels_moved(&view_at, shutter.open, shutter.close, w, h)?;
+        let ref_times = (2.0 * moved).max(256.0).div_euclid(64.0) as usize * 64 + 64;
         let reference = reference::render_motion_reference(
             &view_at,
             shutter.open,
             shutter.close,
             w,
             h,
-            64,
-            4,
+            ref_times,
+            2,
             &lookup,
         )?;
+        ref_notes.push(format!("{name}: {moved:.0} px, {ref_times} sub-frames"));
         let ewa = Sampler::new(world.clone(), Filter::Ewa, FilterOptions::default())?;
         let bil = Sampler::new(world.clone(), Filter::Bilinear, FilterOptions::default())?;
         let mut row = |method: String, ms: f64, img: &Image| -> Result<f64> {
@@ -536,29 +542,20 @@ fn motion_section(opts: &ReportOptions, reps: usize) -> Result<(String, Vec<Row>
                 },
                 fopts,
             ),
+        ]
+        .into_iter()
+        .chain([2.0, 0.5, 0.25].map(|k| {
+            let a = fopts.max_swept_anisotropy * k;
             (
-                format!(
-                    "swept ewa, swept anisotropy {}",
-                    fopts.max_swept_anisotropy * 2.0
-                ),
+                format!("swept ewa, swept anisotropy {a}"),
                 defaults,
                 FilterOptions {
-                    max_swept_anisotropy: fopts.max_swept_anisotropy * 2.0,
+                    max_swept_anisotropy: a,
                     ..fopts
                 },
-            ),
-            (
-                format!(
-                    "swept ewa, swept anisotropy {}",
-                    fopts.max_swept_anisotropy / 2.0
-                ),
-                defaults,
-                FilterOptions {
-                    max_swept_anisotropy: fopts.max_swept_anisotropy / 2.0,
-                    ..fopts
-                },
-            ),
-        ];
+            )
+        }))
+        .collect();
         for (label, mopts, fo) in variants {
             let sampler = if fo == fopts {
                 None
@@ -573,10 +570,9 @@ fn motion_section(opts: &ReportOptions, reps: usize) -> Result<(String, Vec<Row>
         }
         let (ms_still, img) = timed(reps, || render_flat_with(&ewa, &view_at(0.0)?, w, h))?;
         row("still ewa (no blur)".into(), ms_still, &img)?;
-        let mut ss32 = (0.0, 0.0);
         for k in [4usize, 8, 16, 32, 64] {
             for (label, s) in [("bilinear", &bil), ("ewa", &ewa)] {
-                let (ms, img) = timed(1, || {
+                let (ms, img) = timed(if k < 64 { reps } else { 1 }, || {
                     let mut acc = vec![DVec3::ZERO; w * h];
                     for i in 0..k {
                         let t = shutter.open + shutter.length() * (i as f64 + 0.5) / k as f64;
@@ -591,15 +587,16 @@ fn motion_section(opts: &ReportOptions, reps: usize) -> Result<(String, Vec<Row>
                         pixels: acc.iter().map(|a| (*a / k as f64).as_vec3()).collect(),
                     })
                 })?;
-                let e = row(format!("{k} sub-frames, {label}"), ms, &img)?;
-                if k == 32 && label == "ewa" {
-                    ss32 = (ms, e);
-                }
+                row(format!("{k} sub-frames, {label}"), ms, &img)?;
             }
         }
         if name.starts_with("fast pan") {
             pan_err = err_swept;
-            let _ = writeln!(goals, "- fast pan: swept EWA frame time is {:.2}x the still EWA frame's (goal: at most 3x).", ms_swept / ms_still);
+            let _ = writeln!(
+                goals,
+                "- fast pan: swept EWA frame time is {:.2}x the still EWA frame's (goal: at most 3x).",
+                ms_swept / ms_still
+            );
         }
         if name.starts_with("roll") {
             let _ = writeln!(
@@ -610,17 +607,99 @@ fn motion_section(opts: &ReportOptions, reps: usize) -> Result<(String, Vec<Row>
                 pan_err
             );
         }
-        let _ = writeln!(
-            goals,
-            "- {name}: swept EWA error {err_swept:.4} vs 32 EWA sub-frames {:.4} (ratio {:.2}), in {:.1}x less time (goal: the same error at 10x less time).",
-            ss32.1,
-            err_swept / ss32.1,
-            ss32.0 / ms_swept
-        );
+        let _ = writeln!(goals, "{}", against_supersampling(name, &rows));
         eprintln!("report: motion {name} done");
     }
+    let _ = writeln!(
+        md,
+        "\nThe fastest pixel's path across the shutter, and the reference's sub-frames: {}.",
+        ref_notes.join("; ")
+    );
     let _ = writeln!(md, "\n### Motion goals, as measured\n\n{goals}");
     Ok((md, rows))
+}
+
+/// One case's line of the 10x goal: the swept filter against 32 sub-frames, the default and
+/// the cheapest setting of the table that is at least as accurate as the better of the two
+/// 32-sub-frame rows.
+fn against_supersampling(case: &str, rows: &[Row]) -> String {
+    let get = |m: &str| rows.iter().find(|r| r.case == case && r.method == m);
+    let (Some(swept), Some(se), Some(sb)) = (
+        get("swept ewa"),
+        get("32 sub-frames, ewa"),
+        get("32 sub-frames, bilinear"),
+    ) else {
+        return format!("- {case}: rows missing");
+    };
+    let target = if se.rel_rmse <= sb.rel_rmse { se } else { sb };
+    let cheapest = rows
+        .iter()
+        .filter(|r| r.case == case && r.method.starts_with("swept ewa"))
+        .filter(|r| r.rel_rmse <= target.rel_rmse)
+        .min_by(|a, b| a.ms.total_cmp(&b.ms));
+    let mut line = format!(
+        "- {case}: swept EWA error {:.4} in {:.1} ms; 32 sub-frames {:.4} in {:.1} ms (EWA), \
+         {:.4} in {:.1} ms (bilinear). Against the more accurate of the two ({}): error ratio \
+         {:.2}, {:.1}x less time",
+        swept.rel_rmse,
+        swept.ms,
+        se.rel_rmse,
+        se.ms,
+        sb.rel_rmse,
+        sb.ms,
+        target.method,
+        swept.rel_rmse / target.rel_rmse,
+        target.ms / swept.ms
+    );
+    match cheapest {
+        Some(c) if c.method != "swept ewa" => {
+            let _ = write!(
+                line,
+                "; its error is reached in {:.1}x less time by `{}`",
+                target.ms / c.ms,
+                c.method
+            );
+        }
+        Some(_) => {}
+        None => line.push_str("; no swept setting in the table reaches its error"),
+    }
+    line.push_str(" (goal: the same error in 10x less time).");
+    line
+}
+
+/// The longest angular path of a pixel centre over the shutter, in pixels at that pixel (on
+/// a 17 x 17 grid of the frame, each path summed over 16 steps).
+fn most_pixels_moved(
+    view_at: &dyn Fn(f64) -> Result<View>,
+    open: f64,
+    close: f64,
+    w: usize,
+    h: usize,
+) -> Result<f64> {
+    let steps = 16;
+    let views = (0..=steps)
+        .map(|i| view_at(open + (close - open) * i as f64 / steps as f64))
+        .collect::<Result<Vec<_>>>()?;
+    let mut most = 0.0f64;
+    for gy in 0..17 {
+        for gx in 0..17 {
+            let uv = DVec2::new((gx as f64 + 0.5) / 17.0, (gy as f64 + 0.5) / 17.0);
+            let Some(j) = views[0].dir_jacobian(uv) else {
+                continue;
+            };
+            let pixel = (j.d_du.length() / w as f64).max(j.d_dv.length() / h as f64);
+            let mut path = 0.0;
+            for pair in views.windows(2) {
+                if let (Some(a), Some(b)) = (pair[0].dir_from_uv(uv), pair[1].dir_from_uv(uv)) {
+                    path += a.dot(b).clamp(-1.0, 1.0).acos();
+                }
+            }
+            if pixel > 0.0 {
+                most = most.max(path / pixel);
+            }
+        }
+    }
+    Ok(most)
 }
 
 /// RMSE (tone-mapped) of pixels whose footprint crosses a face edge, and of the others.
