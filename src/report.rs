@@ -632,10 +632,12 @@ fn against_supersampling(case: &str, rows: &[Row]) -> String {
         return format!("- {case}: rows missing");
     };
     let target = if se.rel_rmse <= sb.rel_rmse { se } else { sb };
+    // A changed setting counts as cheaper only by more than run-to-run noise (10%).
     let cheapest = rows
         .iter()
         .filter(|r| r.case == case && r.method.starts_with("swept ewa"))
         .filter(|r| r.rel_rmse <= target.rel_rmse)
+        .filter(|r| r.method == "swept ewa" || r.ms < 0.9 * swept.ms)
         .min_by(|a, b| a.ms.total_cmp(&b.ms));
     let mut line = format!(
         "- {case}: swept EWA error {:.4} in {:.1} ms; 32 sub-frames {:.4} in {:.1} ms (EWA), \
@@ -1067,6 +1069,21 @@ fn plot_motion(path: &Path, rows: &[Row]) -> Result<()> {
                     .draw_series(line.into_iter().map(|p| Circle::new(p, 3, colour.filled())))
                     .map_err(plot_err)?;
             }
+            let variants: Vec<(f64, f64)> = pts
+                .iter()
+                .filter(|r| r.method.starts_with("swept ewa,"))
+                .map(|r| (r.ms, r.rel_rmse))
+                .collect();
+            let light = RGBColor(240, 150, 150);
+            chart
+                .draw_series(
+                    variants
+                        .into_iter()
+                        .map(|p| TriangleMarker::new(p, 5, light.stroke_width(1))),
+                )
+                .map_err(plot_err)?
+                .label("swept ewa, one default changed")
+                .legend(move |(x, y)| TriangleMarker::new((x, y), 4, light.stroke_width(1)));
             for (label, colour) in [
                 ("swept ewa", RED),
                 ("still ewa (no blur)", RGBColor(120, 120, 120)),
@@ -1085,6 +1102,7 @@ fn plot_motion(path: &Path, rows: &[Row]) -> Result<()> {
             }
             chart
                 .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
                 .label_font(("sans-serif", 10))
                 .background_style(WHITE.mix(0.8))
                 .border_style(BLACK)

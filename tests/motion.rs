@@ -1,7 +1,8 @@
 //! Motion blur by filtering each pixel's swept region: zero motion is the still frame, a
-//! constant world stays constant, a uniform pan blurs a stripe by the known width and keeps
-//! its energy, the blurred frame's mean matches temporal supersampling's, and hard motions
-//! stay finite.
+//! constant world stays constant, a uniform pan blurs a stripe to the profile a brute-force
+//! integration gives and keeps its energy, the blurred frame's mean matches temporal
+//! supersampling's, and hard motions (a half turn or a full roll in a frame, the half-world's
+//! horizon, a cube corner, a shutter of zero length) stay finite and close to 256 sub-frames.
 
 mod common;
 
@@ -319,6 +320,33 @@ fn hard_motions_stay_finite() {
             let st = img.stats();
             assert_eq!(st.non_finite(), 0, "{name}");
             assert!(st.min >= 0.0 && st.max <= 2.1, "{name}: {st:?}");
+            // And close to temporal supersampling: 256 still EWA sub-frames, weighted by the
+            // shutter curve.
+            let k = 256;
+            let mut acc = vec![Vec3::ZERO; w * h];
+            let mut wsum = 0.0;
+            for i in 0..k {
+                let s01 = (i as f64 + 0.5) / k as f64;
+                let wt = match shutter.curve {
+                    ShutterCurve::Box => 1.0,
+                    ShutterCurve::Triangle => 1.0 - (2.0 * s01 - 1.0).abs(),
+                };
+                let t = shutter.open + (shutter.close - shutter.open) * s01;
+                let frame = render_flat_with(sampler, &view_at(t).unwrap(), w, h).unwrap();
+                for (a, p) in acc.iter_mut().zip(&frame.pixels) {
+                    *a += *p * wt as f32;
+                }
+                wsum += wt;
+            }
+            let (mut num, mut den) = (0.0f64, 0.0f64);
+            for (p, a) in img.pixels.iter().zip(&acc) {
+                let r = *a / wsum as f32;
+                num += (*p - r).length_squared() as f64;
+                den += r.length_squared() as f64;
+            }
+            let rel = (num / den).sqrt();
+            eprintln!("{name}, {shutter:?}: rel. RMS vs 256 sub-frames {rel:.4}");
+            assert!(rel < 0.012, "{name}, {shutter:?}: {rel}");
         }
     }
 }
