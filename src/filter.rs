@@ -619,62 +619,60 @@ fn ewa_on_level(level: &CubeMap, p: FaceUv, ax: &Axes, scale: f64) -> Vec3 {
     }
 }
 
-/// `G(u) = integral of exp(-2 t^2) over [0, u]`, tabulated on [-1, 1] for linear interpolation.
-fn gauss_integral_table() -> &'static [f32; 513] {
-    static T: OnceLock<[f32; 513]> = OnceLock::new();
-    T.get_or_init(|| {
-        // Simpson's rule on each interval from the table's previous entry.
-        let g = |t: f64| (-2.0 * t * t).exp();
-        let mut out = [0.0f32; 513];
-        let h = 2.0 / 512.0;
-        let mut acc = 0.0f64;
-        for i in 257..=512 {
-            let (t0, t1) = ((i - 257) as f64 * h, (i - 256) as f64 * h);
-            acc += h / 6.0 * (g(t0) + 4.0 * g(0.5 * (t0 + t1)) + g(t1));
-            out[i] = acc as f32;
-            out[512 - i] = -acc as f32;
-        }
-        out
-    })
+/// The swept kernel's tables, built once.
+struct SweptTables {
+    /// `G(u) = integral of exp(-2 t^2) over [0, u]` on [-1, 1] at 513 points, for linear
+    /// interpolation.
+    gauss: [f32; 513],
+    /// `exp(-2 x)` over x in [0, 1) at 1024 points.
+    exp: [f32; 1024],
+    /// The kernel where the path covers the whole chord across the disc at squared distance
+    /// `e2` from its line, `2 exp(-2 e2) G(h) - 2 exp(-2) h` with `h = sqrt(1 - e2)`, over e2
+    /// in [0, 1) at 1024 points.
+    interior: [f32; 1024],
 }
 
-#[inline]
-fn gauss_integral(u: f64) -> f64 {
-    let x = (u.clamp(-1.0, 1.0) + 1.0) * 256.0;
-    let i = (x as usize).min(511);
-    let t = x - i as f64;
-    let g = gauss_integral_table();
-    g[i] as f64 * (1.0 - t) + g[i + 1] as f64 * t
-}
-
-/// `exp(-2 e2)` over e2 in [0, 1) at 1024 points.
-fn exp_table() -> &'static [f32; 1024] {
-    static T: OnceLock<[f32; 1024]> = OnceLock::new();
-    T.get_or_init(|| std::array::from_fn(|i| (-2.0 * (i as f64 + 0.5) / 1024.0).exp() as f32))
-}
-
-/// The swept kernel where the segment covers the whole chord across the disc at squared
-/// distance `e2` from its line, `2 exp(-2 e2) G(h) - 2 exp(-2) h` with `h = sqrt(1 - e2)`,
-/// tabulated over e2 in [0, 1) at 1024 points.
-fn capsule_interior_table() -> &'static [f32; 1024] {
-    static T: OnceLock<[f32; 1024]> = OnceLock::new();
-    T.get_or_init(|| {
-        std::array::from_fn(|i| {
-            let e2 = (i as f64 + 0.5) / 1024.0;
-            let h = (1.0 - e2).sqrt();
-            // G(h) by Simpson's rule on 64 intervals.
+impl SweptTables {
+    fn get() -> &'static SweptTables {
+        static T: OnceLock<SweptTables> = OnceLock::new();
+        T.get_or_init(|| {
             let g = |t: f64| (-2.0 * t * t).exp();
-            let k = 64;
-            let dt = h / k as f64;
-            let gh: f64 = (0..k)
-                .map(|j| {
-                    let t0 = j as f64 * dt;
-                    dt / 6.0 * (g(t0) + 4.0 * g(t0 + 0.5 * dt) + g(t0 + dt))
-                })
-                .sum();
-            (2.0 * (-2.0 * e2).exp() * gh - 2.0 * (-2.0f64).exp() * h) as f32
+            // Simpson's rule on `k` intervals of [0, x].
+            let integral = |x: f64, k: usize| -> f64 {
+                let dt = x / k as f64;
+                (0..k)
+                    .map(|j| {
+                        let t0 = j as f64 * dt;
+                        dt / 6.0 * (g(t0) + 4.0 * g(t0 + 0.5 * dt) + g(t0 + dt))
+                    })
+                    .sum()
+            };
+            SweptTables {
+                gauss: std::array::from_fn(|i| integral(i as f64 / 256.0 - 1.0, 256) as f32),
+                exp: std::array::from_fn(|i| (-2.0 * (i as f64 + 0.5) / 1024.0).exp() as f32),
+                interior: std::array::from_fn(|i| {
+                    let e2 = (i as f64 + 0.5) / 1024.0;
+                    let h = (1.0 - e2).sqrt();
+                    (2.0 * (-2.0 * e2).exp() * integral(h, 64) - 2.0 * (-2.0f64).exp() * h) as f32
+                }),
+            }
         })
-    })
+    }
+
+    /// `G(u)`, interpolated; `u` clamped to [-1, 1].
+    #[inline]
+    fn gauss(&self, u: f64) -> f64 {
+        let x = (u.clamp(-1.0, 1.0) + 1.0) * 256.0;
+        let i = (x as usize).min(511);
+        let t = x - i as f64;
+        self.gauss[i] as f64 * (1.0 - t) + self.gauss[i + 1] as f64 * t
+    }
+
+    /// `exp(-2 x)` for x in [0, 1).
+    #[inline]
+    fn exp(&self, x: f64) -> f64 {
+        self.exp[((x * 1024.0) as usize).min(1023)] as f64
+    }
 }
 
 /// The interior of one row of a swept kernel: the chord coordinates `e` (across) and `a`
@@ -692,8 +690,7 @@ struct Run {
 impl Run {
     /// [`Run::sum`] of a straight path over texels in memory.
     #[inline]
-    fn sum_straight(&self, texels: &[Vec3]) -> (Vec3, f32) {
-        let interior = capsule_interior_table();
+    fn sum_straight(&self, interior: &[f32; 1024], texels: &[Vec3]) -> (Vec3, f32) {
         let (mut e, mut a) = (self.e, self.a);
         let (mut sum, mut wsum) = (Vec3::ZERO, 0.0f32);
         for t in texels {
@@ -708,8 +705,14 @@ impl Run {
 
     /// The weighted sum and the weight of texels `lo..=hi`, read through `fetch`.
     #[inline]
-    fn sum(&self, curved: bool, lo: i64, hi: i64, fetch: impl Fn(i64) -> Vec3) -> (Vec3, f32) {
-        let interior = capsule_interior_table();
+    fn sum(
+        &self,
+        interior: &[f32; 1024],
+        curved: bool,
+        lo: i64,
+        hi: i64,
+        fetch: impl Fn(i64) -> Vec3,
+    ) -> (Vec3, f32) {
         let (mut e, mut a) = (self.e, self.a);
         let (mut sum, mut wsum) = (Vec3::ZERO, 0.0f32);
         if curved {
@@ -750,7 +753,7 @@ impl Run {
 /// `W1 = (exp(-2 e2) exp(-2 u^2) - exp(-2)) / 4 - exp(-2) (h^2 - u^2) / 2`
 /// (as `exp(-2 e2) exp(-2 h^2) = exp(-2)`); no square root is taken.
 #[inline]
-fn end_weight(e2: f64, a: f64, half: f64, gamma: f64) -> f32 {
+fn end_weight(t: &SweptTables, e2: f64, a: f64, half: f64, gamma: f64) -> f32 {
     let floor = (-2.0f64).exp();
     let h2 = 1.0 - e2;
     // Mirrored at the start, so that the cut is always at the lower limit.
@@ -762,35 +765,29 @@ fn end_weight(e2: f64, a: f64, half: f64, gamma: f64) -> f32 {
     if u >= 0.0 && u * u >= h2 {
         return 0.0;
     }
-    let full = capsule_interior_table()[((e2 * 1024.0) as usize).min(1023)] as f64;
+    let k = ((e2 * 1024.0) as usize).min(1023);
+    let full = t.interior[k] as f64;
     if u < 0.0 && u * u >= h2 {
         return (full * (1.0 + gamma * a)) as f32;
     }
-    let exps = exp_table();
-    let ex = exps[((e2 * 1024.0) as usize).min(1023)] as f64;
-    let w0 = 0.5 * full - (ex * gauss_integral(u) - floor * u);
-    let eu = exps[((u * u * 1024.0) as usize).min(1023)] as f64;
-    let w1 = 0.25 * (ex * eu - floor) - 0.5 * floor * (h2 - u * u);
+    let ex = t.exp[k] as f64;
+    let w0 = 0.5 * full - (ex * t.gauss(u) - floor * u);
+    let w1 = 0.25 * (ex * t.exp(u * u) - floor) - 0.5 * floor * (h2 - u * u);
     ((1.0 + gamma * a) * w0 - gamma * sign * w1) as f32
 }
 
 /// [`end_weight`] for a path shorter than the disc is wide, where both ends may cut the
 /// integral: over `[max(a - half, -h), min(a + half, h)]`.
-fn short_weight(e2: f64, a: f64, half: f64, gamma: f64) -> f32 {
+fn short_weight(t: &SweptTables, e2: f64, a: f64, half: f64, gamma: f64) -> f32 {
     let floor = (-2.0f64).exp();
     let h = (1.0 - e2).sqrt();
     let (u0, u1) = ((a - half).max(-h), (a + half).min(h));
     if u1 <= u0 {
         return 0.0;
     }
-    let exps = exp_table();
-    let ex = exps[((e2 * 1024.0) as usize).min(1023)] as f64;
-    let w0 = ex * (gauss_integral(u1) - gauss_integral(u0)) - floor * (u1 - u0);
-    let w1 = ex
-        * 0.25
-        * (exps[((u0 * u0 * 1024.0) as usize).min(1023)] as f64
-            - exps[((u1 * u1 * 1024.0) as usize).min(1023)] as f64)
-        - floor * 0.5 * (u1 * u1 - u0 * u0);
+    let ex = t.exp(e2);
+    let w0 = ex * (t.gauss(u1) - t.gauss(u0)) - floor * (u1 - u0);
+    let w1 = ex * 0.25 * (t.exp(u0 * u0) - t.exp(u1 * u1)) - floor * 0.5 * (u1 * u1 - u0 * u0);
     ((1.0 + gamma * a) * w0 - gamma * w1) as f32
 }
 
@@ -879,67 +876,81 @@ fn capsule_on_level(
     };
     // The band the arc sweeps, across the chord: centred half the sag off it.
     let (band_c, band_r) = (0.5 * sag, 1.0 + 0.5 * sag.abs());
-    // Rows are summed in f32 (a few dozen taps), rows into f64.
+    // Scan lines along the motion's main axis (rows, or columns when it is mostly vertical),
+    // so that each line crosses the band lengthwise: few lines, long runs.
+    let cols = mt.y.abs() > mt.x.abs();
+    let sw = |v: DVec2| if cols { DVec2::new(v.y, v.x) } else { v };
+    let (g_along, g_across) = (sw(g_along), sw(g_across));
+    let (ic, oc) = if cols { (yc, xc) } else { (xc, yc) };
+    let (i0, i1, o0, o1) = if cols {
+        (y0, y1, x0, x1)
+    } else {
+        (x0, x1, y0, y1)
+    };
+    let tables = SweptTables::get();
+    // Lines are summed in f32 (a few dozen taps), lines into f64.
     let (mut sum, mut wsum) = (DVec3::ZERO, 0.0f64);
-    for y in y0..=y1 {
-        let py = y as f64 + 0.5 - yc;
+    for o in o0..=o1 {
+        let po = o as f64 + 0.5 - oc;
         let (Some(s1), Some(s2)) = (
-            span(g_across, py, band_c, band_r),
-            span(g_along, py, 0.0, half + 1.0),
+            span(g_across, po, band_c, band_r),
+            span(g_along, po, 0.0, half + 1.0),
         ) else {
             continue;
         };
-        let lo = ceil_i(xc - 0.5 + s1.0.max(s2.0)).max(x0);
-        let hi = floor_i(xc - 0.5 + s1.1.min(s2.1)).min(x1);
+        let lo = ceil_i(ic - 0.5 + s1.0.max(s2.0)).max(i0);
+        let hi = floor_i(ic - 0.5 + s1.1.min(s2.1)).min(i1);
         if hi < lo {
             continue;
         }
-        let texels = inside.then(|| &img.pixels[y as usize * img.width..][..img.width]);
-        let fetch = |x: i64| match texels {
-            Some(row) => row[x as usize],
-            None => level.texel(p.face, x as isize, y as isize),
+        let row = (inside && !cols).then(|| &img.pixels[o as usize * img.width..][..img.width]);
+        let fetch = |i: i64| match (row, cols, inside) {
+            (Some(row), _, _) => row[i as usize],
+            (None, true, true) => img.get(o as usize, i as usize),
+            (None, true, false) => level.texel(p.face, o as isize, i as isize),
+            (None, false, _) => level.texel(p.face, i as isize, o as isize),
         };
-        // Both chord coordinates are linear in x along the row.
-        let (e_row, a_row) = (g_across.y * py, g_along.y * py);
+        // Both chord coordinates are linear along the line.
+        let (e_line, a_line) = (g_across.y * po, g_along.y * po);
         let (mut rsum, mut rw) = (Vec3::ZERO, 0.0f32);
         // The interior: where the whole chord across the disc lies within the path, the
         // weight depends on the distance across alone (most of a long path's taps).
-        let (i_lo, i_hi) = match span(g_along, py, 0.0, half - 1.0) {
+        let (i_lo, i_hi) = match span(g_along, po, 0.0, half - 1.0) {
             Some(s3) if half > 1.0 => (
-                ceil_i(xc - 0.5 + s1.0.max(s3.0)).max(lo),
-                floor_i(xc - 0.5 + s1.1.min(s3.1)).min(hi),
+                ceil_i(ic - 0.5 + s1.0.max(s3.0)).max(lo),
+                floor_i(ic - 0.5 + s1.1.min(s3.1)).min(hi),
             ),
             _ => (hi + 1, hi),
         };
         if i_lo <= i_hi {
-            // f32 from here, stepping along the row.
-            let x0f = i_lo as f64 + 0.5 - xc;
+            // f32 from here, stepping along the line.
+            let q = i_lo as f64 + 0.5 - ic;
             // There the density's odd part integrates to zero: the weight is the density at
             // the texel times the straight kernel's.
             let run = Run {
-                e: (g_across.x * x0f + e_row) as f32,
+                e: (g_across.x * q + e_line) as f32,
                 de: g_across.x as f32,
-                a: (g_along.x * x0f + a_row) as f32,
+                a: (g_along.x * q + a_line) as f32,
                 da: g_along.x as f32,
                 sag: sag as f32,
                 sag_k: sag_k as f32,
                 gamma: gamma as f32,
             };
-            let (s, w) = match texels {
-                Some(row) if !curved => run.sum_straight(&row[i_lo as usize..=i_hi as usize]),
-                Some(row) => run.sum(curved, i_lo, i_hi, |x| row[x as usize]),
-                None => run.sum(curved, i_lo, i_hi, |x| {
-                    level.texel(p.face, x as isize, y as isize)
-                }),
+            let (s, w) = match row {
+                Some(row) if !curved => {
+                    run.sum_straight(&tables.interior, &row[i_lo as usize..=i_hi as usize])
+                }
+                Some(row) => run.sum(&tables.interior, curved, i_lo, i_hi, |i| row[i as usize]),
+                None => run.sum(&tables.interior, curved, i_lo, i_hi, fetch),
             };
             rsum += s;
             rw += w;
         }
         // The ends, where the path starts or stops within the disc.
-        let mut end = |x: i64| {
-            let px = x as f64 + 0.5 - xc;
-            let a = g_along.x * px + a_row;
-            let mut e = g_across.x * px + e_row;
+        let mut end = |i: i64| {
+            let q = i as f64 + 0.5 - ic;
+            let a = g_along.x * q + a_line;
+            let mut e = g_across.x * q + e_line;
             if a.abs() < half {
                 e -= sag - sag_k * a * a;
             }
@@ -948,20 +959,20 @@ fn capsule_on_level(
                 return;
             }
             let w = if half >= 1.0 {
-                end_weight(e2, a, half, gamma)
+                end_weight(tables, e2, a, half, gamma)
             } else {
-                short_weight(e2, a, half, gamma)
+                short_weight(tables, e2, a, half, gamma)
             };
             if w > 0.0 {
-                rsum += fetch(x) * w;
+                rsum += fetch(i) * w;
                 rw += w;
             }
         };
-        for x in lo..i_lo.min(hi + 1) {
-            end(x);
+        for i in lo..i_lo.min(hi + 1) {
+            end(i);
         }
-        for x in (i_hi + 1).max(lo)..=hi {
-            end(x);
+        for i in (i_hi + 1).max(lo)..=hi {
+            end(i);
         }
         sum += rsum.as_dvec3();
         wsum += rw as f64;
@@ -1057,13 +1068,13 @@ mod tests {
             let half = 0.05 + 6.0 * rng.next_f64();
             let gamma = (rng.next_f64() - 0.5) * 1.8 / half;
             let a = (rng.next_f64() * 2.0 - 1.0) * (half + 1.2);
+            let t = SweptTables::get();
             let got = if a.abs() <= half - 1.0 {
-                capsule_interior_table()[((e2 * 1024.0) as usize).min(1023)] as f64
-                    * (1.0 + gamma * a)
+                t.interior[((e2 * 1024.0) as usize).min(1023)] as f64 * (1.0 + gamma * a)
             } else if half >= 1.0 {
-                end_weight(e2, a, half, gamma) as f64
+                end_weight(t, e2, a, half, gamma) as f64
             } else {
-                short_weight(e2, a, half, gamma) as f64
+                short_weight(t, e2, a, half, gamma) as f64
             };
             let want = brute(e2, a, half, gamma);
             // Relative to the kernel's peak integral across the disc (about 0.9).
