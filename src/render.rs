@@ -68,7 +68,6 @@ pub struct Job {
 }
 
 impl Job {
-    /// Loads the world of a validated shot.
     /// Loads the world of a validated shot and prepares it for the shot's filter. Unless
     /// `plan` is false, only the cube faces that `frames` can read are baked and mip-mapped.
     pub fn new(shot: Shot, frames: &[i64], plan: bool) -> Result<Job> {

@@ -118,8 +118,8 @@ fn planned_faces_render_the_same_frames() {
 
 /// The same through the whole scheduler: a shot rendered with planning (the default) and with
 /// `--no-plan` writes identical frames, and the strided planner keeps what the exact one keeps.
-#[test]
-fn planned_shot_frames_equal_unplanned() {
+/// Renders a three-frame shot of the procedural sky with and without planning.
+fn planned_equals_unplanned(keys: &str, shutter: &str) {
     let dir = tempfile::tempdir().unwrap();
     let shot = dir.path().join("shot.ron");
     std::fs::write(
@@ -128,11 +128,12 @@ fn planned_shot_frames_equal_unplanned() {
             r#"Shot(
     name: "p",
     world: Sky((sun_azimuth: 50, sun_elevation: 10)),
-    camera: (lens: Perspective(fov: 70), keys: [(frame: 1, yaw: 30, pitch: 5), (frame: 3, yaw: 55, pitch: 20, roll: 10)]),
+    camera: (lens: Perspective(fov: 70), keys: [{keys}]),
     resolution: (64, 36),
     frames: (1, 3),
     output: "{}/{{frame}}.exr",
     filter: ewa,
+    {shutter}
 )"#,
             dir.path().join("OUT").display()
         ),
@@ -148,6 +149,24 @@ fn planned_shot_frames_equal_unplanned() {
         let y = worldproj::imageio::read_image(&b.join(format!("{f}.exr"))).unwrap();
         assert_eq!(x, y, "frame {f}");
     }
+}
+
+#[test]
+fn planned_shot_frames_equal_unplanned() {
+    planned_equals_unplanned(
+        "(frame: 1, yaw: 30, pitch: 5), (frame: 3, yaw: 55, pitch: 20, roll: 10)",
+        "",
+    );
+}
+
+/// With motion blur, the swept kernels read along each pixel's path over the shutter: a
+/// whip across two face edges and a roll still read only planned faces.
+#[test]
+fn planned_motion_blurred_frames_equal_unplanned() {
+    planned_equals_unplanned(
+        "(frame: 1, yaw: 20, pitch: 10), (frame: 3, yaw: 150, pitch: 30, roll: 40)",
+        "shutter: (angle: 300),",
+    );
 }
 
 #[test]

@@ -1,0 +1,47 @@
+#!/usr/bin/env python3
+"""Copies the latest report into README.md between its markers.
+
+`python3 tools/readme_report.py` after `worldproj report --out report`: the still table
+(report/filters.md, whole) and the motion summary (report/motion.md: the default swept
+filter, the still frame and 32 sub-frames per case, then the goals) replace what README holds
+between `<!-- report:still -->` / `<!-- report:motion -->` and the matching `<!-- end -->`.
+"""
+import pathlib
+import re
+
+root = pathlib.Path(__file__).resolve().parent.parent
+readme = root / "README.md"
+still = (root / "report" / "filters.md").read_text().strip()
+# README holds it under its own "## Speed against error": drop the title, demote headings.
+still = "\n".join(
+    "#" + l if l.startswith("#") else l
+    for l in still.splitlines()
+    if not l.startswith("# ")
+).strip()
+motion = (root / "report" / "motion.md").read_text()
+
+# The motion summary: table header, the rows worth quoting, the notes and the goals.
+lines = motion.splitlines()
+keep = ("| swept ewa |", "| still ewa (no blur) |", "| 32 sub-frames, bilinear |",
+        "| 32 sub-frames, ewa |")
+table = [l for l in lines if l.startswith("| motion |") or l.startswith("| --- |")]
+table += [l for l in lines if l.startswith("|") and any(k in l for k in keep)]
+intro = next(l for l in lines if l.startswith("Box shutter"))
+fastest = next(l for l in lines if l.startswith("The fastest pixel"))
+goals = motion[motion.index("### Motion goals, as measured"):].strip()
+goals = goals.replace("### Motion goals, as measured", "#### Motion goals, as measured")
+summary = "\n".join([intro, "", *table, "", fastest, "", goals])
+
+
+def put(text, tag, body):
+    start, end = f"<!-- report:{tag} -->", "<!-- end -->"
+    i = text.index(start) + len(start)
+    j = text.index(end, i)
+    return text[:i] + "\n" + body + "\n" + text[j:]
+
+
+text = readme.read_text()
+text = put(text, "still", still)
+text = put(text, "motion", summary)
+readme.write_text(text)
+print("README.md: report blocks updated")
