@@ -348,9 +348,11 @@ impl Sampler {
     /// the face, the case of a pan, where great circles are straight. Chains of such paths
     /// meet without seams, since their sum is the integral along the chain.
     ///
-    /// Point filters, wide footprints (the whole-sphere path) and motion that leaves the
-    /// face's side of the sphere fall back to one Gaussian with the segment's variance,
-    /// [`crate::motion::swept`].
+    /// Only EWA has a swept kernel: the other filters answer the still lookup of `fp` (the
+    /// motion renderer gives them sub-frames instead). Wide footprints (the whole-sphere path)
+    /// and motion that leaves the face's side of the sphere fall back to one Gaussian with
+    /// the segment's variance, [`crate::motion::swept`]; a footprint and motion within a
+    /// texel, to the still lookup.
     pub fn sample_swept(&self, fp: &Footprint, from: DVec3, to: DVec3) -> Option<Vec3> {
         let (World::Pyramid { mip, below }, Filter::Ewa) = (&self.world, self.filter) else {
             return self.sample(fp);
@@ -405,15 +407,17 @@ impl Sampler {
         // footprint, and the variance match keeps the change at the switch to the next level
         // small. Blending two levels, as the still lookup does, measured 1.4x slower for
         // errors within 5% on the report's motion cases (2026-12-13).
-        let l = &mip.levels[lod.min(mip.levels.len() - 1)];
-        Some(capsule_on_level(
-            l,
-            centre_uv,
-            &still,
-            motion,
-            bow,
-            l.size as f64 / n0,
-        ))
+        // A level where the region would take more than `MAX_TAPS` (a long path across a
+        // wide ellipse) passes to the next coarser one.
+        let last = mip.levels.len() - 1;
+        Some(
+            (lod.min(last)..=last)
+                .find_map(|k| {
+                    let l = &mip.levels[k];
+                    capsule_on_level(l, centre_uv, &still, motion, bow, l.size as f64 / n0)
+                })
+                .unwrap_or_else(|| mip.levels[last].bilinear(centre_uv)),
+        )
     }
 
     fn ewa_sphere(&self, mip: &MipCube, fp: &Footprint, ax: Axes) -> Vec3 {
@@ -548,8 +552,8 @@ fn blend_levels(mip: &MipCube, lod: f64, f: impl Fn(&CubeMap) -> Vec3) -> Vec3 {
 /// Largest number of texels one elliptical lookup may visit.
 const MAX_TAPS: i64 = 1 << 12;
 
-/// `log2(x).floor()` for a positive finite `x`, from its exponent bits (subnormals count as
-/// the smallest normal's exponent, which no caller gets near).
+/// `log2(x).floor()` for a positive finite `x`, from its exponent bits (subnormals give
+/// -1023, which no caller gets near).
 #[inline]
 fn floor_log2(x: f64) -> i64 {
     ((x.to_bits() >> 52) & 0x7ff) as i64 - 1023
@@ -685,6 +689,8 @@ struct Run {
     sag: f32,
     sag_k: f32,
     gamma: f32,
+    /// The arc's slope reaches `STEEP_SLOPE` somewhere.
+    steep: bool,
 }
 
 impl Run {
@@ -713,32 +719,52 @@ impl Run {
         hi: i64,
         fetch: impl Fn(i64) -> Vec3,
     ) -> (Vec3, f32) {
+        match (curved, self.steep) {
+            (false, _) => self.sum_along::<false, false>(interior, lo, hi, fetch),
+            (true, false) => self.sum_along::<true, false>(interior, lo, hi, fetch),
+            (true, true) => self.sum_along::<true, true>(interior, lo, hi, fetch),
+        }
+    }
+
+    /// [`Run::sum`] for a path that is straight or bowed (`CURVED`), and, when bowed, steep
+    /// enough somewhere (`STEEP`) for the slope to matter.
+    #[inline]
+    fn sum_along<const CURVED: bool, const STEEP: bool>(
+        &self,
+        interior: &[f32; 1024],
+        lo: i64,
+        hi: i64,
+        fetch: impl Fn(i64) -> Vec3,
+    ) -> (Vec3, f32) {
         let (mut e, mut a) = (self.e, self.a);
         let (mut sum, mut wsum) = (Vec3::ZERO, 0.0f32);
-        if curved {
-            // Measured from the arc; the run spans the band the arc sweeps, wider than the
-            // kernel, so some of its texels have no weight.
-            for x in lo..=hi {
-                let d = e - self.sag + self.sag_k * a * a;
-                let d2 = d * d;
-                if d2 < 1.0 {
-                    let w = interior[((d2 * 1024.0) as u32).min(1023) as usize]
-                        * (1.0 + self.gamma * a);
-                    sum += fetch(x) * w;
-                    wsum += w;
-                }
-                e += self.de;
-                a += self.da;
-            }
-        } else {
-            for x in lo..=hi {
-                let w =
-                    interior[((e * e * 1024.0) as u32).min(1023) as usize] * (1.0 + self.gamma * a);
+        for x in lo..=hi {
+            let (d, stretch) = if CURVED {
+                // The offset from the arc, over sqrt(1 + slope^2): the distance normal to it.
+                // Where the arc is steep the pixel moves faster along it (time is even along
+                // the chord), so it spends 1 / sqrt(1 + slope^2) as long near each texel.
+                let stretch = if STEEP {
+                    let slope = 2.0 * self.sag_k * a;
+                    1.0 / (1.0 + slope * slope).sqrt()
+                } else {
+                    1.0
+                };
+                ((e - self.sag + self.sag_k * a * a) * stretch, stretch)
+            } else {
+                (e, 1.0)
+            };
+            let d2 = d * d;
+            // A straight run lies within the band; a bowed one spans the band the arc sweeps,
+            // wider than the kernel, so some of its texels have no weight.
+            if !CURVED || d2 < 1.0 {
+                let w = interior[((d2 * 1024.0) as u32).min(1023) as usize]
+                    * (1.0 + self.gamma * a)
+                    * stretch;
                 sum += fetch(x) * w;
                 wsum += w;
-                e += self.de;
-                a += self.da;
             }
+            e += self.de;
+            a += self.da;
         }
         (sum, wsum)
     }
@@ -791,6 +817,9 @@ fn short_weight(t: &SweptTables, e2: f64, a: f64, half: f64, gamma: f64) -> f32 
     ((1.0 + gamma * a) * w0 - gamma * w1) as f32
 }
 
+/// Below this slope of a bowed path, `1 / sqrt(1 + slope^2)` is taken as 1 (within 0.13%).
+const STEEP_SLOPE: f64 = 0.05;
+
 /// Below this sag (across the chord, in units of the kernel's radius), a swept path is
 /// filtered as straight.
 const SLIGHT_SAG: f64 = 0.2;
@@ -801,12 +830,14 @@ const SLIGHT_SAG: f64 = 0.2;
 ///
 /// In coordinates where the still ellipse is the unit disc (after the variance match of
 /// [`Axes::quadratic`]), a texel at distance `e` across the path and `a` along it from its
-/// middle, the path of length `L`, gets
-/// `integral over u in [a - L/2, a + L/2], |u| < h of exp(-2 (e^2 + u^2)) - exp(-2) du`,
-/// with `h = sqrt(1 - e^2)`: `exp(-2 e^2) (G(u1) - G(u0)) - exp(-2) (u1 - u0)`. That is exact
-/// for a straight path; for a bowed one `e` is measured from the arc (the offset across at
-/// `a`), which holds while the arc turns little over the kernel's width (the split in
-/// [`crate::motion`] sees to it).
+/// middle, the path of length `L` with time density `1 + gamma p` at path point `p`, gets
+/// `integral over u in [a - L/2, a + L/2], |u| < h of (1 + gamma (a - u)) k(e, u) du`, with
+/// `k = exp(-2 (e^2 + u^2)) - exp(-2)` and `h = sqrt(1 - e^2)`; without the density that is
+/// `exp(-2 e^2) (G(u1) - G(u0)) - exp(-2) (u1 - u0)` (see [`end_weight`] for the rest). That
+/// is exact for a straight path at constant speed; for a bowed one `e` is the distance normal
+/// to the arc, which holds while the arc turns little over the kernel's width (the split in
+/// [`crate::motion`] bounds its turn in the face's plane; an ellipse much thinner across the
+/// motion than along it makes the turn larger here, and the model rougher).
 fn capsule_on_level(
     level: &CubeMap,
     p: FaceUv,
@@ -814,25 +845,25 @@ fn capsule_on_level(
     motion: DVec2,
     bow: DVec2,
     scale: f64,
-) -> Vec3 {
+) -> Option<Vec3> {
     let n = level.size as f64;
-    let (xc, yc) = (p.uv.x * n, p.uv.y * n);
+    // The still ellipse on this level, variance-matched as in `Axes::quadratic`.
     let box_semi2 = 1.0 / 3.0;
-    let m = ((ax.major * scale).powi(2) - box_semi2).max(1.0).sqrt();
-    let nn = ((ax.minor * scale).powi(2) - box_semi2).max(1.0).sqrt();
-    let (e1, e2) = (DVec2::new(ax.c, ax.s), DVec2::new(-ax.s, ax.c));
-    // Whitening W: d -> (e1 . d / m, e2 . d / n).
-    let white = |d: DVec2| DVec2::new(e1.dot(d) / m, e2.dot(d) / nn);
+    let semi_major = ((ax.major * scale).powi(2) - box_semi2).max(1.0).sqrt();
+    let semi_minor = ((ax.minor * scale).powi(2) - box_semi2).max(1.0).sqrt();
+    let (u_major, u_minor) = (DVec2::new(ax.c, ax.s), DVec2::new(-ax.s, ax.c));
+    // Whitening W: texel offsets to coordinates where the ellipse is the unit disc.
+    let white = |d: DVec2| DVec2::new(u_major.dot(d) / semi_major, u_minor.dot(d) / semi_minor);
     let (mt, bt) = (motion * scale, bow * scale);
     let mw = white(mt);
     let len = mw.length();
     if !len.is_finite() || len <= 1e-6 || !bt.is_finite() {
-        return ewa_on_level(level, p, ax, scale);
+        return Some(ewa_on_level(level, p, ax, scale));
     }
     let along = mw / len;
     let across = DVec2::new(-along.y, along.x);
     // Row vectors: W^T v, so that g . d is the whitened coordinate along v.
-    let wt = |v: DVec2| e1 * (v.x / m) + e2 * (v.y / nn);
+    let wt = |v: DVec2| u_major * (v.x / semi_major) + u_minor * (v.y / semi_minor);
     let (g_along, g_across) = (wt(along), wt(across));
     let half = 0.5 * len;
     // The path: at time t in [0, 1], the chord's point plus the bow times 4 t (1 - t). Across
@@ -840,28 +871,33 @@ fn capsule_on_level(
     // which to first order is a time density along the path of 1 + gamma a (the middle
     // `beta` ahead of the chord's middle: gamma = 8 beta / len^2).
     let mut sag = white(bt).dot(across);
-    let mut centre = DVec2::new(xc, yc);
+    let mut centre = DVec2::new(p.uv.x * n, p.uv.y * n);
     if sag.abs() < SLIGHT_SAG {
         // Slightly bowed: the straight kernel on the chord moved two thirds of the way to the
         // arc (the least-squares line through a parabola), within 0.13 of the disc's radius
-        // of it everywhere; cheaper than following the arc.
-        let shift = bt - mt * (bt.dot(mt) / mt.length_squared().max(1e-300));
+        // of it everywhere; cheaper than following the arc. The shift is the bow's part
+        // across the chord in the whitened metric (its part along is `gamma`'s).
+        let shift = bt - mt * (white(bt).dot(mw) / (len * len));
         centre += shift * (2.0 / 3.0);
         sag = 0.0;
     }
     let (xc, yc) = (centre.x, centre.y);
     let curved = sag != 0.0;
     let sag_k = sag / (half * half);
+    // The arc's largest slope is at its ends, 2 sag / half.
+    let steep = 2.0 * sag.abs() > STEEP_SLOPE * half;
     let gamma = (8.0 * white(bt).dot(along) / (len * len)).clamp(-0.9 / half, 0.9 / half);
     // Bounding box: the ellipse's box grown by half the motion each way, and by the bow.
-    let hx = (m * m * ax.c * ax.c + nn * nn * ax.s * ax.s).sqrt() + 0.5 * mt.x.abs() + bt.x.abs();
-    let hy = (m * m * ax.s * ax.s + nn * nn * ax.c * ax.c).sqrt() + 0.5 * mt.y.abs() + bt.y.abs();
+    let (a2, b2) = (semi_major * semi_major, semi_minor * semi_minor);
+    let hx = (a2 * ax.c * ax.c + b2 * ax.s * ax.s).sqrt() + 0.5 * mt.x.abs() + bt.x.abs();
+    let hy = (a2 * ax.s * ax.s + b2 * ax.c * ax.c).sqrt() + 0.5 * mt.y.abs() + bt.y.abs();
     let (x0, x1) = (ceil_i(xc - 0.5 - hx), floor_i(xc - 0.5 + hx));
     let (y0, y1) = (ceil_i(yc - 0.5 - hy), floor_i(yc - 0.5 + hy));
     // Area: the ellipse plus the band it sweeps (half-width (1 + |sag| / 2) / |g_across|).
-    let area = std::f64::consts::PI * m * nn + mt.length() * (2.0 + sag.abs()) / g_across.length();
+    let area = std::f64::consts::PI * semi_major * semi_minor
+        + mt.length() * (2.0 + sag.abs()) / g_across.length();
     if area.is_nan() || area > MAX_TAPS as f64 {
-        return level.bilinear(p);
+        return None;
     }
     let img = level.face(p.face);
     let inside = x0 >= 0 && y0 >= 0 && x1 < img.width as i64 && y1 < img.height as i64;
@@ -935,6 +971,7 @@ fn capsule_on_level(
                 sag: sag as f32,
                 sag_k: sag_k as f32,
                 gamma: gamma as f32,
+                steep,
             };
             let (s, w) = match row {
                 Some(row) if !curved => {
@@ -951,18 +988,25 @@ fn capsule_on_level(
             let q = i as f64 + 0.5 - ic;
             let a = g_along.x * q + a_line;
             let mut e = g_across.x * q + e_line;
-            if a.abs() < half {
-                e -= sag - sag_k * a * a;
+            // As in `Run::sum`: the distance normal to the arc, and the time spent near it.
+            let mut stretch = 1.0;
+            if curved && a.abs() < half {
+                if steep {
+                    let slope = 2.0 * sag_k * a;
+                    stretch = 1.0 / (1.0 + slope * slope).sqrt();
+                }
+                e = (e - sag + sag_k * a * a) * stretch;
             }
             let e2 = e * e;
             if e2 >= 1.0 {
                 return;
             }
-            let w = if half >= 1.0 {
-                end_weight(tables, e2, a, half, gamma)
-            } else {
-                short_weight(tables, e2, a, half, gamma)
-            };
+            let w = stretch as f32
+                * if half >= 1.0 {
+                    end_weight(tables, e2, a, half, gamma)
+                } else {
+                    short_weight(tables, e2, a, half, gamma)
+                };
             if w > 0.0 {
                 rsum += fetch(i) * w;
                 rw += w;
@@ -977,11 +1021,11 @@ fn capsule_on_level(
         sum += rsum.as_dvec3();
         wsum += rw as f64;
     }
-    if wsum > 0.0 {
+    Some(if wsum > 0.0 {
         (sum / wsum).as_vec3()
     } else {
         level.bilinear(p)
-    }
+    })
 }
 
 /// Directions and solid angles of every stored texel of a level.
@@ -1043,6 +1087,82 @@ pub fn bake(world: &World, n: usize, faces: [bool; 6]) -> crate::error::Result<C
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The whole swept kernel on one level against the mean of still kernels (the same
+    /// ellipse, the same level) at 1024 points of the modelled path: straight, slightly and
+    /// strongly bowed paths, in every direction (row and column scans), across round and
+    /// 4:1 ellipses, near a face's edge (reads through the neighbour) and inside.
+    #[test]
+    fn swept_kernel_is_the_mean_of_still_kernels_along_the_path() {
+        let n = 96;
+        let mut rng = crate::reference::Rng(11);
+        let mut cube = CubeMap::new(n, false);
+        for f in cube.faces.iter_mut() {
+            // Smooth-ish noise: texels of 0..1, then a 3x3 box, so no texel dominates.
+            let raw: Vec<f32> = (0..n * n).map(|_| rng.next_f64() as f32).collect();
+            for y in 0..n {
+                for x in 0..n {
+                    let mut acc = 0.0;
+                    for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                        acc += raw[((y + dy) % n) * n + (x + dx) % n];
+                    }
+                    f.set(x, y, Vec3::new(acc / 4.0, 1.0 - acc / 4.0, 0.5));
+                }
+            }
+        }
+        let mip = MipCube::build(cube);
+        let mut worst: f64 = 0.0;
+        for case in 0..240 {
+            let level = &mip.levels[case % 2];
+            let scale = level.size as f64 / n as f64;
+            let theta = rng.next_f64() * std::f64::consts::TAU;
+            let aniso = if case % 3 == 0 { 4.0 } else { 1.0 };
+            let size = 1.0 + 3.0 * rng.next_f64();
+            let ax = Axes {
+                c: theta.cos(),
+                s: theta.sin(),
+                major: size * aniso,
+                minor: size,
+            };
+            let phi = rng.next_f64() * std::f64::consts::TAU;
+            let dir = DVec2::new(phi.cos(), phi.sin());
+            let motion = dir * (4.0 + 40.0 * rng.next_f64());
+            // Bows the split accepts: a turn (4 bow / chord) under 0.3, uneven speed under 1/16.
+            let chord = motion.length();
+            let bow_across = [0.0, 0.3, 0.07 * chord][(case / 3) % 3].min(0.07 * chord);
+            let bow =
+                DVec2::new(-dir.y, dir.x) * bow_across + dir * (0.06 * chord * rng.next_f64());
+            // Inside the face, or a few texels from its edge.
+            let centre = if case % 4 == 0 {
+                DVec2::new(n as f64 - 6.0, 40.0 + 10.0 * rng.next_f64())
+            } else {
+                DVec2::new(30.0, 30.0) + DVec2::new(rng.next_f64(), rng.next_f64()) * 30.0
+            };
+            let face = CubeFace::ALL[case % 6];
+            let p = FaceUv {
+                face,
+                uv: centre / n as f64,
+            };
+            let Some(got) = capsule_on_level(level, p, &ax, motion, bow, scale) else {
+                panic!("case {case}: too many taps");
+            };
+            let k = 1024;
+            let mut want = DVec3::ZERO;
+            for i in 0..k {
+                let t = (i as f64 + 0.5) / k as f64;
+                let at = centre + motion * (t - 0.5) + bow * (4.0 * t * (1.0 - t));
+                let q = FaceUv {
+                    face,
+                    uv: at / n as f64,
+                };
+                want += ewa_on_level(level, q, &ax, scale).as_dvec3() / k as f64;
+            }
+            let err = (got.as_dvec3() - want).abs().max_element();
+            worst = worst.max(err);
+        }
+        eprintln!("swept kernel vs mean of still kernels: worst {worst:.4}");
+        assert!(worst < 0.008, "worst {worst}");
+    }
 
     /// The swept kernel's closed forms (interior, ends, short paths) against quadrature of the
     /// still kernel along the path, with the time density `1 + gamma p` at path point `p`.

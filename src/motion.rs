@@ -3,14 +3,15 @@
 //! the region it sweeps is filtered with the same elliptical machinery as a still pixel.
 //!
 //! For each output pixel the shutter interval is split adaptively on a dyadic grid of times:
-//! a segment is kept whole where the pixel's path is close to a great circle (a straight line
-//! in the plane of every cube face), short, and of nearly constant footprint size in the
-//! plane of the face it crosses; otherwise it is halved. Each kept segment is one lookup of
+//! a segment is kept whole where, in the plane of the cube face its middle lies on (where
+//! great circles are straight lines), the path follows the swept kernel's model (the chord,
+//! bowed by a parabola through the middle: see `one_segment`), is not too long, and keeps
+//! its footprint's size; otherwise it is halved. Each kept segment is one lookup of
 //! [`Sampler::sample_swept`]: the still EWA kernel at the segment's middle, integrated in
-//! closed form along the segment, and weighted by the shutter curve's integral over it.
-//! Segments of a chain meet without seams, since the kernels add up to the integral along
-//! the chain. Point filters (nearest, bilinear) instead split until each segment moves less
-//! than a pixel, which is temporal supersampling.
+//! closed form along the modelled path, and weighted by the shutter curve's integral over the
+//! segment. Segments of a chain meet without seams, since the kernels add up to the integral
+//! along the chain. The other filters (nearest, bilinear, trilinear) instead split until
+//! each segment moves less than a pixel, which is temporal supersampling.
 //!
 //! A camera that only turns (the same lens all through the shutter, the usual case) has each
 //! pixel's footprint computed once and turned with the camera.
@@ -19,7 +20,7 @@ use glam::{DVec2, DVec3, Vec3};
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::filter::{Footprint, Sampler, KERNEL_VARIANCE};
+use crate::filter::{Filter, Footprint, Sampler, KERNEL_VARIANCE};
 use crate::geom::CubeFace;
 use crate::image::Image;
 use crate::projection::View;
@@ -80,14 +81,16 @@ impl Shutter {
 /// Tuning of the adaptive split.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MotionOptions {
-    /// Halvings of the shutter at most: 2^depth segments.
+    /// Halvings of the shutter at most: 2^depth segments (at most 16 halvings are used).
     pub max_depth: u32,
-    /// A segment is straight enough when its midpoint is within this many pixels of the chord.
+    /// A segment is kept when the path's quarter points lie within this many pixels of the
+    /// swept kernel's model of it (see [`Sampler::sample_swept`]).
     pub straightness: f64,
-    /// Largest ratio of the footprint's size between a segment's ends.
+    /// Largest ratio of the footprint's size (the pixel's own, and the cube face's stretch)
+    /// between a segment's ends and its middle.
     pub size_ratio: f64,
-    /// Fewest segments a moving pixel's shutter is split into (a power of two). One Gaussian
-    /// is a poor box; a few overlapping ones are a good one.
+    /// Fewest segments a moving pixel's shutter is split into (rounded up to a power of two,
+    /// at most 2^depth).
     pub min_segments: usize,
 }
 
@@ -140,7 +143,7 @@ pub fn render_motion(
     height: usize,
     opts: &MotionOptions,
 ) -> Result<Image> {
-    let n = 1usize << opts.max_depth;
+    let n = 1usize << opts.max_depth.min(16);
     let times: Vec<f64> = (0..=n)
         .map(|i| frame + shutter.open + shutter.length() * i as f64 / n as f64)
         .collect();
@@ -151,7 +154,8 @@ pub fn render_motion(
     // A camera that only turns (the same lens throughout): each pixel's footprint is computed
     // once, in the camera's frame, and turned with it.
     let rigid = views.iter().all(|v| v.flat == views[0].flat);
-    let point = !sampler.filter().needs_pyramid();
+    // The swept kernel is EWA's; the other filters take sub-frames less than a pixel apart.
+    let point = sampler.filter() != Filter::Ewa;
     let mut img = Image::new(width, height);
     let refused = std::sync::atomic::AtomicUsize::new(0);
     let (sx, sy) = (1.0 / width as f64, 1.0 / height as f64);
@@ -162,7 +166,7 @@ pub fn render_motion(
             // Footprints at the grid times, stamped with the pixel they belong to (resetting
             // the whole cache per pixel would cost more than the few entries a pixel uses).
             let mut cache: Vec<(usize, Option<Footprint>)> = vec![(usize::MAX, None); n + 1];
-            let mut stack = Vec::with_capacity(2 * opts.max_depth as usize + 2);
+            let mut stack = Vec::with_capacity(34);
             for (x, px) in row.iter_mut().enumerate() {
                 let uv = DVec2::new((x as f64 + 0.5) * sx, (y as f64 + 0.5) * sy);
                 let local = if rigid {
@@ -231,8 +235,9 @@ pub fn render_motion(
                     };
                     // A triangle shutter's density varies along a segment; eight or more
                     // segments make each close to a box.
-                    let coarse = (shutter.curve == ShutterCurve::Triangle && j - i > n / 8)
-                        || (j - i) * opts.min_segments > n;
+                    let coarse = j - i > 1
+                        && ((shutter.curve == ShutterCurve::Triangle && j - i > n / 8)
+                            || (j - i).saturating_mul(opts.min_segments) > n);
                     let keep = !coarse
                         && (j - i == 1
                             || if point {
@@ -338,9 +343,10 @@ fn one_segment(
     if 16.0 * bow_across.length_squared() > MAX_SLOPE * MAX_SLOPE * c2 {
         return false;
     }
-    // Uneven speed: the kernel's time density along the path must stay positive.
+    // Uneven speed: the kernel's time density along the path, 1 + gamma a, is a first-order
+    // model; keep it within [0.75, 1.25] (the middle at most a sixteenth of the chord ahead).
     let bow_along = bow - bow_across;
-    if 64.0 * bow_along.length_squared() > c2 {
+    if 256.0 * bow_along.length_squared() > c2 {
         return false;
     }
     // The quarter points against the model: the chord's point plus the bow times 4 t (1 - t).
@@ -356,12 +362,13 @@ fn one_segment(
 }
 
 /// Largest turn of a swept kernel's arc: the slope of its parabola at the ends
-/// (4 bow / chord; 0.5 is about 27 degrees).
-const MAX_SLOPE: f64 = 0.5;
+/// (4 bow / chord; 0.3 is about 17 degrees). Within it the kernel matches the mean of still
+/// kernels along the path to 0.5% of the texture's range (`filter` tests); at 0.5 to 2%.
+const MAX_SLOPE: f64 = 0.3;
 
 /// Longest chord (radians, about) one swept kernel may cover.
 const MAX_CHORD: f64 = 0.7;
 
-/// A segment's ends must lie within about 55 degrees of the middle's face axis: half a face
-/// beyond its edge.
+/// A segment's ends must lie within about 55 degrees of the middle's face axis (0.44 of a
+/// face's half-width beyond its edge).
 const MIN_FACE_COS: f64 = 0.57;

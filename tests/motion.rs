@@ -350,3 +350,100 @@ fn hard_motions_stay_finite() {
         }
     }
 }
+
+/// Options at their limits terminate and stay correct: a triangle shutter with a grid too
+/// coarse for its eight segments, more segments asked for than the grid has, and a depth
+/// beyond what is used.
+#[test]
+fn odd_motion_options_terminate() {
+    let c = Vec3::new(0.4, 0.9, 1.7);
+    let s = cube_sampler(move |_| c, 32, Filter::Ewa);
+    let (w, h) = (16, 10);
+    let view_at = |t: f64| {
+        Ok(View::new(
+            persp(80.0, w, h),
+            mat(world_from_camera_ypr(0.9 * t, 0.2, 0.5 * t)),
+        ))
+    };
+    for (shutter, opts) in [
+        (
+            Shutter::centred(180.0, ShutterCurve::Triangle),
+            MotionOptions {
+                max_depth: 1,
+                ..MotionOptions::default()
+            },
+        ),
+        (
+            Shutter::centred(180.0, ShutterCurve::Box),
+            MotionOptions {
+                max_depth: 3,
+                min_segments: 1000,
+                ..MotionOptions::default()
+            },
+        ),
+        (
+            Shutter::centred(90.0, ShutterCurve::Box),
+            MotionOptions {
+                max_depth: 200,
+                ..MotionOptions::default()
+            },
+        ),
+    ] {
+        let img = render_motion(&s, &view_at, 0.0, &shutter, w, h, &opts).unwrap();
+        for p in &img.pixels {
+            assert!(((*p - c).abs() / c).max_element() < 1e-5, "{opts:?}: {p}");
+        }
+    }
+}
+
+/// Trilinear has no swept kernel: it is blurred by sub-frames less than a pixel apart, and
+/// keeps the stripe's energy like EWA.
+#[test]
+fn trilinear_and_bilinear_are_blurred_by_sub_frames() {
+    let stripe = 4.0f64.to_radians();
+    let f = move |d: DVec3| {
+        Vec3::splat(if d.x.atan2(-d.z).abs() < stripe / 2.0 {
+            1.0
+        } else {
+            0.0
+        })
+    };
+    let (w, h) = (240, 4);
+    let fov = 24.0f64;
+    let px_per_rad = (w as f64 / 2.0) / (fov.to_radians() / 2.0).tan();
+    let view_at = |t: f64| {
+        Ok(View::new(
+            persp(fov, w, h),
+            mat(world_from_camera_ypr(2.5f64.to_radians() * t, 0.0, 0.0)),
+        ))
+    };
+    for filter in [Filter::Trilinear, Filter::Bilinear] {
+        let s = cube_sampler(f, 512, filter);
+        let img = render_motion(
+            &s,
+            &view_at,
+            0.0,
+            &Shutter::centred(360.0, ShutterCurve::Box),
+            w,
+            h,
+            &MotionOptions::default(),
+        )
+        .unwrap();
+        let row: Vec<f64> = (0..w).map(|x| img.get(x, h / 2).x as f64).collect();
+        let energy: f64 = row.iter().sum();
+        let want = stripe * px_per_rad;
+        assert!(
+            (energy / want - 1.0).abs() < 0.03,
+            "{filter:?}: {energy} vs {want}"
+        );
+        // Blurred: the peak is the stripe's full value only over the flat top (4 - 2.5
+        // degrees), and the edges ramp over about the motion, not over a pixel.
+        let first = |v: f64| row.iter().position(|&x| x >= v).unwrap() as f64;
+        let ramp = first(0.9) - first(0.1);
+        let motion_px = 2.5f64.to_radians() * px_per_rad;
+        assert!(
+            ramp > 0.7 * motion_px,
+            "{filter:?}: ramp {ramp} for {motion_px}"
+        );
+    }
+}
