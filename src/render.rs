@@ -72,7 +72,13 @@ impl Job {
     /// `plan` is false, only the cube faces that `frames` can read are baked and mip-mapped.
     pub fn new(shot: Shot, frames: &[i64], plan: bool) -> Result<Job> {
         let path = CameraPath::new(shot.keys.clone(), shot.rotation);
-        let opts0 = FilterOptions::default();
+        let defaults = FilterOptions::default();
+        let opts0 = FilterOptions {
+            max_swept_anisotropy: shot
+                .swept_anisotropy
+                .unwrap_or(defaults.max_swept_anisotropy),
+            ..defaults
+        };
         let mut faces = [true; 6];
         let mut part = None;
         if plan && shot.filter.needs_pyramid() {

@@ -214,6 +214,10 @@ pub mod raw {
         pub interval: Option<(Finite, Finite)>,
         #[serde(default)]
         pub curve: crate::motion::ShutterCurve,
+        /// Largest ratio of length to width of a pixel's swept region (EWA); longer ones are
+        /// filtered on a coarser level: lower is faster and blurrier across the motion.
+        #[serde(default)]
+        pub max_anisotropy: Option<Finite>,
     }
 
     fn half_open() -> ShutterDeg {
@@ -265,6 +269,9 @@ pub struct Shot {
     pub filter: Filter,
     /// The shutter, when the shot has one: frames are motion-blurred over it.
     pub shutter: Option<crate::motion::Shutter>,
+    /// The shutter's `max_anisotropy`, when given (see
+    /// [`crate::filter::FilterOptions::max_swept_anisotropy`]).
+    pub swept_anisotropy: Option<f64>,
 }
 
 /// The 1-based line and column of byte `offset` in `text`.
@@ -529,6 +536,19 @@ impl Shot {
             });
         }
 
+        let swept_anisotropy = match raw.shutter.as_ref().and_then(|sh| sh.max_anisotropy) {
+            Some(a) if !(1.0..=1e6).contains(&a.0) => {
+                return Err(err(
+                    "max_anisotropy",
+                    ":",
+                    format!(
+                        "shutter max_anisotropy {}: expected a number from 1 to 1e6",
+                        a.0
+                    ),
+                ));
+            }
+            a => a.map(|a| a.0),
+        };
         let shutter = match raw.shutter {
             None => None,
             Some(sh) => Some(match sh.interval {
@@ -582,6 +602,7 @@ impl Shot {
             preview,
             filter: raw.filter,
             shutter,
+            swept_anisotropy,
         })
     }
 

@@ -189,10 +189,10 @@ fn shipped_shots_validate_and_render_a_frame() {
     }
 }
 
-/// A shot with a shutter is blurred unless asked not to be; a bad shutter interval is an error
-/// at its place in the file.
+/// A shot with a shutter is blurred unless asked not to be; its swept anisotropy changes the
+/// frame; a bad shutter interval or anisotropy is an error at its place in the file.
 #[test]
-fn shutter_blurs_and_bad_intervals_are_located() {
+fn shutter_blurs_and_bad_values_are_located() {
     let dir = tempfile::tempdir().unwrap();
     let text = |shutter: &str| {
         format!(
@@ -234,4 +234,30 @@ fn shutter_blurs_and_bad_intervals_are_located() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("shot.ron:8:"), "{err}");
+    // The swept region's anisotropy: a lower limit filters on coarser levels (a different,
+    // blurrier frame); below 1 is an error at its place.
+    let shot = write_shot(
+        dir.path(),
+        &text("shutter: (angle: 270, max_anisotropy: 2),"),
+    );
+    let c = dir.path().join("c");
+    worldproj_ok(&[
+        "render",
+        shot.to_str().unwrap(),
+        "--out",
+        c.to_str().unwrap(),
+    ]);
+    let z = read_image(&c.join("f.exr")).unwrap();
+    assert_ne!(x, z, "max_anisotropy 2 changes the frame");
+    let shot = write_shot(
+        dir.path(),
+        &text("shutter: (angle: 270, max_anisotropy: 0.5),"),
+    );
+    let out = worldproj(&["render", shot.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("shot.ron:8:") && err.contains("max_anisotropy"),
+        "{err}"
+    );
 }
