@@ -105,19 +105,24 @@ fn conversions(c: &mut Criterion) {
     g.finish();
 }
 
+/// A cube of face edge `n` whose faces are seeded noise (seeds `seed..seed + 6`).
+fn noise_cube(n: usize, seed: u64) -> World {
+    let mut cube = CubeMap::new(n, false);
+    for (i, f) in cube.faces.iter_mut().enumerate() {
+        *f = noise_image(n, n, seed + i as u64);
+    }
+    World::Cube {
+        cube,
+        below: BelowHorizon::Error,
+    }
+}
+
 /// Filtered lookups with footprints from magnified (a tenth of a texel) to strongly minified
 /// (tens of texels) and anisotropic, on a 509^2 cube.
 fn filtered(c: &mut Criterion) {
     use worldproj::filter::{FilterOptions, Footprint, Sampler};
     let n = 509;
-    let mut cube = CubeMap::new(n, false);
-    for (i, f) in cube.faces.iter_mut().enumerate() {
-        *f = noise_image(n, n, 100 + i as u64);
-    }
-    let world = World::Cube {
-        cube,
-        below: BelowHorizon::Error,
-    };
+    let world = noise_cube(n, 100);
     let mut rng = Rng(5);
     let texel = std::f64::consts::FRAC_PI_2 / n as f64;
     let mut g = c.benchmark_group("filtered");
@@ -162,14 +167,7 @@ fn filtered(c: &mut Criterion) {
 fn swept(c: &mut Criterion) {
     use worldproj::filter::{FilterOptions, Footprint, Sampler};
     let n = 509;
-    let mut cube = CubeMap::new(n, false);
-    for (i, f) in cube.faces.iter_mut().enumerate() {
-        *f = noise_image(n, n, 200 + i as u64);
-    }
-    let world = World::Cube {
-        cube,
-        below: BelowHorizon::Error,
-    };
+    let world = noise_cube(n, 200);
     let sampler = match Sampler::new(world, Filter::Ewa, FilterOptions::default()) {
         Ok(s) => s,
         Err(e) => panic!("{e}"),

@@ -100,6 +100,9 @@ const SPHERE_MAX_EDGE: usize = 16;
 /// ellipse's semi-axes and the variance of the blur it applies.
 pub const KERNEL_VARIANCE: f64 = 0.136_08;
 
+/// `exp(-2)`: the EWA kernel's value at the disc's rim, which it subtracts.
+const KERNEL_FLOOR: f64 = 0.135_335_283_236_612_7;
+
 /// Gaussian weights `exp(-a r^2) - exp(-a)`, a = 2, tabulated over r^2 in [0, 1).
 fn gaussian_table() -> &'static [f32; 256] {
     static T: OnceLock<[f32; 256]> = OnceLock::new();
@@ -357,7 +360,7 @@ impl Sampler {
         let (World::Pyramid { mip, below }, Filter::Ewa) = (&self.world, self.filter) else {
             return self.sample(fp);
         };
-        let gaussian = || self.sample(&crate::motion::swept(fp, to - from, 1.0 / 12.0));
+        let gaussian = || self.sample(&crate::motion::swept(fp, to - from));
         let bound = (fp.dx.length_squared() + fp.dy.length_squared()).sqrt();
         if bound.is_nan() || bound > SPHERE_RADIUS || !(from - to).is_finite() {
             return gaussian();
@@ -780,7 +783,6 @@ impl Run {
 /// (as `exp(-2 e2) exp(-2 h^2) = exp(-2)`); no square root is taken.
 #[inline]
 fn end_weight(t: &SweptTables, e2: f64, a: f64, half: f64, gamma: f64) -> f32 {
-    let floor = (-2.0f64).exp();
     let h2 = 1.0 - e2;
     // Mirrored at the start, so that the cut is always at the lower limit.
     let (u, sign) = if a > 0.0 {
@@ -797,23 +799,23 @@ fn end_weight(t: &SweptTables, e2: f64, a: f64, half: f64, gamma: f64) -> f32 {
         return (full * (1.0 + gamma * a)) as f32;
     }
     let ex = t.exp[k] as f64;
-    let w0 = 0.5 * full - (ex * t.gauss(u) - floor * u);
-    let w1 = 0.25 * (ex * t.exp(u * u) - floor) - 0.5 * floor * (h2 - u * u);
+    let w0 = 0.5 * full - (ex * t.gauss(u) - KERNEL_FLOOR * u);
+    let w1 = 0.25 * (ex * t.exp(u * u) - KERNEL_FLOOR) - 0.5 * KERNEL_FLOOR * (h2 - u * u);
     ((1.0 + gamma * a) * w0 - gamma * sign * w1) as f32
 }
 
 /// [`end_weight`] for a path shorter than the disc is wide, where both ends may cut the
 /// integral: over `[max(a - half, -h), min(a + half, h)]`.
 fn short_weight(t: &SweptTables, e2: f64, a: f64, half: f64, gamma: f64) -> f32 {
-    let floor = (-2.0f64).exp();
     let h = (1.0 - e2).sqrt();
     let (u0, u1) = ((a - half).max(-h), (a + half).min(h));
     if u1 <= u0 {
         return 0.0;
     }
     let ex = t.exp(e2);
-    let w0 = ex * (t.gauss(u1) - t.gauss(u0)) - floor * (u1 - u0);
-    let w1 = ex * 0.25 * (t.exp(u0 * u0) - t.exp(u1 * u1)) - floor * 0.5 * (u1 * u1 - u0 * u0);
+    let w0 = ex * (t.gauss(u1) - t.gauss(u0)) - KERNEL_FLOOR * (u1 - u0);
+    let w1 =
+        ex * 0.25 * (t.exp(u0 * u0) - t.exp(u1 * u1)) - KERNEL_FLOOR * 0.5 * (u1 * u1 - u0 * u0);
     ((1.0 + gamma * a) * w0 - gamma * w1) as f32
 }
 
@@ -1223,6 +1225,7 @@ mod tests {
             }
         }
         assert!((num / den - KERNEL_VARIANCE).abs() < 2e-4, "{}", num / den);
+        assert_eq!(KERNEL_FLOOR, (-2.0f64).exp());
         for r2 in [0.0f64, 0.3, 0.77, 0.999] {
             let exact = (-2.0 * r2).exp() - (-2.0f64).exp();
             assert!((gaussian(r2) as f64 - exact).abs() < 0.01, "{r2}");

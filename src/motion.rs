@@ -105,16 +105,17 @@ impl Default for MotionOptions {
     }
 }
 
-/// A footprint swept along `motion` (the chord of the path, a direction difference), with a
-/// time spread of `variance_factor |m|^2`: the still footprint's covariance plus the
+/// A footprint swept along `motion` (the chord of the path, a direction difference) as one
+/// ellipse with a box's time spread, `|m|^2 / 12`: the still footprint's covariance plus the
 /// motion's, refactored into two columns so that the still filters take it unchanged. The
-/// kernel's variance is `KERNEL_VARIANCE` times its squared semi-axis, which converts.
-pub fn swept(fp: &Footprint, motion: DVec3, variance_factor: f64) -> Footprint {
+/// kernel's variance is `KERNEL_VARIANCE` times its squared semi-axis, which converts. The
+/// swept kernel's fallback where it has no face plane to work in.
+pub fn swept(fp: &Footprint, motion: DVec3) -> Footprint {
     let (ea, eb) = fp.dir.any_orthonormal_pair();
     let cols = [
         DVec2::new(ea.dot(fp.dx), eb.dot(fp.dx)),
         DVec2::new(ea.dot(fp.dy), eb.dot(fp.dy)),
-        DVec2::new(ea.dot(motion), eb.dot(motion)) * (variance_factor / KERNEL_VARIANCE).sqrt(),
+        DVec2::new(ea.dot(motion), eb.dot(motion)) * (1.0 / (12.0 * KERNEL_VARIANCE)).sqrt(),
     ];
     let (mut p, mut q, mut r) = (0.0, 0.0, 0.0);
     for c in cols {

@@ -904,6 +904,58 @@ fn plot_err(e: impl std::fmt::Display) -> Error {
     Error::invalid(format!("plot: {e}"))
 }
 
+/// A log-log chart on a bitmap panel.
+type LogLogChart<'a, 'b> = plotters::chart::ChartContext<
+    'a,
+    plotters::prelude::BitMapBackend<'b>,
+    plotters::coord::cartesian::Cartesian2d<
+        plotters::coord::combinators::LogCoord<f64>,
+        plotters::coord::combinators::LogCoord<f64>,
+    >,
+>;
+
+/// A panel of time per frame against error, both logarithmic, spanning `pts`.
+fn speed_error_chart<'a, 'b>(
+    panel: &'a plotters::drawing::DrawingArea<
+        plotters::prelude::BitMapBackend<'b>,
+        plotters::coord::Shift,
+    >,
+    caption: &str,
+    caption_size: u32,
+    pts: &[&Row],
+) -> Result<LogLogChart<'a, 'b>> {
+    use plotters::prelude::*;
+    let (tmin, tmax) = pts
+        .iter()
+        .fold((f64::MAX, 0.0f64), |(a, b), r| (a.min(r.ms), b.max(r.ms)));
+    let (emin, emax) = pts.iter().fold((f64::MAX, 0.0f64), |(a, b), r| {
+        (a.min(r.rel_rmse), b.max(r.rel_rmse))
+    });
+    let mut chart = ChartBuilder::on(panel)
+        .caption(caption, ("sans-serif", caption_size))
+        .margin(8)
+        .x_label_area_size(32)
+        .y_label_area_size(48)
+        .build_cartesian_2d(
+            (tmin.max(1e-3) / 1.5..tmax * 1.5).log_scale(),
+            (emin.max(1e-6) / 1.5..emax * 1.5).log_scale(),
+        )
+        .map_err(plot_err)?;
+    chart
+        .configure_mesh()
+        .x_desc("ms / frame")
+        .y_desc("rel. RMSE")
+        .x_labels(6)
+        .y_labels(6)
+        .x_label_formatter(&|v| short(*v))
+        .y_label_formatter(&|v| short(*v))
+        .light_line_style(WHITE)
+        .label_style(("sans-serif", 11))
+        .draw()
+        .map_err(plot_err)?;
+    Ok(chart)
+}
+
 fn plot_filters(path: &Path, rows: &[Row]) -> Result<()> {
     use plotters::prelude::*;
     register_font();
@@ -942,34 +994,7 @@ fn plot_filters(path: &Path, rows: &[Row]) -> Result<()> {
                 .iter()
                 .filter(|r| r.case == *case && methods.contains(&r.method.as_str()))
                 .collect();
-            let (tmin, tmax) = pts
-                .iter()
-                .fold((f64::MAX, 0.0f64), |(a, b), r| (a.min(r.ms), b.max(r.ms)));
-            let (emin, emax) = pts.iter().fold((f64::MAX, 0.0f64), |(a, b), r| {
-                (a.min(r.rel_rmse), b.max(r.rel_rmse))
-            });
-            let mut chart = ChartBuilder::on(panel)
-                .caption(*case, ("sans-serif", 18))
-                .margin(8)
-                .x_label_area_size(32)
-                .y_label_area_size(48)
-                .build_cartesian_2d(
-                    (tmin.max(1e-3) / 1.5..tmax * 1.5).log_scale(),
-                    (emin.max(1e-6) / 1.5..emax * 1.5).log_scale(),
-                )
-                .map_err(plot_err)?;
-            chart
-                .configure_mesh()
-                .x_desc("ms / frame")
-                .y_desc("rel. RMSE")
-                .x_labels(6)
-                .y_labels(6)
-                .x_label_formatter(&|v| short(*v))
-                .y_label_formatter(&|v| short(*v))
-                .light_line_style(WHITE)
-                .label_style(("sans-serif", 11))
-                .draw()
-                .map_err(plot_err)?;
+            let mut chart = speed_error_chart(panel, case, 18, &pts)?;
             for (m, c) in methods.iter().zip(colours.iter()) {
                 if let Some(r) = pts.iter().find(|r| r.method == *m) {
                     chart
@@ -1025,34 +1050,7 @@ fn plot_motion(path: &Path, rows: &[Row]) -> Result<()> {
         }
         for (panel, case) in root.split_evenly((2, 3)).iter().zip(&cases) {
             let pts: Vec<&Row> = rows.iter().filter(|r| r.case == *case).collect();
-            let (tmin, tmax) = pts
-                .iter()
-                .fold((f64::MAX, 0.0f64), |(a, b), r| (a.min(r.ms), b.max(r.ms)));
-            let (emin, emax) = pts.iter().fold((f64::MAX, 0.0f64), |(a, b), r| {
-                (a.min(r.rel_rmse), b.max(r.rel_rmse))
-            });
-            let mut chart = ChartBuilder::on(panel)
-                .caption(*case, ("sans-serif", 17))
-                .margin(8)
-                .x_label_area_size(32)
-                .y_label_area_size(48)
-                .build_cartesian_2d(
-                    (tmin.max(1e-3) / 1.5..tmax * 1.5).log_scale(),
-                    (emin.max(1e-6) / 1.5..emax * 1.5).log_scale(),
-                )
-                .map_err(plot_err)?;
-            chart
-                .configure_mesh()
-                .x_desc("ms / frame")
-                .y_desc("rel. RMSE")
-                .x_labels(6)
-                .y_labels(6)
-                .x_label_formatter(&|v| short(*v))
-                .y_label_formatter(&|v| short(*v))
-                .light_line_style(WHITE)
-                .label_style(("sans-serif", 11))
-                .draw()
-                .map_err(plot_err)?;
+            let mut chart = speed_error_chart(panel, case, 17, &pts)?;
             for (label, colour) in [("bilinear", MAGENTA), ("ewa", BLUE)] {
                 let suffix = format!("sub-frames, {label}");
                 let line: Vec<(f64, f64)> = pts

@@ -126,23 +126,24 @@ fn constant_world_stays_constant_under_any_motion() {
     }
 }
 
+/// A vertical stripe of radiance 1, `width` radians wide, centred on -Z; 0 elsewhere.
+fn stripe_world(width: f64) -> impl Fn(DVec3) -> Vec3 + Copy + Send + Sync + 'static {
+    move |d: DVec3| {
+        Vec3::splat(if d.x.atan2(-d.z).abs() < width / 2.0 {
+            1.0
+        } else {
+            0.0
+        })
+    }
+}
+
 /// A camera yawing at a constant rate over a vertical stripe: the stripe's profile across the
 /// frame is the stripe convolved with a box as long as the motion during the shutter. Its
 /// area (energy) is the stripe's width, and its edges ramp over about the motion's length.
 #[test]
 fn uniform_pan_blurs_a_stripe_by_the_motion() {
     let stripe = 4.0f64.to_radians(); // full width
-    let s = cube_sampler(
-        move |d: DVec3| {
-            Vec3::splat(if d.x.atan2(-d.z).abs() < stripe / 2.0 {
-                1.0
-            } else {
-                0.0
-            })
-        },
-        1024,
-        Filter::Ewa,
-    );
+    let s = cube_sampler(stripe_world(stripe), 1024, Filter::Ewa);
     let (w, h) = (240, 8);
     let fov = 24.0f64;
     let px_per_rad = (w as f64 / 2.0) / (fov.to_radians() / 2.0).tan();
@@ -181,13 +182,7 @@ fn uniform_pan_blurs_a_stripe_by_the_motion() {
         h,
         256,
         4,
-        &|d: DVec3| {
-            Some(Vec3::splat(if d.x.atan2(-d.z).abs() < stripe / 2.0 {
-                1.0
-            } else {
-                0.0
-            }))
-        },
+        &|d: DVec3| Some(stripe_world(stripe)(d)),
     )
     .unwrap();
     let trow: Vec<f64> = (0..w).map(|x| truth.get(x, h / 2).x as f64).collect();
@@ -401,13 +396,7 @@ fn odd_motion_options_terminate() {
 #[test]
 fn trilinear_and_bilinear_are_blurred_by_sub_frames() {
     let stripe = 4.0f64.to_radians();
-    let f = move |d: DVec3| {
-        Vec3::splat(if d.x.atan2(-d.z).abs() < stripe / 2.0 {
-            1.0
-        } else {
-            0.0
-        })
-    };
+    let f = stripe_world(stripe);
     let (w, h) = (240, 4);
     let fov = 24.0f64;
     let px_per_rad = (w as f64 / 2.0) / (fov.to_radians() / 2.0).tan();
