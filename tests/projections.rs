@@ -268,8 +268,10 @@ fn check_dir_round_trip(name: &str, flat: &Flat, d: DVec3, what: &str) -> Result
     let straight_back = is_full_circle(flat) && angle(d, lens_axis_of(flat)) > PI - 1e-6;
     let skip = is_ambiguous(flat, uv) || straight_back;
     if !skip {
+        // Relative beyond 1: directions near 90 degrees off a perspective axis land
+        // thousands of frames out, where f64 keeps about 12 digits of the point.
         let e = expected_uv(flat, d);
-        if (e - uv).length() > 1e-9 {
+        if (e - uv).length() > 1e-9 * e.length().max(1.0) {
             return Err(format!(
                 "{name}: {what} {d:?} -> {uv:?}, formula says {e:?}"
             ));
