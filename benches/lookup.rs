@@ -3,7 +3,9 @@
 //! `cargo bench --bench lookup`. The figures are throughputs of single-threaded kernels
 //! (lookups per second) and of the parallel conversion loop.
 
-use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
+use std::hint::black_box;
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use glam::{DMat3, DVec3, Vec3};
 use worldproj::convert::{render_cube, render_flat};
 use worldproj::cubemap::{BelowHorizon, CubeMap};

@@ -324,8 +324,8 @@ impl Shot {
             .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
         let raw: raw::Shot = opts.from_str(text).map_err(|e| Error::Shot {
             path: path.to_path_buf(),
-            line: e.position.line,
-            col: e.position.col,
+            line: e.span.start.line,
+            col: e.span.start.col,
             msg: e.code.to_string(),
         })?;
         let err = |field: &str, needle: &str, msg: String| {
