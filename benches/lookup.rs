@@ -7,12 +7,13 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use glam::{DMat3, DVec3, Vec3};
-use worldproj::convert::{render_cube, render_flat};
-use worldproj::cubemap::{BelowHorizon, CubeMap};
-use worldproj::image::Image;
+use worldproj::filter::Filter;
+use worldproj::filter::{render_cube, render_flat};
+use worldproj::math::Rng;
 use worldproj::projection::{cube::face_uv_from_dir, Flat, View};
-use worldproj::reference::Rng;
-use worldproj::world::{Filter, World};
+use worldproj::world::cubemap::{BelowHorizon, CubeMap};
+use worldproj::world::image::Image;
+use worldproj::world::{Interp, World};
 
 /// A uniformly random unit direction from the seeded generator, so runs are comparable.
 fn random_dir(rng: &mut Rng) -> DVec3 {
@@ -60,11 +61,11 @@ fn kernels(c: &mut Criterion) {
         })
     });
     for (name, world) in [("cube509", &cube_world), ("equirect1919x959", &eq_world)] {
-        for filter in [Filter::Nearest, Filter::Bilinear] {
-            g.bench_function(format!("{name}/{filter:?}"), |b| {
+        for interp in [Interp::Nearest, Interp::Bilinear] {
+            g.bench_function(format!("{name}/{interp:?}"), |b| {
                 b.iter(|| {
                     for d in &dirs {
-                        black_box(world.sample(*d, filter));
+                        black_box(world.sample(*d, interp));
                     }
                 })
             });

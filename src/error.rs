@@ -19,6 +19,9 @@ pub enum Error {
     /// A file was read but its content is not a valid image, shot or model.
     #[error("{}: {msg}", path.display())]
     Decode { path: PathBuf, msg: String },
+    /// An output could not be encoded and written in its format.
+    #[error("{}: {msg}", path.display())]
+    Encode { path: PathBuf, msg: String },
     /// A shot file did not parse or did not validate; `line:col` point at the place.
     #[error("{}:{line}:{col}: {msg}", path.display())]
     Shot {
@@ -52,6 +55,13 @@ impl Error {
 
     pub fn decode(path: impl Into<PathBuf>, msg: impl Into<String>) -> Self {
         Error::Decode {
+            path: path.into(),
+            msg: msg.into(),
+        }
+    }
+
+    pub fn encode(path: impl Into<PathBuf>, msg: impl Into<String>) -> Self {
+        Error::Encode {
             path: path.into(),
             msg: msg.into(),
         }

@@ -1,4 +1,4 @@
-//! The `worldproj` command: `convert`, `info` and `render`.
+//! The `worldproj` command: `convert`, `info`, `compare`, `render`, `prepare` and `report`.
 
 mod cli;
 

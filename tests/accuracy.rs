@@ -9,13 +9,14 @@ use std::f64::consts::PI;
 
 use common::*;
 use glam::{DVec2, DVec3, Vec3};
-use worldproj::convert::{render_cube, render_flat};
-use worldproj::cubemap::BelowHorizon;
-use worldproj::geom::CubeFace;
-use worldproj::image::Image;
-use worldproj::imageio::read_image;
+use worldproj::filter::Filter;
+use worldproj::filter::{render_cube, render_flat};
+use worldproj::io::image_file::read_image;
+use worldproj::math::geom::CubeFace;
 use worldproj::projection::{Flat, Lens, LensModel, Mercator, OmnimaxParams, View};
-use worldproj::world::{Filter, World};
+use worldproj::world::cubemap::BelowHorizon;
+use worldproj::world::image::Image;
+use worldproj::world::World;
 
 /// A smooth world with detail at several scales and an HDR range (0.05 .. ~4).
 fn analytic(d: DVec3) -> Vec3 {

@@ -9,8 +9,8 @@ use std::process::Output;
 
 use common::*;
 use glam::Vec3;
-use worldproj::image::Image;
-use worldproj::imageio::{read_image, write_image, Display};
+use worldproj::io::image_file::{read_image, write_image, Display};
+use worldproj::world::image::Image;
 
 fn s(p: &Path) -> &str {
     p.to_str().expect("temporary paths are UTF-8")

@@ -9,61 +9,19 @@ use common::fill_cube;
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use glam::{DMat3, DVec2, DVec3, Vec3};
-use worldproj::convert::{render_cube_with, render_flat_with};
-use worldproj::cubemap::{BelowHorizon, CubeMap};
+use worldproj::filter::{render_cube_with, render_flat_with};
 use worldproj::filter::{Filter, FilterOptions, Footprint, Sampler};
-use worldproj::geom::{CubeFace, FaceUv};
-use worldproj::mip::plane_solid_angle;
+use worldproj::math::geom::{CubeFace, FaceUv};
+use worldproj::math::Rng;
 use worldproj::projection::cube::{dir_from_face_uv, dir_jacobian};
 use worldproj::projection::{Flat, Lens, View};
+use worldproj::world::cubemap::{BelowHorizon, CubeMap};
+use worldproj::world::mip::plane_solid_angle;
 use worldproj::world::World;
 
 // ---------------------------------------------------------------------------------------------
 // Helpers
 // ---------------------------------------------------------------------------------------------
-
-/// SplitMix64: a small deterministic generator, so every run sees the same cases.
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1).
-    fn f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.f64()
-    }
-
-    /// Log-uniform in [lo, hi].
-    fn log_range(&mut self, lo: f64, hi: f64) -> f64 {
-        (lo.ln() + (hi.ln() - lo.ln()) * self.f64()).exp()
-    }
-
-    fn normal(&mut self) -> f64 {
-        let u1 = self.f64().max(1e-300);
-        let u2 = self.f64();
-        (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos()
-    }
-
-    /// Uniform on the unit sphere.
-    fn unit(&mut self) -> DVec3 {
-        loop {
-            let v = DVec3::new(self.normal(), self.normal(), self.normal());
-            if v.length() > 1e-6 {
-                return v.normalize();
-            }
-        }
-    }
-}
 
 /// An orthonormal basis of the tangent plane at unit `d`, built here (not glam's).
 fn tangent_pair(d: DVec3) -> (DVec3, DVec3) {
@@ -311,7 +269,7 @@ const TOL_CONSTANT: f64 = 1e-6;
 fn check_constant(name: &str, s: &Sampler, rng: &mut Rng) -> f64 {
     let mut dirs = hard_dirs();
     for _ in 0..150 {
-        dirs.push(rng.unit());
+        dirs.push(rng.unit_dir());
     }
     let mut worst = 0.0f64;
     let mut fails = vec![];
@@ -354,9 +312,11 @@ fn constant_world_reads_the_constant_for_every_footprint() {
     }
 }
 
-/// A NaN direction has no meaning; the lookup must still return (not panic).
+/// A NaN or infinite direction has no meaning: every filter reads black there (as outside a
+/// lens's image), never NaN; a finite direction with NaN, zero or huge derivatives still
+/// reads the world (a constant world's constant).
 #[test]
-fn nan_direction_does_not_panic() {
+fn non_finite_direction_reads_black_and_bad_derivatives_read_the_world() {
     for filter in [
         Filter::Ewa,
         Filter::Trilinear,
@@ -364,15 +324,28 @@ fn nan_direction_does_not_panic() {
         Filter::Nearest,
     ] {
         let s = sampler(fill_cube(16, false, |_| C), BelowHorizon::Error, filter);
-        for dir in [
+        let derivatives = [
+            DVec3::ZERO,
+            DVec3::X * 1e-3,
+            DVec3::X * 1e6,
             DVec3::splat(f64::NAN),
-            DVec3::new(f64::NAN, 0.0, 1.0),
             DVec3::new(0.0, f64::INFINITY, 0.0),
-        ] {
-            for dx in [DVec3::ZERO, DVec3::X * 1e-3, DVec3::X * 1e6] {
+        ];
+        for dx in derivatives {
+            for dir in [
+                DVec3::splat(f64::NAN),
+                DVec3::new(f64::NAN, 0.0, 1.0),
+                DVec3::new(0.0, f64::INFINITY, 0.0),
+                DVec3::ZERO,
+            ] {
                 let v = s.sample(&Footprint { dir, dx, dy: dx });
-                eprintln!("{filter:?} dir {dir:?} dx {dx:?}: {v:?}");
+                assert_eq!(v, Some(Vec3::ZERO), "{filter:?} dir {dir:?} dx {dx:?}");
             }
+            let dir = DVec3::new(0.3, -0.2, 0.9).normalize();
+            let v = s
+                .sample(&Footprint { dir, dx, dy: dx })
+                .expect("a full cube");
+            assert!(maxabs(v, dv(C)) < 1e-5, "{filter:?} dx {dx:?}: {v:?}");
         }
     }
 }
@@ -510,7 +483,7 @@ fn whole_world_footprint_reads_the_solid_angle_mean() {
         let s = sampler(cube, BelowHorizon::Error, Filter::Ewa);
         let mut dirs = hard_dirs();
         for _ in 0..20 {
-            dirs.push(rng.unit());
+            dirs.push(rng.unit_dir());
         }
         let mut worst = 0.0f64;
         for &d in &dirs {
@@ -621,7 +594,7 @@ fn smooth_setup() -> Smooth {
     let mut rng = Rng(4);
     let mut dirs = hard_dirs();
     for _ in 0..3000 {
-        dirs.push(rng.unit());
+        dirs.push(rng.unit_dir());
     }
     let phis = dirs.iter().map(|_| rng.range(0.0, PI)).collect();
     Smooth {
@@ -882,7 +855,7 @@ fn growing_footprints_converge_to_the_sphere_mean() {
     let mut cube = CubeMap::new(n, false);
     for f in CubeFace::ALL {
         for p in &mut cube.faces[f.index()].pixels {
-            *p = Vec3::splat(rng.f64() as f32);
+            *p = Vec3::splat(rng.next_f64() as f32);
         }
     }
     let sigma = (1.0f64 / 12.0).sqrt(); // of uniform [0, 1)
@@ -902,7 +875,7 @@ fn growing_footprints_converge_to_the_sphere_mean() {
     let s = sampler(cube, BelowHorizon::Error, Filter::Ewa);
     let mut centres: Vec<DVec3> = CubeFace::ALL.iter().map(|f| f.normal()).collect();
     for _ in 0..10 {
-        centres.push(rng.unit());
+        centres.push(rng.unit_dir());
     }
     let texel = FRAC_PI_2 / n as f64;
     let radii = [
@@ -1111,14 +1084,14 @@ fn footprint_sign_and_swap_do_not_matter() {
     let mut cube = CubeMap::new(n, false);
     for f in CubeFace::ALL {
         for p in &mut cube.faces[f.index()].pixels {
-            *p = Vec3::new(rng.f64() as f32, rng.f64() as f32 * 5.0, 1.0);
+            *p = Vec3::new(rng.next_f64() as f32, rng.next_f64() as f32 * 5.0, 1.0);
         }
     }
     for filter in [Filter::Ewa, Filter::Trilinear] {
         let s = sampler(cube.clone(), BelowHorizon::Error, filter);
         let mut dirs = hard_dirs();
         for _ in 0..300 {
-            dirs.push(rng.unit());
+            dirs.push(rng.unit_dir());
         }
         let mut worst = 0.0f64;
         let mut count = 0;

@@ -8,8 +8,8 @@
 mod common;
 
 use common::*;
-use worldproj::imageio::{read_image, write_image, Display};
-use worldproj::layout::{pack, unpack, CubeLayout, FaceConvention};
+use worldproj::io::image_file::{read_image, write_image, Display};
+use worldproj::io::layout::{pack, unpack, CubeLayout, FaceConvention};
 
 fn prepared_equirect(dir: &std::path::Path) -> std::path::PathBuf {
     let img = to_unit_range(&read_image(&courtyard()).unwrap());

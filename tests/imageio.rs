@@ -7,8 +7,8 @@ mod common;
 use common::*;
 use exr::prelude::*;
 use glam::Vec3;
-use worldproj::image::Image;
-use worldproj::imageio::{read_image, write_image, Display, Tonemap};
+use worldproj::io::image_file::{read_image, write_image, Display, Tonemap};
+use worldproj::world::image::Image;
 
 fn test_image() -> Image {
     Image::from_fn(67, 33, |x, y| {

@@ -5,12 +5,12 @@
 mod common;
 
 use glam::{DVec3, Vec3};
-use worldproj::cubemap::CubeMap;
-use worldproj::geom::CubeFace;
-use worldproj::image::Image;
-use worldproj::layout::{
+use worldproj::io::layout::{
     detect, pack, read_six, unpack, write_six, CubeLayout, FaceConvention, Shape,
 };
+use worldproj::math::geom::CubeFace;
+use worldproj::world::cubemap::CubeMap;
+use worldproj::world::image::Image;
 
 const FULL_LAYOUTS: [CubeLayout; 5] = [
     CubeLayout::Hcross,
@@ -84,14 +84,14 @@ fn pack_unpack_round_trips() {
 
 #[test]
 fn six_files_round_trip() {
-    use worldproj::imageio::{read_image, write_image, Display};
+    use worldproj::io::image_file::{encode_image, read_image, Display, Format};
     for half in [false, true] {
         for conv in [FaceConvention::Natural, FaceConvention::Gl] {
             let cube = direction_cube(8, half);
             let dir = tempfile::tempdir().unwrap();
             let base = dir.path().join("sky.exr");
-            let written = write_six(&cube, &base, conv, |p, img| {
-                write_image(p, img, &Display::default())
+            let written = write_six(&cube, &base, conv, |to, dest, img| {
+                encode_image(to, dest, Format::Exr, img, &Display::default())
             })
             .unwrap();
             let names: Vec<String> = written
@@ -141,19 +141,19 @@ fn six_files_round_trip() {
 #[test]
 fn six_files_are_written_all_or_nothing() {
     use std::cell::Cell;
-    use worldproj::imageio::{write_image, Display};
+    use worldproj::io::image_file::{encode_image, Display, Format};
     let dir = tempfile::tempdir().unwrap();
     let count = Cell::new(0);
     let res = write_six(
         &direction_cube(8, false),
         &dir.path().join("sky.exr"),
         FaceConvention::Natural,
-        |p, img| {
+        |to, dest, img| {
             count.set(count.get() + 1);
             if count.get() == 4 {
                 return Err(worldproj::error::Error::invalid("disk full (simulated)"));
             }
-            write_image(p, img, &Display::default())
+            encode_image(to, dest, Format::Exr, img, &Display::default())
         },
     );
     assert!(res.is_err());

@@ -10,13 +10,15 @@ use std::f64::consts::PI;
 use std::sync::Arc;
 
 use glam::{DMat3, DVec2, DVec3, Vec3};
-use worldproj::convert::render_flat_with;
-use worldproj::cubemap::BelowHorizon;
-use worldproj::filter::{bake, Filter, FilterOptions, Sampler};
-use worldproj::geom::{mat, world_from_camera_ypr};
-use worldproj::image::Image;
-use worldproj::motion::{render_motion, MotionOptions, Shutter, ShutterCurve};
+use worldproj::filter::render_flat_with;
+use worldproj::filter::{Filter, FilterOptions, Sampler};
+use worldproj::math::geom::FaceSet;
+use worldproj::math::geom::{mat, world_from_camera_ypr};
+use worldproj::pipeline::motion::{render_motion, MotionOptions, Shutter, ShutterCurve};
 use worldproj::projection::{Flat, Lens, View};
+use worldproj::world::bake::bake;
+use worldproj::world::cubemap::BelowHorizon;
+use worldproj::world::image::Image;
 use worldproj::world::World;
 
 /// A camera rotation as a function of frame time.
@@ -27,7 +29,7 @@ fn cube_sampler(
     n: usize,
     filter: Filter,
 ) -> Sampler {
-    let cube = bake(&World::Function(Arc::new(f)), n, [true; 6]).unwrap();
+    let cube = bake(&World::Function(Arc::new(f)), n, FaceSet::ALL);
     Sampler::new(
         World::Cube {
             cube,
@@ -174,7 +176,7 @@ fn uniform_pan_blurs_a_stripe_by_the_motion() {
     // The whole profile: the stripe convolved with the box of the motion and the pixel
     // filter, integrated by brute force (256 shutter times x 4x4 samples of the exact pixel
     // filter per pixel, on the analytic stripe).
-    let truth = worldproj::reference::render_motion_reference(
+    let truth = worldproj::validation::reference::render_motion_reference(
         &view_at,
         -0.5,
         0.5,
@@ -251,9 +253,7 @@ fn energy_matches_temporal_supersampling() {
 fn hard_motions_stay_finite() {
     let s = cube_sampler(busy, 64, Filter::Ewa);
     let half = {
-        let h = bake(&World::Function(Arc::new(busy)), 64, [true; 6])
-            .unwrap()
-            .upper_half();
+        let h = bake(&World::Function(Arc::new(busy)), 64, FaceSet::ALL).upper_half();
         Sampler::new(
             World::Cube {
                 cube: h,

@@ -6,12 +6,13 @@ mod common;
 use std::f64::consts::PI;
 
 use glam::{DMat3, DVec2, DVec3, Vec3};
-use worldproj::convert::render_flat_with;
-use worldproj::cubemap::BelowHorizon;
-use worldproj::filter::{bake, Filter, FilterOptions, Sampler};
-use worldproj::geom::{mat, world_from_camera_ypr};
-use worldproj::plan::faces_read;
+use worldproj::filter::render_flat_with;
+use worldproj::filter::{BuildOptions, Filter, FilterOptions, Sampler};
+use worldproj::math::geom::{mat, world_from_camera_ypr, FaceSet};
+use worldproj::pipeline::plan::faces_read;
 use worldproj::projection::{Flat, Lens, LensModel, OmnimaxParams, View};
+use worldproj::world::bake::bake;
+use worldproj::world::cubemap::BelowHorizon;
 use worldproj::world::World;
 
 fn busy(d: DVec3) -> Vec3 {
@@ -74,7 +75,7 @@ fn planned_faces_render_the_same_frames() {
             ),
         ),
     ];
-    let full_cube = bake(&world, n, [true; 6]).unwrap();
+    let full_cube = bake(&world, n, FaceSet::ALL);
     let full = World::Cube {
         cube: full_cube,
         below: BelowHorizon::Error,
@@ -83,7 +84,7 @@ fn planned_faces_render_the_same_frames() {
         let (w, h) = (48, 32);
         let faces = faces_read(&[view], w, h);
         let planned = World::Cube {
-            cube: bake(&world, n, faces).unwrap(),
+            cube: bake(&world, n, faces),
             below: BelowHorizon::Error,
         };
         for filter in [Filter::Bilinear, Filter::Trilinear, Filter::Ewa] {
@@ -94,12 +95,13 @@ fn planned_faces_render_the_same_frames() {
                 h,
             )
             .unwrap();
-            let o = FilterOptions {
+            let build = BuildOptions {
                 faces,
-                ..FilterOptions::default()
+                ..BuildOptions::default()
             };
             let b = render_flat_with(
-                &Sampler::new(planned.clone(), filter, o).unwrap(),
+                &Sampler::with_build(planned.clone(), filter, FilterOptions::default(), &build)
+                    .unwrap(),
                 &view,
                 w,
                 h,
@@ -110,7 +112,7 @@ fn planned_faces_render_the_same_frames() {
         eprintln!("{name}: faces {faces:?}");
         if name == "forward" {
             // The test has teeth: a forward view really leaves faces out.
-            assert!(faces.iter().filter(|&&f| f).count() < 6, "{faces:?}");
+            assert!(faces.len() < 6, "{faces:?}");
         }
     }
     let _ = DMat3::IDENTITY;
@@ -142,13 +144,33 @@ fn planned_equals_unplanned(keys: &str, shutter: &str) {
     let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
     let a = dir.path().join("a");
     let b = dir.path().join("b");
-    common::worldproj_ok(&["render", &s(&shot), "--out", &s(&a)]);
-    common::worldproj_ok(&["render", &s(&shot), "--out", &s(&b), "--no-plan"]);
+    let planned = common::worldproj_ok(&["render", &s(&shot), "--out", &s(&a)]);
+    let unplanned = common::worldproj_ok(&["render", &s(&shot), "--out", &s(&b), "--no-plan"]);
     for f in 1..=3 {
-        let x = worldproj::imageio::read_image(&a.join(format!("{f}.exr"))).unwrap();
-        let y = worldproj::imageio::read_image(&b.join(format!("{f}.exr"))).unwrap();
+        let x = worldproj::io::image_file::read_image(&a.join(format!("{f}.exr"))).unwrap();
+        let y = worldproj::io::image_file::read_image(&b.join(format!("{f}.exr"))).unwrap();
         assert_eq!(x, y, "frame {f}");
     }
+    // The test has teeth: planning really left faces out (the summary's world memory is
+    // that of the faces built), so a planner that kept all six would fail here.
+    let mib = |o: &std::process::Output| -> f64 {
+        let err = String::from_utf8_lossy(&o.stderr);
+        let at = err
+            .find("world ")
+            .expect("summary names the world's memory")
+            + 6;
+        err[at..]
+            .split_whitespace()
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    let (p, u) = (mib(&planned), mib(&unplanned));
+    assert!(
+        p < u * 5.0 / 6.0 + 1e-9,
+        "planned {p} MiB, unplanned {u} MiB"
+    );
 }
 
 #[test]
@@ -184,10 +206,10 @@ fn strided_planning_is_a_superset_of_exact_planning() {
             ypr(yaw, pitch),
         );
         let exact = faces_read(&[view], 160, 90);
-        let strided = worldproj::plan::faces_read_strided(&[view], 160, 90, 8);
-        for k in 0..6 {
+        let strided = worldproj::pipeline::plan::faces_read_strided(&[view], 160, 90, 8);
+        for face in exact.iter() {
             assert!(
-                !exact[k] || strided[k],
+                strided.contains(face),
                 "yaw {yaw} pitch {pitch}: {exact:?} vs {strided:?}"
             );
         }

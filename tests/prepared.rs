@@ -5,10 +5,10 @@ mod common;
 
 use common::*;
 use glam::{DVec3, Vec3};
-use worldproj::geom::CubeFace;
-use worldproj::imageio::read_image;
-use worldproj::mip::MipCube;
-use worldproj::prepared::{read_prepared, write_prepared};
+use worldproj::io::image_file::read_image;
+use worldproj::io::prepared::{read_prepared, write_prepared};
+use worldproj::math::geom::{CubeFace, FaceSet};
+use worldproj::world::mip::MipCube;
 
 fn world(d: DVec3) -> Vec3 {
     Vec3::new(
@@ -18,11 +18,11 @@ fn world(d: DVec3) -> Vec3 {
     )
 }
 
-fn stats_all(base: &std::path::Path) -> worldproj::prepared::ReadStats {
-    read_prepared(base, [true; 6], 0).unwrap().1
+fn stats_all(base: &std::path::Path) -> worldproj::io::prepared::ReadStats {
+    read_prepared(base, FaceSet::ALL, 0).unwrap().1
 }
 
-fn all_chunks(s: &worldproj::prepared::ReadStats) -> usize {
+fn all_chunks(s: &worldproj::io::prepared::ReadStats) -> usize {
     s.chunks_read + s.chunks_skipped
 }
 
@@ -35,7 +35,7 @@ fn prepared_files_hold_the_pyramid_and_read_back_in_part() {
         let written = write_prepared(&mip, &base).unwrap();
         assert_eq!(written.len(), if half { 5 } else { 6 });
         // Everything: bit for bit the pyramid.
-        let (all, stats) = read_prepared(&base, [true; 6], 0).unwrap();
+        let (all, stats) = read_prepared(&base, FaceSet::ALL, 0).unwrap();
         assert_eq!(stats.chunks_skipped, 0);
         assert_eq!(all.levels.len(), mip.levels.len());
         for (a, b) in all.levels.iter().zip(&mip.levels) {
@@ -43,9 +43,7 @@ fn prepared_files_hold_the_pyramid_and_read_back_in_part() {
         }
         // Two faces from level 2 down: those levels, those faces, the rest black, and fewer
         // chunks decompressed.
-        let mut faces = [false; 6];
-        faces[CubeFace::NegZ.index()] = true;
-        faces[CubeFace::PosX.index()] = true;
+        let faces: FaceSet = [CubeFace::NegZ, CubeFace::PosX].into_iter().collect();
         let (part, stats) = read_prepared(&base, faces, 2).unwrap();
         let (_, two_faces_all_levels) = read_prepared(&base, faces, 0).unwrap();
         assert_eq!(part.levels.len(), mip.levels.len() - 2);
@@ -62,7 +60,7 @@ fn prepared_files_hold_the_pyramid_and_read_back_in_part() {
             for f in CubeFace::ALL {
                 let got = level.face(f);
                 let want = mip.levels[k + 2].face(f);
-                if faces[f.index()] {
+                if faces.contains(f) {
                     assert_eq!(got, want, "level {} {f:?}", k + 2);
                 } else {
                     assert!(
@@ -72,7 +70,7 @@ fn prepared_files_hold_the_pyramid_and_read_back_in_part() {
                 }
             }
         }
-        for (_, p) in worldproj::layout::six_paths(&base) {
+        for (_, p) in worldproj::io::layout::six_paths(&base) {
             let _ = std::fs::remove_file(p);
         }
     }

@@ -10,7 +10,7 @@ use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
 use glam::{DMat3, DQuat, DVec2, DVec3};
 use proptest::prelude::*;
-use worldproj::geom::{CubeFace, FaceUv};
+use worldproj::math::geom::{CubeFace, FaceUv};
 use worldproj::projection::cube::{
     dir_from_face_uv, dir_jacobian, face_uv_from_dir, uv_gradient_on,
 };

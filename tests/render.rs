@@ -7,7 +7,7 @@ mod common;
 use std::path::Path;
 
 use common::*;
-use worldproj::imageio::read_image;
+use worldproj::io::image_file::read_image;
 
 fn write_shot(dir: &Path, body: &str) -> std::path::PathBuf {
     let p = dir.join("shot.ron");

@@ -10,12 +10,12 @@ use common::fill_cube;
 use std::f64::consts::{PI, TAU};
 
 use glam::{DMat3, DVec2, DVec3, Vec3};
-use worldproj::cubemap::{BelowHorizon, CubeMap};
-use worldproj::geom::{CubeFace, FaceUv};
-use worldproj::image::Image;
+use worldproj::math::geom::{CubeFace, FaceUv};
 use worldproj::projection::cube::{dir_from_face_uv, face_uv_from_dir};
 use worldproj::projection::{Flat, Mercator, View};
-use worldproj::world::{flat_lookup, Filter, World};
+use worldproj::world::cubemap::{BelowHorizon, CubeMap};
+use worldproj::world::image::Image;
+use worldproj::world::{flat_lookup, Interp, World};
 
 /// A smooth test function of direction, different in each channel.
 fn f64s(d: DVec3) -> [f64; 3] {
@@ -383,8 +383,8 @@ fn equirect_wrap_seam_and_poles_are_seamless() {
     };
     let look = |d: DVec3| {
         let uv = Flat::Equirect.uv_from_dir(d).unwrap();
-        let a = flat_lookup(&img, &Flat::Equirect, uv, Filter::Bilinear);
-        let b = world.sample(d, Filter::Bilinear).unwrap();
+        let a = flat_lookup(&img, &Flat::Equirect, uv, Interp::Bilinear);
+        let b = world.sample(d, Interp::Bilinear).unwrap();
         assert_eq!(a, b, "World::sample and flat_lookup disagree at {d:?}");
         a
     };
@@ -479,7 +479,7 @@ fn equirect_wrap_seam_and_poles_are_seamless() {
             &broken,
             &Flat::Equirect,
             Flat::Equirect.uv_from_dir(d).unwrap(),
-            Filter::Bilinear,
+            Interp::Bilinear,
         )
     };
     let excess = maxdiff(get(d1), get(d2)) - maxdiff(f(d1), f(d2));
@@ -534,8 +534,8 @@ fn mercator_wrap_seam_is_seamless() {
         let lat = (-80.0 + 160.0 * k as f64 / 40.0).to_radians();
         let (d1, d2) = (lat_lon(lat, PI - dlon), lat_lon(lat, -PI + dlon));
         let (l1, l2) = (
-            world.sample(d1, Filter::Bilinear).unwrap(),
-            world.sample(d2, Filter::Bilinear).unwrap(),
+            world.sample(d1, Interp::Bilinear).unwrap(),
+            world.sample(d2, Interp::Bilinear).unwrap(),
         );
         let excess = maxdiff(l1, l2) - maxdiff(f(d1), f(d2));
         assert!(
@@ -640,7 +640,7 @@ fn below_horizon_policies() {
         for elev in [-89.0f64, -45.0, -10.0, -0.5, -1e-9] {
             let el = elev.to_radians();
             let d = DVec3::new(el.cos() * az.sin(), el.sin(), -el.cos() * az.cos()) * 3.0;
-            for filter in [Filter::Bilinear, Filter::Nearest] {
+            for filter in [Interp::Bilinear, Interp::Nearest] {
                 assert_eq!(err_world.sample(d, filter), None, "{d:?}");
                 assert_eq!(const_world.sample(d, filter), Some(c), "{d:?}");
                 let h = DVec3::new(d.x, 0.0, d.z).normalize();
@@ -649,7 +649,7 @@ fn below_horizon_policies() {
                     maxdiff(e, ext_world.sample(h, filter).unwrap()) < 1e-6,
                     "{d:?}"
                 );
-                if filter == Filter::Bilinear {
+                if filter == Interp::Bilinear {
                     assert!(
                         maxdiff(e, f(h)) <= horizon_bound,
                         "{d:?}: {e:?} vs {:?}",
@@ -664,15 +664,15 @@ fn below_horizon_policies() {
             let d = DVec3::new(el.cos() * az.sin(), el.sin(), -el.cos() * az.cos());
             let want = look(&half, d);
             for w in [&err_world, &const_world, &ext_world] {
-                assert_eq!(w.sample(d, Filter::Bilinear), Some(want), "{d:?}");
+                assert_eq!(w.sample(d, Interp::Bilinear), Some(want), "{d:?}");
             }
         }
     }
     // -0.0 is on the horizon, not below it.
     let d = DVec3::new(1.0, -0.0, 0.2);
-    assert!(err_world.sample(d, Filter::Bilinear).is_some());
+    assert!(err_world.sample(d, Interp::Bilinear).is_some());
     // Straight down has no azimuth; extending still gives a horizon value.
-    let e = ext_world.sample(DVec3::NEG_Y, Filter::Bilinear).unwrap();
+    let e = ext_world.sample(DVec3::NEG_Y, Interp::Bilinear).unwrap();
     assert!(e.is_finite());
     // A full cube ignores the policy.
     let full = World::Cube {
@@ -680,7 +680,7 @@ fn below_horizon_policies() {
         below: BelowHorizon::Error,
     };
     let d = DVec3::new(0.2, -0.9, 0.1);
-    assert!(maxdiff(full.sample(d, Filter::Bilinear).unwrap(), f(d)) <= bilinear_bound(N));
+    assert!(maxdiff(full.sample(d, Interp::Bilinear).unwrap(), f(d)) <= bilinear_bound(N));
 }
 
 /// Nearest lookups return the texel whose square contains the direction.
@@ -714,7 +714,7 @@ fn nearest_reads_the_containing_texel() {
         let centre = DVec2::new((i as f64 + 0.5) / N as f64, (j as f64 + 0.5) / N as f64);
         let want = f((n + rt * (2.0 * centre.x - 1.0) + dn * (2.0 * centre.y - 1.0)).normalize());
         assert_eq!(
-            world.sample(d, Filter::Nearest),
+            world.sample(d, Interp::Nearest),
             Some(want),
             "{d:?} on {face:?}"
         );

@@ -4,8 +4,8 @@
 use glam::{DVec2, DVec3};
 
 use super::{dir_jacobian_of, DirJacobian, UvGradient};
-use crate::dual::{Dual3, Real, V3};
-use crate::geom::{CubeFace, FaceUv};
+use crate::math::dual::{Dual3, Real, V3};
+use crate::math::geom::{CubeFace, FaceUv};
 
 /// The face and face coordinates showing direction `d` (any non-zero length).
 pub fn face_uv_from_dir(d: DVec3) -> FaceUv {
@@ -51,19 +51,4 @@ pub fn uv_gradient_on(face: CubeFace, d: DVec3) -> Option<UvGradient> {
         grad_u: DVec3::from_array(u.d),
         grad_v: DVec3::from_array(v.d),
     })
-}
-
-/// The faces a half-cube stores, in canonical order: +X, -X, +Y, +Z, -Z. Of the side faces
-/// only the upper half (v in [0, 0.5]) is stored.
-pub const HALF_FACES: [CubeFace; 5] = [
-    CubeFace::PosX,
-    CubeFace::NegX,
-    CubeFace::PosY,
-    CubeFace::PosZ,
-    CubeFace::NegZ,
-];
-
-/// Whether a direction is in the half-world (on or above the horizon).
-pub fn in_upper_half(d: DVec3) -> bool {
-    d.y >= 0.0
 }

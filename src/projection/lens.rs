@@ -9,12 +9,10 @@ use std::f64::consts::{FRAC_PI_2, PI};
 
 use glam::{DMat3, DVec2};
 
-use crate::dual::{Real, V3};
+use crate::math::dual::{Real, V3};
 
 /// The radial mapping of a lens.
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize, clap::ValueEnum,
-)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum LensModel {
     /// r = tan(theta): a pinhole camera. Field of view below 180 degrees.
@@ -28,6 +26,14 @@ pub enum LensModel {
     /// r = sin(theta): fov up to 180 degrees.
     Orthographic,
 }
+
+crate::named!(LensModel {
+    Rectilinear => "rectilinear": "r = tan(theta): a pinhole camera; fov below 180 degrees",
+    Equidistant => "equidistant": "r = theta: the usual fisheye; fov up to 360 degrees",
+    Equisolid => "equisolid": "r = 2 sin(theta / 2): equal-area; fov up to 360 degrees",
+    Stereographic => "stereographic": "r = 2 tan(theta / 2): conformal; fov below 360 degrees",
+    Orthographic => "orthographic": "r = sin(theta): fov up to 180 degrees",
+});
 
 impl LensModel {
     /// The largest full field of view (radians) the model can show.

@@ -17,7 +17,7 @@ use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI, TAU};
 
 use glam::{DMat3, DVec2, DVec3};
 
-use crate::dual::{Dual3, Real, V3};
+use crate::math::dual::{Dual3, Real, V3};
 
 /// A direction with its derivatives with respect to image u and v.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -25,6 +25,17 @@ pub struct DirJacobian {
     pub dir: DVec3,
     pub d_du: DVec3,
     pub d_dv: DVec3,
+}
+
+impl DirJacobian {
+    /// The same Jacobian seen through the rotation `m` (for example `world_from_view`).
+    pub fn rotated(&self, m: DMat3) -> DirJacobian {
+        DirJacobian {
+            dir: m * self.dir,
+            d_du: m * self.d_du,
+            d_dv: m * self.d_dv,
+        }
+    }
 }
 
 /// Image coordinates with their gradients with respect to the direction. The gradients are
@@ -197,13 +208,7 @@ impl View {
     }
 
     pub fn dir_jacobian(&self, uv: DVec2) -> Option<DirJacobian> {
-        let j = self.flat.dir_jacobian(uv)?;
-        let m = self.world_from_view;
-        Some(DirJacobian {
-            dir: m * j.dir,
-            d_du: m * j.d_du,
-            d_dv: m * j.d_dv,
-        })
+        Some(self.flat.dir_jacobian(uv)?.rotated(self.world_from_view))
     }
 
     pub fn uv_gradient(&self, dir_world: DVec3) -> Option<UvGradient> {

@@ -5,10 +5,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use glam::{DVec2, DVec3, Vec3};
-use worldproj::cubemap::CubeMap;
-use worldproj::geom::{CubeFace, FaceUv};
-use worldproj::image::Image;
+use worldproj::math::geom::{CubeFace, FaceUv};
 use worldproj::projection::cube::dir_from_face_uv;
+use worldproj::world::cubemap::CubeMap;
+use worldproj::world::image::Image;
 
 /// The repository root (tests read only what the repository ships).
 pub fn repo() -> PathBuf {
@@ -39,15 +39,23 @@ pub fn worldproj_ok(args: &[&str]) -> Output {
     out
 }
 
-/// Whether ffmpeg is on PATH; prints why a test is skipped when it is not.
+/// Whether ffmpeg is on PATH; prints why a test is skipped when it is not. Under CI (`CI`
+/// set to anything but `false` or empty, as CI services and `.ci/run` do) a missing ffmpeg
+/// fails the test instead: there the interop tests must run.
 pub fn have_ffmpeg(test: &str) -> bool {
     let ok = Command::new("ffmpeg")
         .arg("-version")
         .output()
         .map(|o| o.status.success())
         .unwrap_or(false);
+    let ci = std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "false");
+    assert!(
+        ok || !ci,
+        "{test}: ffmpeg is not installed, and under CI the interop tests must run \
+         (.ci/run installs it; apt-get install ffmpeg)"
+    );
     if !ok {
-        eprintln!(
+        println!(
             "SKIPPED {test}: ffmpeg is not installed (CI installs it; apt-get install ffmpeg)"
         );
     }

@@ -1,0 +1,269 @@
+//! `worldproj convert`: one world projection into another projection or cube layout.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use glam::DVec2;
+
+use super::{check_output_folder, choice, nan_check, parse_below};
+use worldproj::filter::{
+    render_cube_with, render_flat_with, BuildOptions, Filter, FilterOptions, Sampler,
+};
+use worldproj::io::image_file::{encode_image, write_image, Display, Format, Tonemap};
+use worldproj::io::layout::{self, CubeLayout, FaceConvention};
+use worldproj::io::spec::{
+    flat_projection, load_world, LensOptions, NanPolicy, ProjectionKind, WorldSource,
+};
+use worldproj::math::geom::{mat, world_from_camera_ypr};
+use worldproj::named::Named;
+use worldproj::projection::{LensModel, View};
+use worldproj::world::image::check_size;
+
+#[derive(Args)]
+pub struct ConvertArgs {
+    /// Input image (for six files: any one face, e.g. sky_px.exr, or sky_{face}.exr).
+    input: PathBuf,
+    /// Output image (for --layout six: base name, faces are written as NAME_px.EXT ...).
+    output: PathBuf,
+    /// Output projection.
+    #[arg(long, value_parser = choice::<ProjectionKind>())]
+    to: ProjectionKind,
+    /// Output cube layout [default: c6x1 for cube, half-hcross for half-cube].
+    #[arg(long, value_parser = choice::<CubeLayout>())]
+    layout: Option<CubeLayout>,
+    /// Output cube face convention.
+    #[arg(long, value_parser = choice::<FaceConvention>(), default_value = FaceConvention::Natural.name())]
+    faces: FaceConvention,
+    /// Cube face edge in pixels (cube outputs) [default: matched to the input's resolution].
+    #[arg(long)]
+    size: Option<usize>,
+    /// Output width in pixels (flat outputs).
+    #[arg(long)]
+    width: Option<usize>,
+    /// Output height in pixels (flat outputs).
+    #[arg(long)]
+    height: Option<usize>,
+    #[arg(long, value_parser = choice::<Filter>(), default_value = Filter::default().name())]
+    filter: Filter,
+    /// EWA: largest ratio of the footprint ellipse's axes.
+    #[arg(long, default_value_t = FilterOptions::default().max_anisotropy)]
+    max_anisotropy: f64,
+    /// Trilinear / EWA on a non-cube input: face edge of the cube it is baked into first
+    /// [default: matched to the input].
+    #[arg(long)]
+    bake_size: Option<usize>,
+    /// View yaw in degrees (positive turns left, towards -X).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    yaw: f64,
+    /// View pitch in degrees (positive looks up).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pitch: f64,
+    /// View roll in degrees (positive turns the picture clockwise).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    roll: f64,
+    /// Output field of view in degrees (perspective: horizontal; fisheye: across the circle).
+    #[arg(long)]
+    fov: Option<f64>,
+    /// Output fisheye lens model.
+    #[arg(long, value_parser = choice::<LensModel>(), default_value = LensModel::Equidistant.name())]
+    lens: LensModel,
+    /// Output Mercator cut-off latitude in degrees [default: 85.0511, a square map].
+    #[arg(long)]
+    max_lat: Option<f64>,
+    /// Perspective lens shift, fraction of the frame width (positive moves the frame right).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    shift_x: f64,
+    /// Perspective lens shift, fraction of the frame height (positive moves the frame up).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    shift_y: f64,
+    /// Omnimax dome tilt in degrees.
+    #[arg(long)]
+    tilt: Option<f64>,
+    /// Input projection [default: detected from the image shape].
+    #[arg(long, value_parser = choice::<ProjectionKind>())]
+    from: Option<ProjectionKind>,
+    /// Input cube layout [default: detected].
+    #[arg(long, value_parser = choice::<CubeLayout>())]
+    from_layout: Option<CubeLayout>,
+    /// Input cube face convention.
+    #[arg(long, value_parser = choice::<FaceConvention>(), default_value = FaceConvention::Natural.name())]
+    from_faces: FaceConvention,
+    /// Input field of view in degrees (fisheye / perspective inputs).
+    #[arg(long)]
+    from_fov: Option<f64>,
+    /// Input fisheye lens model.
+    #[arg(long, value_parser = choice::<LensModel>(), default_value = LensModel::Equidistant.name())]
+    from_lens: LensModel,
+    /// Yaw of a flat input's view in the world, degrees (e.g. where a fisheye photo looked).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    from_yaw: f64,
+    /// Pitch of a flat input's view in the world, degrees (90: a fisheye pointed at the zenith).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    from_pitch: f64,
+    /// Roll of a flat input's view in the world, degrees.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    from_roll: f64,
+    /// Below the horizon of a half-cube input: `error`, `extend`, or a linear colour `R,G,B`.
+    #[arg(long, default_value = "error")]
+    below_horizon: String,
+    /// NaN / Inf in the input.
+    #[arg(long, value_parser = choice::<NanPolicy>(), default_value = NanPolicy::Sanitise.name())]
+    nan: NanPolicy,
+    /// Tone curve for PNG / JPEG output.
+    #[arg(long, value_parser = choice::<Tonemap>(), default_value = Tonemap::default().name())]
+    tonemap: Tonemap,
+    /// Exposure in stops for PNG / JPEG output.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    exposure: f32,
+}
+
+pub fn run(a: ConvertArgs) -> Result<()> {
+    let below = parse_below(&a.below_horizon)?;
+    let src = WorldSource {
+        projection: a.from,
+        layout: a.from_layout,
+        faces: a.from_faces,
+        lens: LensOptions {
+            model: a.from_lens,
+            fov: a.from_fov,
+            ..LensOptions::default()
+        },
+        below,
+        world_from_input: mat(world_from_camera_ypr(
+            a.from_yaw.to_radians(),
+            a.from_pitch.to_radians(),
+            a.from_roll.to_radians(),
+        )),
+        ..WorldSource::new(&a.input)
+    };
+    // Validate the output side before reading anything big.
+    Format::of_path(&a.output)?;
+    check_output_folder(&a.output)?;
+    if let Some(n) = a.size {
+        layout::check_face_size(n, a.to == ProjectionKind::HalfCube)
+            .with_context(|| format!("--size {n}"))?;
+    }
+    for (name, v) in [("--width", a.width), ("--height", a.height)] {
+        if v == Some(0) {
+            bail!("{name} 0: the output would have no pixels");
+        }
+    }
+    check_size(
+        "output",
+        a.width.unwrap_or(1) as u64,
+        a.height.unwrap_or(1) as u64,
+    )
+    .context("--width / --height")?;
+    if !(a.max_anisotropy >= 1.0 && a.max_anisotropy.is_finite()) {
+        bail!(
+            "--max-anisotropy {}: expected a finite number of at least 1",
+            a.max_anisotropy
+        );
+    }
+    if let Some(n) = a.bake_size {
+        layout::check_face_size(n, false).with_context(|| format!("--bake-size {n}"))?;
+    }
+    let world = load_world(&src, &nan_check(a.nan))?;
+    let rot = mat(world_from_camera_ypr(
+        a.yaw.to_radians(),
+        a.pitch.to_radians(),
+        a.roll.to_radians(),
+    ));
+    let display = Display {
+        tonemap: a.tonemap,
+        exposure: a.exposure,
+    };
+    // A file's world always has a resolution of its own.
+    let native_width = world.native_equirect_width().unwrap_or(2048);
+    let default_cube = (native_width / 4).max(2) & !1;
+    let sampler = Sampler::with_build(
+        world,
+        a.filter,
+        FilterOptions {
+            max_anisotropy: a.max_anisotropy,
+            ..FilterOptions::default()
+        },
+        &BuildOptions {
+            bake_size: a.bake_size,
+            ..BuildOptions::default()
+        },
+    )?;
+    let opts = LensOptions {
+        model: a.lens,
+        fov: a.fov,
+        max_lat: a.max_lat.unwrap_or(LensOptions::default().max_lat),
+        shift: DVec2::new(a.shift_x, a.shift_y),
+        tilt: a.tilt.unwrap_or(LensOptions::default().tilt),
+    };
+    if a.to.is_cube() {
+        let half = a.to == ProjectionKind::HalfCube;
+        let n = a.size.unwrap_or(default_cube);
+        layout::check_face_size(n, half)?;
+        let out_layout = a.layout.unwrap_or(if half {
+            CubeLayout::HalfHcross
+        } else {
+            CubeLayout::C6x1
+        });
+        if out_layout != CubeLayout::Six && out_layout.is_half() != half {
+            bail!(
+                "--layout {} does not hold a {}",
+                out_layout.name(),
+                a.to.name()
+            );
+        }
+        let cube = render_cube_with(&sampler, n, half, rot)?;
+        if out_layout == CubeLayout::Six {
+            layout::write_six(&cube, &a.output, a.faces, |to, dest, img| {
+                encode_image(to, dest, Format::of_path(dest)?, img, &display)
+            })?;
+        } else {
+            let img = layout::pack(&cube, out_layout, a.faces)?;
+            write_image(&a.output, &img, &display)?;
+        }
+        return Ok(());
+    }
+    if let Some(l) = a.layout {
+        bail!(
+            "--layout {} applies to cube outputs, not {}",
+            l.name(),
+            a.to.name()
+        );
+    }
+    let natural = flat_projection(a.to, &opts, default_aspect(a.to))?.natural_aspect();
+    let (w, h) = match (a.width, a.height) {
+        (Some(w), Some(h)) => (w, h),
+        (Some(w), None) => (w, ((w as f64 / natural).round() as usize).max(1)),
+        (None, Some(h)) => (((h as f64 * natural).round() as usize).max(1), h),
+        (None, None) => {
+            let w = match a.to {
+                ProjectionKind::Equirect | ProjectionKind::Mercator => native_width,
+                _ => 1024,
+            };
+            (w, ((w as f64 / natural).round() as usize).max(1))
+        }
+    };
+    check_size("output", w as u64, h as u64)?;
+    let flat = flat_projection(a.to, &opts, w as f64 / h as f64)?;
+    if matches!(a.to, ProjectionKind::Dome | ProjectionKind::Omnimax) {
+        let want = flat.natural_aspect();
+        let got = w as f64 / h as f64;
+        if (got / want - 1.0).abs() > 0.01 {
+            bail!(
+                "{} frames are {want:.4}:1, but {w}x{h} is {got:.4}:1; give only --width or --height",
+                a.to.name()
+            );
+        }
+    }
+    let img = render_flat_with(&sampler, &View::new(flat, rot), w, h)?;
+    write_image(&a.output, &img, &display)?;
+    Ok(())
+}
+
+/// The frame shape a lens gets when the user gives only one side.
+fn default_aspect(kind: ProjectionKind) -> f64 {
+    match kind {
+        ProjectionKind::Perspective => 16.0 / 9.0,
+        _ => 1.0,
+    }
+}

@@ -1,0 +1,119 @@
+//! Command-line parsing (clap) and the six commands, one file each. Arguments are parsed into
+//! plain data here, validated into library types, and handed to the library; nothing here
+//! computes. The only place with `anyhow`, clap and the progress bar.
+
+mod compare;
+mod convert;
+mod info;
+mod prepare;
+mod render;
+mod report;
+
+use std::path::Path;
+
+use anyhow::{bail, Context, Result};
+use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+use clap::{Parser, Subcommand};
+use glam::Vec3;
+
+use worldproj::io::spec::NanPolicy;
+use worldproj::named::Named;
+use worldproj::world::{BelowHorizon, Image};
+
+#[derive(Parser)]
+#[command(
+    name = "worldproj",
+    version,
+    about = "World projections and shot rendering (after Greene 1986)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Convert a world projection into another projection or cube layout.
+    Convert(Box<convert::ConvertArgs>),
+    /// Describe an image: detected projection and layout, size, format, value statistics.
+    Info(info::InfoArgs),
+    /// Render the frames of a shot file.
+    Render(render::RenderArgs),
+    /// Error figures of an image against a reference of the same size.
+    Compare(compare::CompareArgs),
+    /// The speed-against-error report of every filter and of motion blur: tables and plots.
+    Report(report::ReportArgs),
+    /// Write a world as a prepared cube: six tiled, mip-mapped EXR files that `render` reads
+    /// only in part (the faces and mip levels a shot uses).
+    Prepare(prepare::PrepareArgs),
+}
+
+pub fn run() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Convert(a) => convert::run(*a),
+        Command::Info(a) => info::run(a),
+        Command::Compare(a) => compare::run(a),
+        Command::Prepare(a) => prepare::run(a),
+        Command::Report(a) => report::run(a),
+        Command::Render(a) => render::run(a),
+    }
+}
+
+/// A clap value parser for a closed choice of the library: its names, with their help.
+fn choice<T: Named + Send + Sync>() -> impl TypedValueParser<Value = T> {
+    PossibleValuesParser::new(
+        T::CHOICES
+            .iter()
+            .map(|c| PossibleValue::new(c.name).help(c.help)),
+    )
+    .map(|name| T::from_name(&name).expect("clap accepts only the listed names"))
+}
+
+/// `--below-horizon`: `error`, `extend` or a linear colour `R,G,B`.
+fn parse_below(s: &str) -> Result<BelowHorizon> {
+    match s {
+        "error" => Ok(BelowHorizon::Error),
+        "extend" => Ok(BelowHorizon::Extend),
+        _ => {
+            let v: Vec<f32> = s
+                .split(',')
+                .map(|c| c.trim().parse::<f32>())
+                .collect::<Result<_, _>>()
+                .with_context(|| {
+                    format!("--below-horizon {s:?}: expected error, extend or R,G,B")
+                })?;
+            if v.len() != 3 || v.iter().any(|c| !c.is_finite()) {
+                bail!("--below-horizon {s:?}: expected three finite numbers R,G,B");
+            }
+            Ok(BelowHorizon::Constant(Vec3::new(v[0], v[1], v[2])))
+        }
+    }
+}
+
+/// The `--nan` policy as a loader's check, warning when it replaced values.
+fn nan_check(policy: NanPolicy) -> impl Fn(&Path, &mut Image) -> worldproj::error::Result<()> {
+    move |path, img| {
+        let s = policy.apply(path, img)?;
+        if s.nan + s.inf > 0 {
+            eprintln!(
+                "warning: {}: replaced {} non-finite values ({} NaN -> 0, {} Inf -> +-65504)",
+                path.display(),
+                s.nan + s.inf,
+                s.nan,
+                s.inf
+            );
+        }
+        Ok(())
+    }
+}
+
+/// Fails when `path`'s folder does not exist (checked before anything is read or computed).
+fn check_output_folder(path: &Path) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        if !dir.is_dir() {
+            bail!("{}: output folder does not exist", dir.display());
+        }
+    }
+    Ok(())
+}

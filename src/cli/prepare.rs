@@ -1,0 +1,88 @@
+//! `worldproj prepare`: a world written as six tiled, mip-mapped EXR files that `render`
+//! reads only in part.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+
+use super::{check_output_folder, choice, nan_check};
+use worldproj::filter::{render_cube_with, Filter, FilterOptions, Sampler};
+use worldproj::io::layout::{self, CubeLayout};
+use worldproj::io::prepared::write_prepared;
+use worldproj::io::spec::{load_world, NanPolicy, ProjectionKind, WorldSource};
+use worldproj::named::Named;
+use worldproj::world::{BelowHorizon, MipCube, World};
+
+#[derive(Args)]
+pub struct PrepareArgs {
+    /// Input world (any projection `convert` reads).
+    input: PathBuf,
+    /// Output base name: faces are written as NAME_px.exr ... (five for --half).
+    output: PathBuf,
+    /// Cube face edge [default: a cube input's own, else matched to the input].
+    #[arg(long)]
+    size: Option<usize>,
+    /// Prepare a half-cube (sky) instead of a full cube.
+    #[arg(long)]
+    half: bool,
+    /// Input projection [default: detected].
+    #[arg(long, value_parser = choice::<ProjectionKind>())]
+    from: Option<ProjectionKind>,
+    /// Input cube layout [default: detected].
+    #[arg(long, value_parser = choice::<CubeLayout>())]
+    from_layout: Option<CubeLayout>,
+    /// NaN / Inf in the input.
+    #[arg(long, value_parser = choice::<NanPolicy>(), default_value = NanPolicy::Sanitise.name())]
+    nan: NanPolicy,
+}
+
+pub fn run(a: PrepareArgs) -> Result<()> {
+    if a.output.extension().and_then(|e| e.to_str()) != Some("exr") {
+        bail!(
+            "{}: prepared worlds are EXR files (NAME.exr -> NAME_px.exr ...)",
+            a.output.display()
+        );
+    }
+    check_output_folder(&a.output)?;
+    if let Some(n) = a.size {
+        layout::check_face_size(n, a.half).with_context(|| format!("--size {n}"))?;
+    }
+    let src = WorldSource {
+        projection: a.from,
+        layout: a.from_layout,
+        below: BelowHorizon::Extend,
+        ..WorldSource::new(&a.input)
+    };
+    let world = load_world(&src, &nan_check(a.nan))?;
+    let same_cube = match &world {
+        World::Cube { cube, .. } => cube.half == a.half && a.size.is_none_or(|n| n == cube.size),
+        _ => false,
+    };
+    let cube = match world {
+        World::Cube { cube, .. } if same_cube => cube,
+        other => {
+            let n = a
+                .size
+                .unwrap_or_else(|| other.native_face_edge().unwrap_or(2) & !1);
+            layout::check_face_size(n, a.half)?;
+            let sampler = Sampler::new(other, Filter::Ewa, FilterOptions::default())?;
+            render_cube_with(&sampler, n, a.half, glam::DMat3::IDENTITY)?
+        }
+    };
+    let mip = MipCube::build(cube);
+    let written = write_prepared(&mip, &a.output)?;
+    eprintln!(
+        "prepared {} faces of {}^2, {} mip levels, {:.1} MiB: {}",
+        written.len(),
+        mip.base().size,
+        mip.levels.len(),
+        mip.bytes() as f64 / (1 << 20) as f64,
+        written
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    Ok(())
+}

@@ -1,0 +1,117 @@
+//! `worldproj render`: a shot's frames, with a progress bar on a terminal (one line per frame
+//! otherwise) and a summary.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::sync::Mutex;
+
+use anyhow::Result;
+use clap::Args;
+
+use super::choice;
+use worldproj::filter::Filter;
+use worldproj::scheduler::{self, FrameDone, Progress, RenderOptions};
+
+#[derive(Args)]
+pub struct RenderArgs {
+    /// Shot file (RON).
+    shot: PathBuf,
+    /// Frames to render, e.g. `1-100`, `1-100:5`, `1-10,20-30` [default: the shot's range].
+    #[arg(long)]
+    frames: Option<String>,
+    /// Output folder, replacing the folder part of the shot's output pattern.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Skip frames whose output files already exist.
+    #[arg(long)]
+    skip_existing: bool,
+    /// Plain one-line-per-frame progress even on a terminal.
+    #[arg(long)]
+    no_progress_bar: bool,
+    /// Filter for every lookup, replacing the shot's.
+    #[arg(long, value_parser = choice::<Filter>())]
+    filter: Option<Filter>,
+    /// Build every cube face, not only those the frames read (for checking the planner).
+    #[arg(long)]
+    no_plan: bool,
+    /// Render still frames even when the shot has a shutter.
+    #[arg(long)]
+    no_motion_blur: bool,
+}
+
+pub fn run(a: RenderArgs) -> Result<()> {
+    let opts = RenderOptions {
+        frames: a.frames,
+        out: a.out,
+        skip_existing: a.skip_existing,
+        filter: a.filter,
+        no_plan: a.no_plan,
+        no_motion_blur: a.no_motion_blur,
+    };
+    let bar = !a.no_progress_bar && std::io::stderr().is_terminal();
+    let summary = if bar {
+        scheduler::run(&a.shot, &opts, &Bar::default())?
+    } else {
+        scheduler::run(&a.shot, &opts, &Lines::default())?
+    };
+    eprintln!(
+        "rendered {} frames ({} skipped) in {:.2} s, {:.1} megapixels/s; world {:.1} MiB{}",
+        summary.rendered,
+        summary.skipped,
+        summary.seconds,
+        summary.megapixels_per_second,
+        summary.world_mib,
+        match summary.tiles {
+            Some((r, t)) => format!(" (prepared world: {r} of {t} tiles of the faces read)"),
+            None => String::new(),
+        }
+    );
+    Ok(())
+}
+
+/// An indicatif bar with the frame count and ETA.
+#[derive(Default)]
+struct Bar(Mutex<Option<indicatif::ProgressBar>>);
+
+impl Progress for Bar {
+    fn start(&self, frames: usize) {
+        let b = indicatif::ProgressBar::new(frames as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} frames  {elapsed_precise} elapsed, ETA {eta}",
+            )
+            .expect("static template"),
+        );
+        *self.0.lock().unwrap_or_else(|e| e.into_inner()) = Some(b);
+    }
+
+    fn frame_done(&self, _: &FrameDone) {
+        if let Some(b) = &*self.0.lock().unwrap_or_else(|e| e.into_inner()) {
+            b.inc(1);
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(b) = &*self.0.lock().unwrap_or_else(|e| e.into_inner()) {
+            b.finish();
+        }
+    }
+}
+
+/// One line per frame, for logs and pipes.
+#[derive(Default)]
+struct Lines(Mutex<()>);
+
+impl Progress for Lines {
+    fn frame_done(&self, d: &FrameDone) {
+        let _guard = self.0.lock();
+        eprintln!(
+            "frame {} ({}/{}) {:.2} s -> {}",
+            d.frame,
+            d.done,
+            d.total,
+            d.seconds,
+            d.path.display()
+        );
+    }
+}

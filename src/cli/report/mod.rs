@@ -1,0 +1,154 @@
+//! `worldproj report`: speed against error. The still part renders a fixed set of views
+//! ([`cases`]) with every filter and with plain supersampling, each timed and compared with an
+//! honest reference ([`still`]); the motion part compares the swept kernel with temporal
+//! supersampling ([`motion`]); [`charts`] draws the plots. Every number is measured when the
+//! command runs; the committed `report/` is rewritten only with `--update`.
+
+mod cases;
+mod charts;
+mod motion;
+mod still;
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{bail, Result};
+use clap::{Args, ValueEnum};
+use glam::{DMat3, DVec2};
+
+use worldproj::error::Error;
+use worldproj::io::atomic::write_text;
+use worldproj::math::geom::{mat, world_from_camera_ypr};
+use worldproj::projection::{Flat, Lens};
+
+/// The repository this binary was built from: the report's default inputs and `--update`'s
+/// folder are found there, whatever the current folder.
+const REPO: &str = env!("CARGO_MANIFEST_DIR");
+
+#[derive(Args)]
+pub struct ReportArgs {
+    /// Output folder [default: out/report].
+    #[arg(long, conflicts_with = "update")]
+    out: Option<PathBuf>,
+    /// Rewrite the repository's committed report (its `report/` folder).
+    #[arg(long)]
+    update: bool,
+    /// Smaller sizes, one repetition: a quick look, not the figures to quote.
+    #[arg(long)]
+    quick: bool,
+    /// The real HDRI of the real-world cases [default: the repository's courtyard.exr].
+    #[arg(long)]
+    hdri: Option<PathBuf>,
+    /// Run one part only: still filters (filters.md) or motion blur (motion.md).
+    #[arg(long, value_enum)]
+    only: Option<Section>,
+}
+
+/// Options of one report run.
+#[derive(Clone, Debug)]
+pub struct ReportOptions {
+    pub out: PathBuf,
+    /// Smaller sizes and fewer repetitions, for a quick look (and the tests).
+    pub quick: bool,
+    /// The real HDRI used by the real-world cases.
+    pub hdri: PathBuf,
+    /// Which sections to run.
+    pub only: Option<Section>,
+}
+
+/// The report's two parts: still filters (filters.md and its plots) and motion blur
+/// (motion.md, motion.png).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Section {
+    Still,
+    Motion,
+}
+
+/// One method's figures on one case.
+#[derive(Clone, Debug)]
+pub struct Row {
+    pub case: String,
+    pub method: String,
+    pub ms: f64,
+    pub rel_rmse: f64,
+    pub psnr: f64,
+    pub max_abs: f64,
+}
+
+pub fn run(a: ReportArgs) -> Result<()> {
+    let out = match (a.out, a.update) {
+        (Some(o), _) => o,
+        (None, true) => PathBuf::from(REPO).join("report"),
+        (None, false) => PathBuf::from("out/report"),
+    };
+    let hdri = a
+        .hdri
+        .unwrap_or_else(|| PathBuf::from(REPO).join("assets/hdri/courtyard.exr"));
+    if !hdri.exists() {
+        bail!("{}: no such HDRI (give --hdri)", hdri.display());
+    }
+    let opts = ReportOptions {
+        out,
+        quick: a.quick,
+        hdri,
+        only: a.only,
+    };
+    std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
+    let reps = if opts.quick { 1 } else { 3 };
+    let mut written = vec![];
+    if opts.only != Some(Section::Motion) {
+        let (md, rows, curve) = still::section(&opts, reps)?;
+        write_text(&opts.out.join("filters.md"), &md)?;
+        charts::plot_filters(&opts.out.join("filters.png"), &rows)?;
+        charts::plot_curve(&opts.out.join("resolution.png"), &curve)?;
+        println!("{md}");
+        written.extend(["filters.md", "filters.png", "resolution.png"]);
+    }
+    if opts.only != Some(Section::Still) {
+        let (md, rows) = motion::section(&opts, reps)?;
+        write_text(&opts.out.join("motion.md"), &md)?;
+        charts::plot_motion(&opts.out.join("motion.png"), &rows)?;
+        println!("{md}");
+        written.extend(["motion.md", "motion.png"]);
+    }
+    eprintln!(
+        "wrote the report under {}: {}",
+        opts.out.display(),
+        written.join(", ")
+    );
+    Ok(())
+}
+
+/// Median wall time in ms of `reps` runs of `f` (the last result is returned).
+fn timed<T>(
+    reps: usize,
+    mut f: impl FnMut() -> worldproj::error::Result<T>,
+) -> worldproj::error::Result<(f64, T)> {
+    let mut times = vec![];
+    let mut last = None;
+    for _ in 0..reps.max(1) {
+        let t0 = Instant::now();
+        last = Some(f()?);
+        times.push(t0.elapsed().as_secs_f64() * 1e3);
+    }
+    times.sort_by(|a, b| a.total_cmp(b));
+    Ok((times[times.len() / 2], last.expect("reps >= 1")))
+}
+
+/// `world_from_camera` for a yaw and pitch in degrees.
+fn look(yaw: f64, pitch: f64) -> DMat3 {
+    mat(world_from_camera_ypr(
+        yaw.to_radians(),
+        pitch.to_radians(),
+        0.0,
+    ))
+}
+
+/// A perspective lens of horizontal field of view `fov_deg` for a `w x h` frame.
+fn persp(fov_deg: f64, w: usize, h: usize) -> Flat {
+    Flat::Lens(Lens::perspective(
+        fov_deg.to_radians(),
+        w as f64 / h as f64,
+        DVec2::ZERO,
+    ))
+}

@@ -1,0 +1,151 @@
+//! Resampling a world into a projection: the loops every `convert` and every still frame
+//! run. For each output pixel centre, the output projection gives a world direction (and its
+//! Jacobian, the pixel's footprint), and the sampler is asked there. Rows run in parallel.
+
+use glam::{DMat3, DVec2, Vec3};
+use rayon::prelude::*;
+
+use super::{Filter, FilterOptions, Footprint, Sampler};
+use crate::error::{Error, Result};
+use crate::math::geom::{CubeFace, FaceUv};
+use crate::projection::cube::{dir_from_face_uv, dir_jacobian};
+use crate::projection::View;
+use crate::world::{CubeMap, Image, World};
+
+/// Renders `world` through `view` into a `width x height` image with `filter`. Pixels the
+/// projection does not cover (outside a fisheye circle) are black. A filter that needs a
+/// pyramid builds one (from a copy of the world) for this call; to render many frames, make a
+/// [`Sampler`] once and use [`render_flat_with`].
+pub fn render_flat(
+    world: &World,
+    view: &View,
+    width: usize,
+    height: usize,
+    filter: Filter,
+) -> Result<Image> {
+    let Some(interp) = filter.point_interp() else {
+        let sampler = Sampler::new(world.clone(), filter, FilterOptions::default())?;
+        return render_flat_with(&sampler, view, width, height);
+    };
+    let mut img = Image::new(width, height);
+    let refused = fill_rows(&mut img, |x, y| {
+        let uv = DVec2::new(
+            (x as f64 + 0.5) / width as f64,
+            (y as f64 + 0.5) / height as f64,
+        );
+        match view.dir_from_uv(uv) {
+            None => Some(Vec3::ZERO),
+            Some(d) => world.sample(d, interp),
+        }
+    });
+    check_refused(refused)?;
+    Ok(img)
+}
+
+/// Renders through `view` with a prepared sampler: each pixel's footprint comes from the exact
+/// Jacobian of the projection.
+pub fn render_flat_with(
+    sampler: &Sampler,
+    view: &View,
+    width: usize,
+    height: usize,
+) -> Result<Image> {
+    let mut img = Image::new(width, height);
+    let (sx, sy) = (1.0 / width as f64, 1.0 / height as f64);
+    let refused = fill_rows(&mut img, |x, y| {
+        let uv = DVec2::new((x as f64 + 0.5) * sx, (y as f64 + 0.5) * sy);
+        match view.dir_jacobian(uv) {
+            None => Some(Vec3::ZERO),
+            Some(j) => sampler.sample(&Footprint::of_pixel(&j, sx, sy)),
+        }
+    });
+    check_refused(refused)?;
+    Ok(img)
+}
+
+/// Renders a cube (or half-cube) of face edge `size`, whose axes are turned by
+/// `world_from_cube`, with a prepared sampler.
+pub fn render_cube_with(
+    sampler: &Sampler,
+    size: usize,
+    half: bool,
+    world_from_cube: DMat3,
+) -> Result<CubeMap> {
+    let mut cube = CubeMap::new(size, half);
+    let mut refused = 0;
+    let s = 1.0 / size as f64;
+    for face in CubeFace::ALL {
+        let img = &mut cube.faces[face.index()];
+        refused += fill_rows(img, |x, y| {
+            let uv = DVec2::new((x as f64 + 0.5) * s, (y as f64 + 0.5) * s);
+            let j = dir_jacobian(FaceUv { face, uv }).rotated(world_from_cube);
+            sampler.sample(&Footprint::of_pixel(&j, s, s))
+        });
+    }
+    check_refused(refused)?;
+    Ok(cube)
+}
+
+/// Renders `world` into a cube (or half-cube) whose axes are turned by `world_from_cube`,
+/// with `filter`; like [`render_flat`], a pyramid filter builds its pyramid per call.
+pub fn render_cube(
+    world: &World,
+    size: usize,
+    half: bool,
+    world_from_cube: DMat3,
+    filter: Filter,
+) -> Result<CubeMap> {
+    let Some(interp) = filter.point_interp() else {
+        let sampler = Sampler::new(world.clone(), filter, FilterOptions::default())?;
+        return render_cube_with(&sampler, size, half, world_from_cube);
+    };
+    let mut cube = CubeMap::new(size, half);
+    let mut refused = 0;
+    for face in CubeFace::ALL {
+        let img = &mut cube.faces[face.index()];
+        refused += fill_rows(img, |x, y| {
+            let uv = DVec2::new(
+                (x as f64 + 0.5) / size as f64,
+                (y as f64 + 0.5) / size as f64,
+            );
+            world.sample(
+                world_from_cube * dir_from_face_uv(FaceUv { face, uv }),
+                interp,
+            )
+        });
+    }
+    check_refused(refused)?;
+    Ok(cube)
+}
+
+/// Fills an image row by row in parallel; returns how many pixels `f` refused.
+fn fill_rows(img: &mut Image, f: impl Fn(usize, usize) -> Option<Vec3> + Sync) -> usize {
+    let w = img.width;
+    if w == 0 {
+        return 0;
+    }
+    img.pixels
+        .par_chunks_mut(w)
+        .enumerate()
+        .map(|(y, row)| {
+            let mut refused = 0;
+            for (x, px) in row.iter_mut().enumerate() {
+                match f(x, y) {
+                    Some(c) => *px = c,
+                    None => refused += 1,
+                }
+            }
+            refused
+        })
+        .sum()
+}
+
+fn check_refused(n: usize) -> Result<()> {
+    if n > 0 {
+        return Err(Error::invalid(format!(
+            "{n} output pixels look below the horizon of a half-cube world whose policy is \
+             'error'; choose a below-horizon policy (constant colour or extend)"
+        )));
+    }
+    Ok(())
+}

@@ -1,0 +1,199 @@
+//! [`Sampler`]: a world prepared for one filter, answering "what does this pixel's footprint
+//! see?".
+
+use glam::Vec3;
+
+use super::axes::{angular_axes, lod, magnified, texel_axes, Axes};
+use super::ewa::ewa_on_level;
+use super::sphere::{SphereTables, SPHERE_RADIUS};
+use super::{BuildOptions, Filter, FilterOptions, Footprint};
+use crate::error::Result;
+use crate::math::geom::FaceUv;
+use crate::world::bake::bake;
+use crate::world::image::check_size;
+use crate::world::{BelowHorizon, CubeMap, Interp, Lookup, MipCube, World};
+
+/// Face edge of the cube a function of direction (the procedural sky, an analytic world) is
+/// baked into when nothing else is asked: it has no resolution of its own.
+pub const FUNCTION_BAKE_EDGE: usize = 1024;
+
+/// A world prepared for one filter.
+pub struct Sampler {
+    /// The world; for trilinear and EWA always a [`World::Pyramid`].
+    pub(super) world: World,
+    pub(super) filter: Filter,
+    pub(super) opts: FilterOptions,
+    /// Texel tables of the levels small enough for whole-sphere filtering (pyramid filters).
+    sphere: Option<SphereTables>,
+}
+
+impl Sampler {
+    /// Prepares `world` for `filter` with every face built (see [`Sampler::with_build`]).
+    pub fn new(world: World, filter: Filter, opts: FilterOptions) -> Result<Sampler> {
+        Self::with_build(world, filter, opts, &BuildOptions::default())
+    }
+
+    /// Prepares `world` for `filter`: trilinear and EWA turn it into a mip pyramid (a cube
+    /// moves into the pyramid's level 0; a flat or function world is baked into a cube first,
+    /// at [`BuildOptions::bake_size`] or the world's own resolution; a loaded pyramid is used
+    /// as it is), of the faces `build.faces` only.
+    pub fn with_build(
+        world: World,
+        filter: Filter,
+        opts: FilterOptions,
+        build: &BuildOptions,
+    ) -> Result<Sampler> {
+        if !filter.needs_pyramid() {
+            return Ok(Sampler {
+                world,
+                filter,
+                opts,
+                sphere: None,
+            });
+        }
+        let bake_edge = |w: &World| {
+            build
+                .bake_size
+                .or(w.native_face_edge())
+                .unwrap_or(FUNCTION_BAKE_EDGE)
+        };
+        let (mip, below) = match world {
+            World::Pyramid { mip, below } => (*mip, below),
+            World::Cube { cube, below } => (MipCube::build_faces(cube, build.faces), below),
+            World::Flat { .. } | World::Function(_) => {
+                let n = bake_edge(&world);
+                check_size("baked cube", 6 * n as u64, n as u64)?;
+                let cube = bake(&world, n, build.faces);
+                (MipCube::build_faces(cube, build.faces), BelowHorizon::Error)
+            }
+        };
+        let sphere = Some(SphereTables::new(&mip));
+        Ok(Sampler {
+            world: World::Pyramid {
+                mip: Box::new(mip),
+                below,
+            },
+            filter,
+            opts,
+            sphere,
+        })
+    }
+
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    pub fn filter(&self) -> Filter {
+        self.filter
+    }
+
+    pub fn options(&self) -> &FilterOptions {
+        &self.opts
+    }
+
+    /// The mip pyramid, when the filter uses one.
+    pub fn pyramid(&self) -> Option<&MipCube> {
+        match &self.world {
+            World::Pyramid { mip, .. } if self.filter.needs_pyramid() => Some(mip),
+            _ => None,
+        }
+    }
+
+    /// The pyramid and its below-horizon policy, when the filter uses one.
+    pub(super) fn pyramid_and_policy(&self) -> Option<(&MipCube, BelowHorizon)> {
+        match &self.world {
+            World::Pyramid { mip, below } if self.filter.needs_pyramid() => Some((mip, *below)),
+            _ => None,
+        }
+    }
+
+    /// The filtered value seen by a pixel with footprint `fp`; `None` only where a half-cube's
+    /// policy refuses a look below its horizon. A direction that is no direction (zero, NaN or
+    /// infinite) reads black, as [`World::sample`] does.
+    pub fn sample(&self, fp: &Footprint) -> Option<Vec3> {
+        if !fp.dir.is_finite() || fp.dir == glam::DVec3::ZERO {
+            return Some(Vec3::ZERO);
+        }
+        let Some((mip, below)) = self.pyramid_and_policy() else {
+            let interp = self.filter.point_interp().unwrap_or(Interp::Bilinear);
+            return self.world.sample(fp.dir, interp);
+        };
+        let p = match mip.base().locate(fp.dir, below) {
+            Lookup::Refused => return None,
+            Lookup::Constant(c) => return Some(c),
+            Lookup::At(p) => p,
+        };
+        Some(match self.filter {
+            Filter::Trilinear => self.trilinear(mip, p, fp),
+            _ => self.ewa(mip, p, fp),
+        })
+    }
+
+    fn trilinear(&self, mip: &MipCube, p: FaceUv, fp: &Footprint) -> Vec3 {
+        let Some(ax) = texel_axes(p, fp, mip.base().size, self.opts.max_anisotropy) else {
+            return mip.base().bilinear(p);
+        };
+        blend_levels(mip, lod(Filter::Trilinear, &ax, &self.opts), |l| {
+            l.bilinear(p)
+        })
+    }
+
+    fn ewa(&self, mip: &MipCube, p: FaceUv, fp: &Footprint) -> Vec3 {
+        // The major semi-axis is at most the Frobenius norm: most footprints skip the test.
+        let bound = (fp.dx.length_squared() + fp.dy.length_squared()).sqrt();
+        if bound.is_nan() || fp.dir.is_nan() {
+            return mip.base().bilinear(p);
+        }
+        if bound > SPHERE_RADIUS {
+            let sphere = self
+                .sphere
+                .as_ref()
+                .expect("pyramid filters have sphere tables");
+            match angular_axes(fp, self.opts.max_anisotropy) {
+                Some(a) if a.major > SPHERE_RADIUS => return sphere.sample(mip, fp, a),
+                Some(_) => {}
+                // An infinite footprint sees everything: the world's mean.
+                None => return sphere.sample(mip, fp, Axes::infinite()),
+            }
+        }
+        let Some(ax) = texel_axes(p, fp, mip.base().size, self.opts.max_anisotropy) else {
+            return mip.base().bilinear(p);
+        };
+        let n0 = mip.base().size as f64;
+        let correction = self.opts.box_correction;
+        let ewa = || {
+            blend_levels(mip, lod(Filter::Ewa, &ax, &self.opts), |l| {
+                ewa_on_level(l, p, &ax, l.size as f64 / n0, correction)
+            })
+        };
+        if !magnified(&ax) {
+            return ewa();
+        }
+        // Magnified (the whole footprint within a texel): reconstruction, not the pixel filter,
+        // decides the value, and a one-texel Gaussian is no interpolator; hand over to
+        // bilinear smoothly as the footprint shrinks below a texel.
+        let t = (ax.major * ax.major) as f32;
+        if t >= 1.0 {
+            ewa()
+        } else if t <= 1e-4 {
+            mip.base().bilinear(p)
+        } else {
+            mip.base().bilinear(p) * (1.0 - t) + ewa() * t
+        }
+    }
+}
+
+/// Evaluates `f` on the two levels around `lod` and blends them.
+fn blend_levels(mip: &MipCube, lod: f64, f: impl Fn(&CubeMap) -> Vec3) -> Vec3 {
+    let last = mip.levels.len() - 1;
+    let l0 = (lod.floor() as usize).min(last);
+    if l0 >= last {
+        return f(&mip.levels[last]);
+    }
+    let t = (lod - l0 as f64) as f32;
+    let a = f(&mip.levels[l0]);
+    if t <= 0.0 {
+        return a;
+    }
+    a * (1.0 - t) + f(&mip.levels[l0 + 1]) * t
+}

@@ -1,0 +1,139 @@
+//! Whole-sphere filtering: a footprint wider than [`SPHERE_RADIUS`] (a pixel that sees a large
+//! part of the world) is no plane ellipse at all, so it is filtered over the sphere at a
+//! coarse level, each texel weighted by its solid angle and by the kernel of its angular
+//! offset from the footprint's centre.
+
+use glam::{DVec2, DVec3, Vec3};
+
+use super::axes::Axes;
+use super::kernel::tabulated;
+use super::Footprint;
+use crate::math::geom::{CubeFace, FaceUv};
+use crate::projection::cube::dir_from_face_uv;
+use crate::world::mip::plane_solid_angle;
+use crate::world::{BelowHorizon, CubeMap, Lookup, MipCube};
+
+/// Beyond this angular semi-axis (radians) a footprint is filtered over the whole sphere.
+pub const SPHERE_RADIUS: f64 = 0.35;
+
+/// Largest face edge of the levels used for whole-sphere footprints.
+const SPHERE_MAX_EDGE: usize = 16;
+
+/// A texel of a coarse level, for whole-sphere filtering.
+#[derive(Clone, Copy, Debug)]
+struct SphereTexel {
+    dir: DVec3,
+    omega: f64,
+    face: CubeFace,
+    x: usize,
+    y: usize,
+}
+
+/// The texels of every level small enough for whole-sphere filtering: directions and solid
+/// angles, computed once per pyramid.
+pub(crate) struct SphereTables {
+    levels: Vec<(usize, Vec<SphereTexel>)>,
+}
+
+impl SphereTables {
+    pub fn new(mip: &MipCube) -> SphereTables {
+        SphereTables {
+            levels: mip
+                .levels
+                .iter()
+                .enumerate()
+                .filter(|(_, l)| l.size <= SPHERE_MAX_EDGE)
+                .map(|(k, l)| (k, sphere_texels(l)))
+                .collect(),
+        }
+    }
+
+    /// The footprint `fp` of angular axes `ax` filtered over the sphere (an infinite
+    /// footprint reads the world's mean).
+    pub fn sample(&self, mip: &MipCube, fp: &Footprint, ax: Axes) -> Vec3 {
+        // The level whose texels are about as wide as the minor semi-axis, among the small ones.
+        let want = (std::f64::consts::FRAC_PI_2 / ax.minor.max(1e-9)).ceil() as usize;
+        let (k, texels) = self
+            .levels
+            .iter()
+            .find(|(k, _)| mip.levels[*k].size <= want.max(1))
+            .or(self.levels.last())
+            .expect("a pyramid always reaches 1x1 faces");
+        let level = &mip.levels[*k];
+        let texel_angle = std::f64::consts::FRAC_PI_2 / level.size as f64;
+        if !ax.major.is_finite() {
+            let (mut sum, mut wsum) = (Vec3::ZERO, 0.0);
+            for t in texels {
+                sum += level.face(t.face).get(t.x, t.y) * t.omega as f32;
+                wsum += t.omega;
+            }
+            return sum / wsum as f32;
+        }
+        let (ea, eb) = fp.dir.any_orthonormal_pair();
+        let e1 = ea * ax.c + eb * ax.s;
+        let e2 = eb * ax.c - ea * ax.s;
+        let m2 = ax.major * ax.major + texel_angle * texel_angle;
+        let n2 = ax.minor * ax.minor + texel_angle * texel_angle;
+        let (mut sum, mut wsum) = (Vec3::ZERO, 0.0f64);
+        for t in texels {
+            // Azimuthal-equidistant offset of the texel from the footprint's centre.
+            let cosang = fp.dir.dot(t.dir).clamp(-1.0, 1.0);
+            let tangent = t.dir - fp.dir * cosang;
+            let sinang = tangent.length();
+            let off = if sinang > 1e-12 {
+                tangent * (cosang.acos() / sinang)
+            } else {
+                DVec3::ZERO
+            };
+            let r2 = off.dot(e1).powi(2) / m2 + off.dot(e2).powi(2) / n2;
+            if r2 < 1.0 {
+                let w = tabulated(r2) as f64 * t.omega;
+                sum += level.face(t.face).get(t.x, t.y) * w as f32;
+                wsum += w;
+            }
+        }
+        if wsum > 0.0 {
+            sum / wsum as f32
+        } else {
+            // No stored texel under the footprint: it lies below a half-cube's horizon (the
+            // policy is `Extend`, or the sampler would have answered), where the -Y face has no
+            // rows; read at the horizon point the policy maps the centre to.
+            match level.locate(fp.dir, BelowHorizon::Extend) {
+                Lookup::At(p) => level.nearest(p),
+                Lookup::Constant(c) => c,
+                Lookup::Refused => Vec3::ZERO,
+            }
+        }
+    }
+}
+
+/// Directions and solid angles of every stored texel of a level.
+fn sphere_texels(level: &CubeMap) -> Vec<SphereTexel> {
+    let n = level.size;
+    let corner = |i: usize| 2.0 * i as f64 / n as f64 - 1.0;
+    let mut out = vec![];
+    for face in CubeFace::ALL {
+        let img = level.face(face);
+        for y in 0..img.height {
+            for x in 0..img.width {
+                // A half-cube's straddling row only counts above the horizon.
+                let y1 = if level.half && face != CubeFace::PosY {
+                    (corner(y + 1)).min(0.0)
+                } else {
+                    corner(y + 1)
+                };
+                let omega =
+                    plane_solid_angle(corner(x), corner(y), corner(x + 1), y1.max(corner(y)));
+                let uv = DVec2::new((x as f64 + 0.5) / n as f64, (y as f64 + 0.5) / n as f64);
+                out.push(SphereTexel {
+                    dir: dir_from_face_uv(FaceUv { face, uv }),
+                    omega,
+                    face,
+                    x,
+                    y,
+                });
+            }
+        }
+    }
+    out
+}

@@ -1,0 +1,389 @@
+//! Reading and writing images: OpenEXR (linear), Radiance .hdr (linear), PNG and JPEG (sRGB).
+//!
+//! Every read checks the size in the file's header against [`check_size`] before decoding the
+//! pixels, and every write goes through [`super::atomic`], so a failed or interrupted write
+//! never leaves a partial output.
+
+use std::path::Path;
+
+use glam::Vec3;
+
+use super::atomic::write_atomic;
+use crate::error::{Error, Result};
+use crate::world::image::{check_size, Image};
+
+/// File formats, chosen from the file extension.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    Exr,
+    Hdr,
+    Png,
+    Jpeg,
+}
+
+impl Format {
+    pub fn of_path(path: &Path) -> Result<Format> {
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(|e| e.to_ascii_lowercase());
+        match ext.as_deref() {
+            Some("exr") => Ok(Format::Exr),
+            Some("hdr") => Ok(Format::Hdr),
+            Some("png") => Ok(Format::Png),
+            Some("jpg") | Some("jpeg") => Ok(Format::Jpeg),
+            _ => Err(Error::decode(
+                path,
+                "unknown image type: expected .exr, .hdr, .png, .jpg or .jpeg",
+            )),
+        }
+    }
+}
+
+/// A tone curve applied before 8-bit sRGB output (after the exposure scale).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Tonemap {
+    /// Values above 1 clip.
+    #[default]
+    Clamp,
+    /// x / (1 + x) per channel.
+    Reinhard,
+    /// The ACES filmic curve as fitted by Narkowicz (2015).
+    Aces,
+}
+
+crate::named!(Tonemap {
+    Clamp => "clamp": "values above 1 clip",
+    Reinhard => "reinhard": "x / (1 + x) per channel",
+    Aces => "aces": "the ACES filmic curve (Narkowicz 2015)",
+});
+
+impl Tonemap {
+    pub fn apply(self, x: f32) -> f32 {
+        let x = if x.is_nan() { 0.0 } else { x.max(0.0) };
+        match self {
+            Tonemap::Clamp => x.min(1.0),
+            Tonemap::Reinhard => x / (1.0 + x),
+            Tonemap::Aces => {
+                let (a, b, c, d, e) = (2.51, 0.03, 2.43, 0.59, 0.14);
+                ((x * (a * x + b)) / (x * (c * x + d) + e)).clamp(0.0, 1.0)
+            }
+        }
+    }
+}
+
+/// How an image is turned into 8-bit display values.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Display {
+    pub tonemap: Tonemap,
+    /// Exposure in stops, applied before the tone curve.
+    pub exposure: f32,
+}
+
+impl Default for Display {
+    fn default() -> Self {
+        Display {
+            tonemap: Tonemap::Clamp,
+            exposure: 0.0,
+        }
+    }
+}
+
+impl Display {
+    /// Linear value to an 8-bit sRGB code.
+    pub fn encode(&self, x: f32) -> u8 {
+        let t = self.tonemap.apply(x * self.exposure.exp2());
+        encode_srgb8(t)
+    }
+}
+
+/// The linear values at which the 8-bit sRGB code steps up: code k starts at
+/// `SRGB8_STEPS[k - 1]`. Built once; encoding is then an exact 8-step search, not a `powf`.
+fn srgb8_steps() -> &'static [f32; 255] {
+    static STEPS: std::sync::OnceLock<[f32; 255]> = std::sync::OnceLock::new();
+    STEPS.get_or_init(|| {
+        std::array::from_fn(|k| {
+            // Code k + 1 begins where srgb * 255 + 0.5 reaches k + 1; bisect for that value.
+            let target = (k as f32 + 0.5) / 255.0;
+            let (mut lo, mut hi) = (0.0f32, 1.0f32);
+            for _ in 0..40 {
+                let mid = 0.5 * (lo + hi);
+                if srgb_from_linear(mid) < target {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            hi
+        })
+    })
+}
+
+/// A linear value in [0, 1] to its 8-bit sRGB code (rounded to nearest).
+pub fn encode_srgb8(t: f32) -> u8 {
+    let steps = srgb8_steps();
+    steps.partition_point(|&s| s <= t) as u8
+}
+
+/// The sRGB transfer function (IEC 61966-2-1), both ways, on [0, 1].
+pub fn srgb_from_linear(x: f32) -> f32 {
+    if x <= 0.003_130_8 {
+        12.92 * x
+    } else {
+        1.055 * x.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+pub fn linear_from_srgb(x: f32) -> f32 {
+    if x <= 0.040_45 {
+        x / 12.92
+    } else {
+        ((x + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+/// Image width and height from the file's header, without decoding the pixels.
+pub fn read_dimensions(path: &Path) -> Result<(usize, usize)> {
+    if !path.exists() {
+        return Err(Error::io(
+            path,
+            std::io::Error::new(std::io::ErrorKind::NotFound, "no such file"),
+        ));
+    }
+    match Format::of_path(path)? {
+        Format::Exr => {
+            let meta = exr::meta::MetaData::read_from_file(path, false)
+                .map_err(|e| Error::decode(path, format!("not a readable OpenEXR file: {e}")))?;
+            let header = meta
+                .headers
+                .first()
+                .ok_or_else(|| Error::decode(path, "OpenEXR file has no layers"))?;
+            Ok((header.layer_size.width(), header.layer_size.height()))
+        }
+        _ => {
+            let reader = ::image::ImageReader::open(path)
+                .map_err(|e| Error::io(path, e))?
+                .with_guessed_format()
+                .map_err(|e| Error::io(path, e))?;
+            let (w, h) = reader
+                .into_dimensions()
+                .map_err(|e| Error::decode(path, format!("not a readable image: {e}")))?;
+            Ok((w as usize, h as usize))
+        }
+    }
+}
+
+/// Reads an image as linear RGB. Alpha, if any, is dropped; 8-bit and 16-bit PNG and JPEG are
+/// sRGB-decoded.
+pub fn read_image(path: &Path) -> Result<Image> {
+    let (w, h) = read_dimensions(path)?;
+    check_size(&format!("{}", path.display()), w as u64, h as u64)?;
+    match Format::of_path(path)? {
+        Format::Exr => read_exr(path),
+        Format::Hdr | Format::Png | Format::Jpeg => read_with_image_crate(path),
+    }
+}
+
+fn read_exr(path: &Path) -> Result<Image> {
+    let img = exr::prelude::read_first_rgba_layer_from_file(
+        path,
+        |size, _| Image::new(size.width(), size.height()),
+        |img: &mut Image, pos, (r, g, b, _a): (f32, f32, f32, f32)| {
+            img.set(pos.x(), pos.y(), Vec3::new(r, g, b))
+        },
+    )
+    .map_err(|e| Error::decode(path, format!("cannot decode OpenEXR: {e}")))?;
+    Ok(img.layer_data.channel_data.pixels)
+}
+
+fn read_with_image_crate(path: &Path) -> Result<Image> {
+    let dynimg = ::image::ImageReader::open(path)
+        .map_err(|e| Error::io(path, e))?
+        .with_guessed_format()
+        .map_err(|e| Error::io(path, e))?
+        .decode()
+        .map_err(|e| Error::decode(path, format!("cannot decode image: {e}")))?;
+    let linear = matches!(
+        dynimg,
+        ::image::DynamicImage::ImageRgb32F(_) | ::image::DynamicImage::ImageRgba32F(_)
+    );
+    let rgb = dynimg.to_rgb32f();
+    let (w, h) = (rgb.width() as usize, rgb.height() as usize);
+    let decode = |c: f32| if linear { c } else { linear_from_srgb(c) };
+    let pixels = rgb
+        .pixels()
+        .map(|p| Vec3::new(decode(p.0[0]), decode(p.0[1]), decode(p.0[2])))
+        .collect();
+    Ok(Image {
+        width: w,
+        height: h,
+        pixels,
+    })
+}
+
+/// Writes an image atomically; the format comes from the extension. EXR is written as 32-bit
+/// float RGB with RLE compression; PNG and JPEG go through `display`.
+pub fn write_image(path: &Path, img: &Image, display: &Display) -> Result<()> {
+    let format = Format::of_path(path)?;
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        if !dir.is_dir() {
+            return Err(Error::io(
+                dir,
+                std::io::Error::new(std::io::ErrorKind::NotFound, "output folder does not exist"),
+            ));
+        }
+    }
+    write_atomic(path, |tmp| encode_image(tmp, path, format, img, display))
+}
+
+/// Encodes `img` as `format` into the file `to`, which is written in place (callers manage
+/// temporaries: see [`super::atomic`]); errors name `dest`, the file the user asked for.
+pub fn encode_image(
+    to: &Path,
+    dest: &Path,
+    format: Format,
+    img: &Image,
+    display: &Display,
+) -> Result<()> {
+    let create = || std::fs::File::create(to).map_err(|e| Error::io(dest, e));
+    match format {
+        Format::Exr => write_exr(to, img).map_err(|e| Error::encode(dest, e)),
+        Format::Hdr => {
+            let data: Vec<::image::Rgb<f32>> = img
+                .pixels
+                .iter()
+                .map(|p| ::image::Rgb(p.to_array()))
+                .collect();
+            ::image::codecs::hdr::HdrEncoder::new(std::io::BufWriter::new(create()?))
+                .encode(&data, img.width, img.height)
+                .map_err(|e| Error::encode(dest, format!("cannot write .hdr: {e}")))
+        }
+        Format::Png | Format::Jpeg => {
+            let bytes: Vec<u8> = img
+                .pixels
+                .iter()
+                .flat_map(|p| p.to_array().map(|c| display.encode(c)))
+                .collect();
+            let buf = ::image::RgbImage::from_raw(img.width as u32, img.height as u32, bytes)
+                .ok_or_else(|| Error::invalid("image buffer size mismatch"))?;
+            let w = std::io::BufWriter::new(create()?);
+            let encoded = if format == Format::Png {
+                use ::image::codecs::png::{CompressionType, FilterType, PngEncoder};
+                buf.write_with_encoder(PngEncoder::new_with_quality(
+                    w,
+                    CompressionType::Fast,
+                    FilterType::Adaptive,
+                ))
+            } else {
+                buf.write_with_encoder(::image::codecs::jpeg::JpegEncoder::new_with_quality(w, 92))
+            };
+            encoded.map_err(|e| Error::encode(dest, format!("cannot write image: {e}")))
+        }
+    }
+}
+
+fn write_exr(tmp: &Path, img: &Image) -> std::result::Result<(), String> {
+    use exr::prelude::*;
+    let channels = SpecificChannels::rgb(|pos: Vec2<usize>| {
+        let p = img.get(pos.x(), pos.y());
+        (p.x, p.y, p.z)
+    });
+    let layer = Layer::new(
+        (img.width, img.height),
+        LayerAttributes::default(),
+        // 32-bit float renders barely compress with ZIP, so frames use lossless RLE, which
+        // still packs black borders well.
+        Encoding {
+            compression: Compression::RLE,
+            blocks: Blocks::ScanLines,
+            line_order: LineOrder::Increasing,
+        },
+        channels,
+    );
+    exr::image::Image::from_layer(layer)
+        .write()
+        .to_file(tmp)
+        .map_err(|e| format!("cannot write OpenEXR: {e}"))
+}
+
+/// Channel names of an image file (EXR channel names; R,G,B[,A] or Y[,A] for other formats).
+pub fn channel_names(path: &Path) -> Result<Vec<String>> {
+    read_dimensions(path)?;
+    match Format::of_path(path)? {
+        Format::Exr => {
+            let meta = exr::meta::MetaData::read_from_file(path, false)
+                .map_err(|e| Error::decode(path, format!("not a readable OpenEXR file: {e}")))?;
+            Ok(meta.headers[0]
+                .channels
+                .list
+                .iter()
+                .map(|c| c.name.to_string())
+                .collect())
+        }
+        Format::Hdr => Ok(vec!["R".into(), "G".into(), "B".into()]),
+        _ => {
+            let reader = ::image::ImageReader::open(path)
+                .map_err(|e| Error::io(path, e))?
+                .with_guessed_format()
+                .map_err(|e| Error::io(path, e))?;
+            let dec = reader
+                .into_decoder()
+                .map_err(|e| Error::decode(path, format!("not a readable image: {e}")))?;
+            use ::image::ImageDecoder;
+            let n = dec.color_type().channel_count();
+            let names: &[&str] = match n {
+                1 => &["Y"],
+                2 => &["Y", "A"],
+                3 => &["R", "G", "B"],
+                _ => &["R", "G", "B", "A"],
+            };
+            Ok(names.iter().map(|s| s.to_string()).collect())
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The table-driven encoder gives the same codes as the formula, everywhere.
+    #[test]
+    fn srgb8_table_matches_the_formula() {
+        let direct = |t: f32| (srgb_from_linear(t) * 255.0 + 0.5).clamp(0.0, 255.0) as u8;
+        let mut mismatches = 0;
+        for i in 0..=200_000 {
+            let t = i as f32 / 200_000.0;
+            if encode_srgb8(t) != direct(t) {
+                // Only values within float rounding of a step boundary may differ.
+                let k = encode_srgb8(t).max(direct(t)) as usize;
+                let step = srgb8_steps()[k - 1];
+                assert!(
+                    (t - step).abs() < 1e-6,
+                    "t={t} table {} formula {}",
+                    encode_srgb8(t),
+                    direct(t)
+                );
+                mismatches += 1;
+            }
+        }
+        assert!(mismatches < 10, "{mismatches}");
+        assert_eq!(encode_srgb8(0.0), 0);
+        assert_eq!(encode_srgb8(1.0), 255);
+        assert_eq!(encode_srgb8(0.5), direct(0.5));
+    }
+
+    #[test]
+    fn srgb_round_trip_and_tone_curves() {
+        for i in 0..=100 {
+            let x = i as f32 / 100.0;
+            assert!((linear_from_srgb(srgb_from_linear(x)) - x).abs() < 1e-5);
+        }
+        // Reference points: sRGB 0.5 is linear 0.21404; Reinhard maps 1 to 1/2.
+        assert!((linear_from_srgb(0.5) - 0.214_04).abs() < 1e-4);
+        assert_eq!(Tonemap::Reinhard.apply(1.0), 0.5);
+        assert_eq!(Tonemap::Clamp.apply(7.0), 1.0);
+        assert_eq!(Tonemap::Aces.apply(f32::NAN), 0.0);
+        assert!(Tonemap::Aces.apply(1e6) <= 1.0 && Tonemap::Aces.apply(0.18) > 0.1);
+    }
+}

@@ -1,0 +1,10 @@
+//! The edges of the program, where files are read and written: images, cube layouts,
+//! prepared worlds, world specifications and shot files. Every write is atomic
+//! ([`atomic`]); every read checks sizes before allocating.
+
+pub mod atomic;
+pub mod image_file;
+pub mod layout;
+pub mod prepared;
+pub mod shot;
+pub mod spec;

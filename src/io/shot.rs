@@ -1,0 +1,699 @@
+//! Shot files (RON), in two stages: `raw` structs that mirror the file exactly (serde, unknown
+//! fields refused), then [`Shot::load`] resolves them into validated types. Every error names
+//! the file and the line and column it is about.
+//!
+//! Range checks on single values happen while parsing (the field types below refuse bad
+//! values), so ron reports the exact place. Checks that span fields (key order, files that do
+//! not exist) point at the place of the value in the text.
+
+use std::path::{Path, PathBuf};
+
+use glam::{DVec2, DVec3};
+use serde::Deserialize;
+
+use super::image_file::{Display, Format, Tonemap};
+use super::layout::{looks_like_six, six_paths, CubeLayout, FaceConvention};
+use super::spec::{LensOptions, ProjectionKind, WorldSource};
+use crate::error::{Error, Result};
+use crate::filter::Filter;
+use crate::math::geom::{world_from_camera_ypr, yaw_pitch_towards};
+use crate::pipeline::camera::{Keyframe, RotationInterp};
+use crate::pipeline::frames::MAX_FRAMES;
+use crate::pipeline::motion::{Shutter, ShutterCurve};
+use crate::projection::LensModel;
+use crate::world::image::check_size;
+use crate::world::sky::Sky;
+use crate::world::BelowHorizon;
+
+/// A finite number.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(try_from = "f64")]
+pub struct Finite(pub f64);
+
+impl TryFrom<f64> for Finite {
+    type Error = String;
+    fn try_from(v: f64) -> std::result::Result<Self, String> {
+        if v.is_finite() {
+            Ok(Finite(v))
+        } else {
+            Err(format!("expected a finite number, got {v}"))
+        }
+    }
+}
+
+/// A field of view in degrees, in (0, 360].
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(try_from = "f64")]
+pub struct FovDeg(pub f64);
+
+impl TryFrom<f64> for FovDeg {
+    type Error = String;
+    fn try_from(v: f64) -> std::result::Result<Self, String> {
+        if v > 0.0 && v <= 360.0 {
+            Ok(FovDeg(v))
+        } else {
+            Err(format!(
+                "expected a field of view in (0, 360] degrees, got {v}"
+            ))
+        }
+    }
+}
+
+/// A shutter angle in degrees, in [0, 360].
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(try_from = "f64")]
+pub struct ShutterDeg(pub f64);
+
+impl TryFrom<f64> for ShutterDeg {
+    type Error = String;
+    fn try_from(v: f64) -> std::result::Result<Self, String> {
+        if (0.0..=360.0).contains(&v) {
+            Ok(ShutterDeg(v))
+        } else {
+            Err(format!(
+                "expected a shutter angle in [0, 360] degrees, got {v}"
+            ))
+        }
+    }
+}
+
+/// The raw file structures, exactly as written in RON.
+pub mod raw {
+    use super::*;
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Shot {
+        pub name: String,
+        pub world: World,
+        pub camera: Camera,
+        /// Output width and height in pixels.
+        pub resolution: (u32, u32),
+        /// First and last frame, inclusive.
+        pub frames: (i64, i64),
+        /// Output file pattern with `{shot}` and `{frame}` / `{frame:04}`.
+        pub output: String,
+        #[serde(default)]
+        pub preview: Option<Preview>,
+        #[serde(default)]
+        pub filter: Filter,
+        /// Face edge of the cube a flat world is baked into for trilinear and EWA.
+        #[serde(default)]
+        pub bake_size: Option<u32>,
+        /// Motion blur: frames are filtered over the shutter.
+        #[serde(default)]
+        pub shutter: Option<Shutter>,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub enum World {
+        /// A world-projection file; the path is relative to the shot file.
+        File {
+            path: String,
+            #[serde(default)]
+            projection: Option<ProjectionKind>,
+            #[serde(default)]
+            layout: Option<CubeLayout>,
+            #[serde(default)]
+            faces: FaceConvention,
+            #[serde(default)]
+            below_horizon: Option<BelowHorizonRaw>,
+        },
+        /// The built-in procedural sky.
+        Sky(#[serde(default)] Sky),
+    }
+
+    #[derive(Debug, Deserialize)]
+    pub enum BelowHorizonRaw {
+        #[serde(rename = "error")]
+        Error,
+        #[serde(rename = "extend")]
+        Extend,
+        Constant(f32, f32, f32),
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Camera {
+        pub lens: Lens,
+        pub keys: Vec<Key>,
+        #[serde(default)]
+        pub rotation: RotationInterp,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub enum Lens {
+        /// `fov` is horizontal, degrees.
+        Perspective {
+            fov: FovDeg,
+            #[serde(default)]
+            shift: (f64, f64),
+        },
+        Fisheye {
+            #[serde(default = "equidistant")]
+            model: LensModel,
+            fov: FovDeg,
+        },
+        Dome,
+        Omnimax {
+            #[serde(default = "omnimax_tilt")]
+            tilt: Finite,
+        },
+    }
+
+    fn equidistant() -> LensModel {
+        LensModel::Equidistant
+    }
+
+    fn omnimax_tilt() -> Finite {
+        Finite(20.0)
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Key {
+        pub frame: Finite,
+        #[serde(default)]
+        pub position: Option<(Finite, Finite, Finite)>,
+        #[serde(default)]
+        pub yaw: Option<Finite>,
+        #[serde(default)]
+        pub pitch: Option<Finite>,
+        #[serde(default)]
+        pub roll: Option<Finite>,
+        /// A point to look at (overrides yaw and pitch; roll still applies).
+        #[serde(default)]
+        pub look_at: Option<(Finite, Finite, Finite)>,
+        #[serde(default)]
+        pub fov: Option<FovDeg>,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Preview {
+        /// PNG pattern, like `output`.
+        pub output: String,
+        #[serde(default)]
+        pub tonemap: Tonemap,
+        #[serde(default)]
+        pub exposure: f32,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Shutter {
+        /// Shutter angle in degrees (180 = open for half the frame interval), centred on the
+        /// frame's time.
+        #[serde(default = "half_open")]
+        pub angle: ShutterDeg,
+        /// Or the open and close times, in frames relative to the frame (e.g. (0, 0.5)).
+        #[serde(default)]
+        pub interval: Option<(Finite, Finite)>,
+        #[serde(default)]
+        pub curve: ShutterCurve,
+        /// Largest ratio of length to width of a pixel's swept region (EWA); longer ones are
+        /// filtered on a coarser level: lower is faster and blurrier across the motion.
+        #[serde(default)]
+        pub max_anisotropy: Option<Finite>,
+    }
+
+    fn half_open() -> ShutterDeg {
+        ShutterDeg(180.0)
+    }
+}
+
+/// The lens of a shot, validated.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShotLens {
+    pub kind: ProjectionKind,
+    pub options: LensOptions,
+}
+
+/// Where the world comes from.
+#[derive(Clone, Debug)]
+pub enum WorldSpec {
+    File(WorldSource),
+    Sky(Sky),
+}
+
+/// A validated shot.
+#[derive(Clone, Debug)]
+pub struct Shot {
+    pub name: String,
+    pub path: PathBuf,
+    pub world: WorldSpec,
+    pub lens: ShotLens,
+    pub keys: Vec<Keyframe>,
+    pub rotation: RotationInterp,
+    pub width: usize,
+    pub height: usize,
+    pub first: i64,
+    pub last: i64,
+    pub output: String,
+    pub preview: Option<(String, Display)>,
+    pub filter: Filter,
+    /// Face edge of the cube a flat world is baked into, when given.
+    pub bake_size: Option<usize>,
+    /// The shutter, when the shot has one: frames are motion-blurred over it.
+    pub shutter: Option<Shutter>,
+    /// The shutter's `max_anisotropy`, when given (see
+    /// [`crate::filter::FilterOptions::max_swept_anisotropy`]).
+    pub swept_anisotropy: Option<f64>,
+}
+
+/// The 1-based line and column of byte `offset` in `text`.
+fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let col = before
+        .rfind('\n')
+        .map_or(before.len(), |i| before.len() - i - 1)
+        + 1;
+    (line, col)
+}
+
+/// Byte offsets where `field` is used as a field or variant name: a whole word followed by
+/// `:` or `(`, outside strings and `//` comments, so the same word in a name, a pattern or a
+/// comment does not count.
+fn field_offsets<'a>(text: &'a str, field: &'a str) -> impl Iterator<Item = usize> + 'a {
+    let is_word = |c: char| c.is_alphanumeric() || c == '_';
+    text.match_indices(field).map(|(i, _)| i).filter(move |&i| {
+        let line = &text[text[..i].rfind('\n').map_or(0, |j| j + 1)..i];
+        let before = text[..i].chars().next_back();
+        let after = text[i + field.len()..].trim_start().chars().next();
+        !before.is_some_and(is_word)
+            && !line.contains("//")
+            && line.matches('"').count().is_multiple_of(2)
+            && matches!(after, Some(':' | '('))
+    })
+}
+
+/// The place of the first occurrence of `needle` after the field name `field`, or of the
+/// field itself; (1, 1) if neither is found.
+fn place_of(text: &str, field: &str, needle: &str) -> (usize, usize) {
+    let start = field_offsets(text, field).next().unwrap_or(0);
+    match text[start..].find(needle) {
+        Some(i) => line_col(text, start + i),
+        None => line_col(text, start),
+    }
+}
+
+impl Shot {
+    /// Reads, parses and validates a shot file. Touches no image files except to check that
+    /// the world file exists.
+    pub fn load(path: &Path) -> Result<Shot> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::parse(path, &text)
+    }
+
+    /// Parses the text of a shot file (the raw structs), then resolves it into a validated
+    /// shot, each part by its own step.
+    pub fn parse(path: &Path, text: &str) -> Result<Shot> {
+        let opts = ron::Options::default()
+            .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
+        let raw: raw::Shot = opts.from_str(text).map_err(|e| Error::Shot {
+            path: path.to_path_buf(),
+            line: e.span.start.line,
+            col: e.span.start.col,
+            msg: e.code.to_string(),
+        })?;
+        let r = Resolver { path, text };
+        let (width, height) = r.resolution(&raw)?;
+        let many = raw.frames.0 != raw.frames.1;
+        check_pattern(&raw.output, many, false).map_err(|m| r.err("output", "\"", m))?;
+        let world = r.world(raw.world)?;
+        let bake_size = match raw.bake_size {
+            Some(n) => {
+                super::layout::check_face_size(n as usize, false)
+                    .map_err(|e| r.err("bake_size", ":", format!("bake_size {n}: {e}")))?;
+                Some(n as usize)
+            }
+            None => None,
+        };
+        let lens = r.lens(raw.camera.lens)?;
+        let keys = r.keys(&raw.camera.keys, &lens)?;
+        let (shutter, swept_anisotropy) = r.shutter(raw.shutter)?;
+        let preview = r.preview(raw.preview, many)?;
+        Ok(Shot {
+            world,
+            name: raw.name,
+            path: path.to_path_buf(),
+            lens,
+            keys,
+            rotation: raw.camera.rotation,
+            width,
+            height,
+            first: raw.frames.0,
+            last: raw.frames.1,
+            output: raw.output,
+            preview,
+            filter: raw.filter,
+            bake_size,
+            shutter,
+            swept_anisotropy,
+        })
+    }
+
+    /// The output path of a frame (before `--out` is applied).
+    pub fn frame_path(&self, pattern: &str, frame: i64) -> PathBuf {
+        PathBuf::from(expand_pattern(pattern, &self.name, frame))
+    }
+}
+
+/// Resolves the raw parts of one shot file, with errors at their place in its text.
+struct Resolver<'a> {
+    path: &'a Path,
+    text: &'a str,
+}
+
+impl Resolver<'_> {
+    /// An error at the first `needle` after the field `field`.
+    fn err(&self, field: &str, needle: &str, msg: String) -> Error {
+        let (line, col) = place_of(self.text, field, needle);
+        self.at(line, col, msg)
+    }
+
+    fn at(&self, line: usize, col: usize, msg: String) -> Error {
+        Error::Shot {
+            path: self.path.to_path_buf(),
+            line,
+            col,
+            msg,
+        }
+    }
+
+    /// The name, the resolution and the frame range, checked.
+    fn resolution(&self, raw: &raw::Shot) -> Result<(usize, usize)> {
+        if raw.name.is_empty() || raw.name.contains(['/', '\\']) {
+            return Err(self.err(
+                "name",
+                "\"",
+                "name must be non-empty and contain no slashes".into(),
+            ));
+        }
+        let (w, h) = raw.resolution;
+        check_size("resolution", w as u64, h as u64)
+            .map_err(|e| self.err("resolution", "(", e.to_string()))?;
+        if raw.frames.0 > raw.frames.1 {
+            return Err(self.err(
+                "frames",
+                "(",
+                format!(
+                    "first frame {} is after last frame {}",
+                    raw.frames.0, raw.frames.1
+                ),
+            ));
+        }
+        let count = raw.frames.1 as i128 - raw.frames.0 as i128 + 1;
+        if count > MAX_FRAMES as i128 {
+            return Err(self.err(
+                "frames",
+                "(",
+                format!("{count} frames is too many (at most {MAX_FRAMES})"),
+            ));
+        }
+        Ok((w as usize, h as usize))
+    }
+
+    /// Where the world comes from; a file must exist (relative to the shot file).
+    fn world(&self, world: raw::World) -> Result<WorldSpec> {
+        let (p, projection, layout, faces, below_horizon) = match world {
+            raw::World::Sky(sky) => return Ok(WorldSpec::Sky(sky)),
+            raw::World::File {
+                path,
+                projection,
+                layout,
+                faces,
+                below_horizon,
+            } => (path, projection, layout, faces, below_horizon),
+        };
+        let full = self.path.parent().unwrap_or(Path::new(".")).join(&p);
+        let exists = if looks_like_six(&full) {
+            six_paths(&full)[0].1.exists()
+        } else {
+            full.exists()
+        };
+        if !exists {
+            return Err(self.err(
+                "world",
+                &format!("\"{p}\""),
+                format!("world file {} does not exist", full.display()),
+            ));
+        }
+        let below = match below_horizon {
+            None | Some(raw::BelowHorizonRaw::Error) => BelowHorizon::Error,
+            Some(raw::BelowHorizonRaw::Extend) => BelowHorizon::Extend,
+            Some(raw::BelowHorizonRaw::Constant(r, g, b)) => {
+                BelowHorizon::Constant(glam::Vec3::new(r, g, b))
+            }
+        };
+        Ok(WorldSpec::File(WorldSource {
+            projection,
+            layout,
+            faces,
+            below,
+            ..WorldSource::new(full)
+        }))
+    }
+
+    fn lens(&self, lens: raw::Lens) -> Result<ShotLens> {
+        Ok(match lens {
+            raw::Lens::Perspective { fov, shift } => {
+                if fov.0 >= 180.0 {
+                    return Err(self.err(
+                        "Perspective",
+                        "fov",
+                        format!("a perspective fov must be below 180 degrees, got {}", fov.0),
+                    ));
+                }
+                ShotLens {
+                    kind: ProjectionKind::Perspective,
+                    options: LensOptions {
+                        fov: Some(fov.0),
+                        shift: DVec2::new(shift.0, shift.1),
+                        ..LensOptions::default()
+                    },
+                }
+            }
+            raw::Lens::Fisheye { model, fov } => {
+                if !model.accepts_fov(fov.0.to_radians()) {
+                    return Err(self.err(
+                        "Fisheye",
+                        "fov",
+                        format!(
+                            "a {model:?} fisheye accepts fov up to {} degrees, got {}",
+                            model.max_fov().to_degrees(),
+                            fov.0
+                        ),
+                    ));
+                }
+                ShotLens {
+                    kind: ProjectionKind::Fisheye,
+                    options: LensOptions {
+                        model,
+                        fov: Some(fov.0),
+                        ..LensOptions::default()
+                    },
+                }
+            }
+            raw::Lens::Dome => ShotLens {
+                kind: ProjectionKind::Dome,
+                options: LensOptions::default(),
+            },
+            raw::Lens::Omnimax { tilt } => ShotLens {
+                kind: ProjectionKind::Omnimax,
+                options: LensOptions {
+                    tilt: tilt.0,
+                    ..LensOptions::default()
+                },
+            },
+        })
+    }
+
+    /// The camera keys: at least one, frames increasing, a field of view the lens takes.
+    fn keys(&self, raw_keys: &[raw::Key], lens: &ShotLens) -> Result<Vec<Keyframe>> {
+        if raw_keys.is_empty() {
+            return Err(self.err("keys", "[", "a camera needs at least one key".into()));
+        }
+        let mut keys: Vec<Keyframe> = Vec::with_capacity(raw_keys.len());
+        for (i, k) in raw_keys.iter().enumerate() {
+            let key_err = |msg: String| {
+                let (line, col) = nth_key_place(self.text, i);
+                self.at(line, col, format!("key {}: {msg}", i + 1))
+            };
+            let position = k
+                .position
+                .map_or(DVec3::ZERO, |(x, y, z)| DVec3::new(x.0, y.0, z.0));
+            let roll = k.roll.map_or(0.0, |r| r.0).to_radians();
+            let world_from_camera = if let Some((x, y, z)) = k.look_at {
+                if k.yaw.is_some() || k.pitch.is_some() {
+                    return Err(key_err("give look_at or yaw/pitch, not both".into()));
+                }
+                let (yaw, pitch) = yaw_pitch_towards(position, DVec3::new(x.0, y.0, z.0))
+                    .ok_or_else(|| key_err("look_at equals the position".into()))?;
+                world_from_camera_ypr(yaw, pitch, roll)
+            } else {
+                world_from_camera_ypr(
+                    k.yaw.map_or(0.0, |v| v.0).to_radians(),
+                    k.pitch.map_or(0.0, |v| v.0).to_radians(),
+                    roll,
+                )
+            };
+            if let Some(f) = k.fov {
+                let ok = match lens.kind {
+                    ProjectionKind::Perspective => f.0 < 180.0,
+                    ProjectionKind::Fisheye => lens.options.model.accepts_fov(f.0.to_radians()),
+                    _ => false,
+                };
+                if !ok {
+                    return Err(key_err(format!(
+                        "fov {} does not suit a {:?} lens",
+                        f.0, lens.kind
+                    )));
+                }
+            }
+            if let Some(prev) = keys.last() {
+                if k.frame.0 <= prev.frame {
+                    return Err(key_err(format!(
+                        "frame {} is not after the previous key's frame {}",
+                        k.frame.0, prev.frame
+                    )));
+                }
+            }
+            keys.push(Keyframe {
+                frame: k.frame.0,
+                position,
+                world_from_camera,
+                fov: k.fov.map(|f| f.0),
+            });
+        }
+        Ok(keys)
+    }
+
+    /// The shutter and its swept-region anisotropy, when the shot has one.
+    fn shutter(&self, raw: Option<raw::Shutter>) -> Result<(Option<Shutter>, Option<f64>)> {
+        let Some(sh) = raw else {
+            return Ok((None, None));
+        };
+        let anisotropy = match sh.max_anisotropy {
+            Some(a) if !(1.0..=1e6).contains(&a.0) => {
+                return Err(self.err(
+                    "max_anisotropy",
+                    ":",
+                    format!(
+                        "shutter max_anisotropy {}: expected a number from 1 to 1e6",
+                        a.0
+                    ),
+                ));
+            }
+            a => a.map(|a| a.0),
+        };
+        let shutter = match sh.interval {
+            None => Shutter::centred(sh.angle.0, sh.curve),
+            Some((o, c)) => {
+                if !(c.0 >= o.0 && c.0 - o.0 <= 1.0) {
+                    return Err(self.err(
+                        "interval",
+                        "(",
+                        format!(
+                            "shutter interval ({}, {}) must open before it closes and last at most one frame",
+                            o.0, c.0
+                        ),
+                    ));
+                }
+                Shutter {
+                    open: o.0,
+                    close: c.0,
+                    curve: sh.curve,
+                }
+            }
+        };
+        Ok((Some(shutter), anisotropy))
+    }
+
+    fn preview(&self, raw: Option<raw::Preview>, many: bool) -> Result<Option<(String, Display)>> {
+        let Some(p) = raw else {
+            return Ok(None);
+        };
+        check_pattern(&p.output, many, true).map_err(|m| self.err("preview", "\"", m))?;
+        Ok(Some((
+            p.output,
+            Display {
+                tonemap: p.tonemap,
+                exposure: p.exposure,
+            },
+        )))
+    }
+}
+
+/// Place of the `i`-th `frame:` field in the text, for key errors.
+fn nth_key_place(text: &str, i: usize) -> (usize, usize) {
+    let start = field_offsets(text, "keys").next().unwrap_or(0);
+    match field_offsets(text, "frame").filter(|&at| at > start).nth(i) {
+        Some(at) => line_col(text, at),
+        None => line_col(text, start),
+    }
+}
+
+/// Checks an output pattern: a known image extension (PNG only for previews) and a frame
+/// placeholder when there is more than one frame.
+fn check_pattern(p: &str, many: bool, preview: bool) -> std::result::Result<(), String> {
+    let fmt = Format::of_path(Path::new(p))
+        .map_err(|_| format!("output pattern {p:?} must end in .exr, .hdr or .png"))?;
+    if preview && !matches!(fmt, Format::Png | Format::Jpeg) {
+        return Err(format!("preview pattern {p:?} must end in .png or .jpg"));
+    }
+    if fmt == Format::Jpeg && !preview {
+        return Err(format!(
+            "output pattern {p:?}: JPEG is for previews; use .exr"
+        ));
+    }
+    if many && !p.contains("{frame") {
+        return Err(format!(
+            "output pattern {p:?} has no {{frame}} or {{frame:04}}, so frames would overwrite each other"
+        ));
+    }
+    let mut rest = p;
+    while let Some(i) = rest.find('{') {
+        let end = rest[i..]
+            .find('}')
+            .ok_or_else(|| format!("output pattern {p:?} has an unclosed '{{'"))?;
+        let tok = &rest[i + 1..i + end];
+        let ok = tok == "shot"
+            || tok == "frame"
+            || tok.strip_prefix("frame:").is_some_and(|w| {
+                !w.is_empty() && w.len() <= 2 && w.chars().all(|c| c.is_ascii_digit())
+            });
+        if !ok {
+            return Err(format!(
+                "output pattern {p:?}: unknown placeholder {{{tok}}} (expected {{shot}}, {{frame}} or {{frame:04}})"
+            ));
+        }
+        rest = &rest[i + end + 1..];
+    }
+    Ok(())
+}
+
+/// Expands `{shot}`, `{frame}` and `{frame:0N}` in a checked pattern.
+pub fn expand_pattern(p: &str, shot: &str, frame: i64) -> String {
+    let mut out = String::new();
+    let mut rest = p;
+    while let Some(i) = rest.find('{') {
+        out.push_str(&rest[..i]);
+        let end = rest[i..].find('}').map_or(rest.len() - i, |e| e);
+        let tok = &rest[i + 1..i + end];
+        if tok == "shot" {
+            out.push_str(shot);
+        } else if tok == "frame" {
+            out.push_str(&frame.to_string());
+        } else if let Some(w) = tok.strip_prefix("frame:") {
+            let width: usize = w.parse().unwrap_or(0);
+            out.push_str(&format!("{frame:0width$}"));
+        }
+        rest = &rest[(i + end + 1).min(rest.len())..];
+    }
+    out.push_str(rest);
+    out
+}

@@ -1,0 +1,382 @@
+//! Projection and world specifications as users give them (by name, in degrees), shared by the
+//! command line and shot files, and their validation into [`Flat`] projections and [`World`]s.
+
+use std::path::{Path, PathBuf};
+
+use glam::{DMat3, DVec2};
+
+use super::image_file::{read_dimensions, read_image};
+use super::layout::{self, CubeLayout, FaceConvention, Shape};
+use super::prepared::{prepared_face, read_prepared, read_prepared_tiles, ReadStats};
+use crate::error::{Error, Result};
+use crate::math::geom::FaceSet;
+use crate::pipeline::plan::TilePlan;
+use crate::projection::{Flat, Lens, LensModel, Mercator, OmnimaxParams, View};
+use crate::world::{BelowHorizon, Image, World};
+
+/// Projection names, as on the command line and in shots.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ProjectionKind {
+    /// Latitude-longitude (the paper's "Mercator").
+    Equirect,
+    /// True conformal Mercator with a latitude cut-off.
+    Mercator,
+    Cube,
+    HalfCube,
+    Perspective,
+    Fisheye,
+    /// 180-degree equidistant dome master, zenith at the centre, forward at the bottom.
+    Dome,
+    Omnimax,
+}
+
+crate::named!(ProjectionKind {
+    Equirect => "equirect": "latitude-longitude (the paper's \"Mercator\")",
+    Mercator => "mercator": "true conformal Mercator with a latitude cut-off",
+    Cube => "cube": "cube projection (six faces)",
+    HalfCube => "half-cube": "the upper half of a cube, for skies",
+    Perspective => "perspective": "pinhole camera",
+    Fisheye => "fisheye": "circular fisheye (see --lens)",
+    Dome => "dome": "180-degree dome master, zenith at the centre, forward at the bottom",
+    Omnimax => "omnimax": "Omnimax film frame",
+});
+
+impl ProjectionKind {
+    pub fn is_cube(self) -> bool {
+        matches!(self, ProjectionKind::Cube | ProjectionKind::HalfCube)
+    }
+}
+
+/// Lens and map options, in degrees.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LensOptions {
+    /// Fisheye model; only used by `fisheye`.
+    pub model: LensModel,
+    /// Full field of view in degrees: horizontal for perspective, across the image circle for
+    /// fisheye. `None` takes 90 (perspective) or 180 (fisheye).
+    pub fov: Option<f64>,
+    /// Mercator cut-off latitude in degrees.
+    pub max_lat: f64,
+    /// Perspective lens shift in fractions of the frame (x right, y up).
+    pub shift: DVec2,
+    /// Omnimax dome tilt in degrees.
+    pub tilt: f64,
+}
+
+impl Default for LensOptions {
+    fn default() -> Self {
+        LensOptions {
+            model: LensModel::Equidistant,
+            fov: None,
+            max_lat: Mercator::square().max_lat.to_degrees(),
+            shift: DVec2::ZERO,
+            tilt: OmnimaxParams::default().tilt.to_degrees(),
+        }
+    }
+}
+
+/// The flat projection for `kind`, drawn at `aspect` (width / height) where the projection
+/// lets the frame shape vary.
+pub fn flat_projection(kind: ProjectionKind, o: &LensOptions, aspect: f64) -> Result<Flat> {
+    let fov = |default: f64| o.fov.unwrap_or(default);
+    if !aspect.is_finite() || aspect <= 0.0 {
+        return Err(Error::invalid(format!(
+            "aspect ratio {aspect} is not positive"
+        )));
+    }
+    Ok(match kind {
+        ProjectionKind::Equirect => Flat::Equirect,
+        ProjectionKind::Mercator => {
+            if !(o.max_lat > 0.0 && o.max_lat < 90.0) {
+                return Err(Error::invalid(format!(
+                    "Mercator cut-off latitude must be in (0, 90) degrees, got {}",
+                    o.max_lat
+                )));
+            }
+            Flat::Mercator(Mercator {
+                max_lat: o.max_lat.to_radians(),
+            })
+        }
+        ProjectionKind::Perspective => {
+            let f = fov(90.0);
+            if !(f > 0.0 && f < 180.0) {
+                return Err(Error::invalid(format!(
+                    "perspective fov must be in (0, 180) degrees, got {f}"
+                )));
+            }
+            Flat::Lens(Lens::perspective(f.to_radians(), aspect, o.shift))
+        }
+        ProjectionKind::Fisheye => {
+            let f = fov(180.0);
+            if !o.model.accepts_fov(f.to_radians()) {
+                return Err(Error::invalid(format!(
+                    "{:?} fisheye fov must be in (0, {}] degrees, got {f}",
+                    o.model,
+                    o.model.max_fov().to_degrees()
+                )));
+            }
+            Flat::Lens(Lens::fisheye(o.model, f.to_radians(), aspect))
+        }
+        ProjectionKind::Dome => Flat::Lens(Lens::dome()),
+        ProjectionKind::Omnimax => Flat::Lens(Lens::omnimax(OmnimaxParams {
+            tilt: o.tilt.to_radians(),
+            ..OmnimaxParams::default()
+        })),
+        ProjectionKind::Cube | ProjectionKind::HalfCube => {
+            return Err(Error::invalid("a cube is not a flat projection"))
+        }
+    })
+}
+
+/// Everything needed to load a world from files.
+#[derive(Clone, Debug)]
+pub struct WorldSource {
+    pub path: PathBuf,
+    /// The input projection; `None` detects it from the image shape.
+    pub projection: Option<ProjectionKind>,
+    /// The input cube layout; `None` detects it.
+    pub layout: Option<CubeLayout>,
+    pub faces: FaceConvention,
+    pub lens: LensOptions,
+    pub below: BelowHorizon,
+    /// Rotation of the input's axes into the world.
+    pub world_from_input: DMat3,
+}
+
+impl WorldSource {
+    pub fn new(path: impl Into<PathBuf>) -> Self {
+        WorldSource {
+            path: path.into(),
+            projection: None,
+            layout: None,
+            faces: FaceConvention::Natural,
+            lens: LensOptions::default(),
+            below: BelowHorizon::Error,
+            world_from_input: DMat3::IDENTITY,
+        }
+    }
+}
+
+/// What a world file is: its projection and, for cubes, its layout.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Detected {
+    pub projection: ProjectionKind,
+    pub layout: Option<CubeLayout>,
+}
+
+/// Decides the projection and layout of a world file from what the user said and the image
+/// shape; asks for `--from` / `--from-layout` where the shape is ambiguous.
+pub fn detect_world(
+    path: &Path,
+    projection: Option<ProjectionKind>,
+    layout: Option<CubeLayout>,
+) -> Result<Detected> {
+    if layout == Some(CubeLayout::Six) || (layout.is_none() && layout::looks_like_six(path)) {
+        let paths = layout::six_paths(path);
+        let (w, h) = read_dimensions(&paths[0].1)?;
+        let half = h * 2 == w;
+        return Ok(Detected {
+            projection: if half {
+                ProjectionKind::HalfCube
+            } else {
+                ProjectionKind::Cube
+            },
+            layout: Some(CubeLayout::Six),
+        });
+    }
+    let (w, h) = read_dimensions(path)?;
+    let shape = layout::detect(w, h);
+    if let Some(l) = layout {
+        if l.face_size(w, h).is_none() {
+            return Err(Error::decode(
+                path,
+                format!("a {w}x{h} image does not fit the {l:?} layout"),
+            ));
+        }
+        let projection = if l.is_half() {
+            ProjectionKind::HalfCube
+        } else {
+            ProjectionKind::Cube
+        };
+        return Ok(Detected {
+            projection,
+            layout: Some(l),
+        });
+    }
+    match (projection, shape) {
+        (Some(p), Shape::Cube(l)) if p.is_cube() => Ok(Detected {
+            projection: if l.is_half() {
+                ProjectionKind::HalfCube
+            } else {
+                ProjectionKind::Cube
+            },
+            layout: Some(l),
+        }),
+        (Some(p), _) if p.is_cube() => Err(Error::decode(
+            path,
+            format!("a {w}x{h} image matches no cube layout; give --from-layout"),
+        )),
+        (Some(p), _) => Ok(Detected {
+            projection: p,
+            layout: None,
+        }),
+        (None, Shape::Equirect) => Ok(Detected {
+            projection: ProjectionKind::Equirect,
+            layout: None,
+        }),
+        (None, Shape::Cube(l)) => Ok(Detected {
+            projection: if l.is_half() {
+                ProjectionKind::HalfCube
+            } else {
+                ProjectionKind::Cube
+            },
+            layout: Some(l),
+        }),
+        (None, Shape::Square) => Err(Error::decode(
+            path,
+            format!("a square {w}x{h} image is ambiguous (mercator, fisheye or dome); give --from"),
+        )),
+        (None, Shape::Unknown) => Err(Error::decode(
+            path,
+            format!(
+                "cannot tell the projection of a {w}x{h} image from its shape; give --from \
+                 (and --from-layout for cubes)"
+            ),
+        )),
+    }
+}
+
+/// What to do with NaN and infinite values in an input image.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum NanPolicy {
+    /// Replace NaN by 0 and +-Inf by +-65504 (the largest half float).
+    Sanitise,
+    /// Refuse the input.
+    Refuse,
+}
+
+crate::named!(NanPolicy {
+    Sanitise => "sanitise": "replace NaN by 0 and +-Inf by +-65504, with a warning",
+    Refuse => "refuse": "refuse the input",
+});
+
+/// What [`NanPolicy::apply`] replaced.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Sanitised {
+    pub nan: usize,
+    pub inf: usize,
+}
+
+impl NanPolicy {
+    /// Applies the policy to `img`, read from `path`: `Refuse` fails with the counts when it
+    /// holds non-finite values, `Sanitise` replaces them and says how many (zero: untouched).
+    pub fn apply(self, path: &Path, img: &mut Image) -> Result<Sanitised> {
+        let s = img.stats();
+        if s.non_finite() == 0 {
+            return Ok(Sanitised::default());
+        }
+        match self {
+            NanPolicy::Refuse => Err(Error::decode(
+                path,
+                format!(
+                    "{} NaN and {} infinite values (worldproj convert --nan sanitise replaces them)",
+                    s.nan, s.inf
+                ),
+            )),
+            NanPolicy::Sanitise => {
+                img.sanitise();
+                Ok(Sanitised {
+                    nan: s.nan,
+                    inf: s.inf,
+                })
+            }
+        }
+    }
+}
+
+/// Loads a world, applying `prepare` (for example NaN handling) to every image read.
+pub fn load_world(
+    src: &WorldSource,
+    prepare: &dyn Fn(&Path, &mut Image) -> Result<()>,
+) -> Result<World> {
+    Ok(load_world_part(src, prepare, None)?.0)
+}
+
+/// The part of a prepared world to read: these faces, and of them the tiles the plan keeps.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Part {
+    pub faces: FaceSet,
+    pub tiles: TilePlan,
+}
+
+/// Like [`load_world`]; a prepared world (see [`super::prepared`]) is read as a pyramid, and
+/// only `part` of it when given; then what was read is returned too.
+pub fn load_world_part(
+    src: &WorldSource,
+    prepare: &dyn Fn(&Path, &mut Image) -> Result<()>,
+    part: Option<Part>,
+) -> Result<(World, Option<ReadStats>)> {
+    let det = detect_world(&src.path, src.projection, src.layout)?;
+    if det.layout == Some(CubeLayout::Six) && prepared_face(&src.path).is_some() {
+        if src.faces != FaceConvention::Natural {
+            return Err(Error::invalid(
+                "prepared worlds are always in the natural face convention",
+            ));
+        }
+        let (mut mip, stats) = match &part {
+            None => read_prepared(&src.path, FaceSet::ALL, 0)?,
+            Some(part) => {
+                read_prepared_tiles(&src.path, part.faces, part.tiles.first_level, &|t| {
+                    part.tiles.keeps(t)
+                })?
+            }
+        };
+        for level in &mut mip.levels {
+            for face in &mut level.faces {
+                if face.width > 0 {
+                    prepare(&src.path, face)?;
+                }
+            }
+        }
+        let world = World::Pyramid {
+            mip: Box::new(mip),
+            below: src.below,
+        };
+        return Ok((world, Some(stats)));
+    }
+    let read = |p: &Path| -> Result<Image> {
+        let mut img = read_image(p)?;
+        prepare(p, &mut img)?;
+        Ok(img)
+    };
+    if det.projection.is_cube() {
+        let layout = det.layout.expect("cube layouts are always detected");
+        let cube = if layout == CubeLayout::Six {
+            layout::read_six(&src.path, src.faces, read)?
+        } else {
+            layout::unpack(&read(&src.path)?, layout, src.faces)?
+        };
+        if src.world_from_input != DMat3::IDENTITY {
+            // A turned cube is resampled once into world axes by the caller if needed; keep
+            // the common case exact.
+            return Err(Error::invalid(
+                "rotating a cube input is not supported; rotate the output view instead",
+            ));
+        }
+        let world = World::Cube {
+            cube,
+            below: src.below,
+        };
+        return Ok((world, None));
+    }
+    let image = read(&src.path)?;
+    let aspect = image.width as f64 / image.height as f64;
+    let flat = flat_projection(det.projection, &src.lens, aspect)?;
+    let world = World::Flat {
+        image,
+        view: View::new(flat, src.world_from_input),
+    };
+    Ok((world, None))
+}

@@ -1,0 +1,193 @@
+//! [`Job`]: one shot ready to render: validated, planned, its world loaded once and prepared
+//! for the shot's filter, its camera path built.
+
+use glam::DMat3;
+
+use crate::error::{Error, Result};
+use crate::filter::{render_flat_with, BuildOptions, FilterOptions, Sampler};
+use crate::io::prepared::{prepared_face, ReadStats, TILE};
+use crate::io::shot::{Shot, WorldSpec};
+use crate::io::spec::{flat_projection, load_world_part, LensOptions, NanPolicy, Part};
+use crate::math::geom::FaceSet;
+use crate::pipeline::camera::CameraPath;
+use crate::pipeline::motion::{render_motion, MotionOptions};
+use crate::pipeline::plan::{faces_read_strided, tiles_read, Probe};
+use crate::projection::View;
+use crate::world::{BelowHorizon, Image, World};
+
+/// Every `PLAN_STRIDE`-th pixel of every frame is probed by planning (the margin grows with
+/// the stride, so it stays conservative).
+const PLAN_STRIDE: usize = 8;
+
+/// A shot ready to render: validated, world loaded, camera path built.
+pub struct Job {
+    pub shot: Shot,
+    /// What was read of a prepared world (chunks = tiles of one level).
+    pub loaded: Option<ReadStats>,
+    /// The world, prepared once for the shot's filter (a mip pyramid for EWA).
+    pub sampler: Sampler,
+    pub camera: CameraPath,
+}
+
+impl Job {
+    /// Loads the world of a validated shot and prepares it for the shot's filter. Unless
+    /// `plan` is false, only the cube faces that `frames` can read are baked and mip-mapped,
+    /// and of a prepared world only the tiles they can read are decompressed.
+    pub fn new(shot: Shot, frames: &[i64], plan: bool) -> Result<Job> {
+        let camera = CameraPath::new(shot.keys.clone(), shot.rotation);
+        let defaults = FilterOptions::default();
+        let opts = FilterOptions {
+            max_swept_anisotropy: shot
+                .swept_anisotropy
+                .unwrap_or(defaults.max_swept_anisotropy),
+            ..defaults
+        };
+        let mut faces = FaceSet::ALL;
+        let mut part = None;
+        if plan && shot.filter.needs_pyramid() {
+            let views = sample_times(&shot, frames)
+                .into_iter()
+                .map(|t| view_at(&shot, &camera, t))
+                .collect::<Result<Vec<_>>>()?;
+            faces = faces_read_strided(&views, shot.width, shot.height, PLAN_STRIDE);
+            // A prepared world is read only in part: the faces and levels the frames use.
+            if let WorldSpec::File(src) = &shot.world {
+                let prepared = crate::io::layout::looks_like_six(&src.path)
+                    .then(|| prepared_face(&src.path))
+                    .flatten();
+                if let Some(first) = prepared {
+                    let (n, _) = crate::io::image_file::read_dimensions(&first)?;
+                    let probe = Probe {
+                        views: &views,
+                        width: shot.width,
+                        height: shot.height,
+                        stride: PLAN_STRIDE,
+                    };
+                    let tiles = tiles_read(probe, n, TILE, shot.filter, &opts);
+                    part = Some(Part { faces, tiles });
+                }
+            }
+        }
+        let (world, loaded) = match &shot.world {
+            WorldSpec::Sky(sky) => {
+                let sky = *sky;
+                (
+                    World::Function(std::sync::Arc::new(move |d| sky.radiance(d))),
+                    None,
+                )
+            }
+            WorldSpec::File(src) => load_world_part(
+                src,
+                &|p, img| NanPolicy::Refuse.apply(p, img).map(drop),
+                part,
+            )?,
+        };
+        let build = BuildOptions {
+            faces,
+            bake_size: shot.bake_size,
+        };
+        let sampler = Sampler::with_build(world, shot.filter, opts, &build)?;
+        Ok(Job {
+            shot,
+            loaded,
+            sampler,
+            camera,
+        })
+    }
+
+    /// Texel memory held for the world: the tiles read of a prepared world, the pyramid when
+    /// the filter uses one (its level 0 is the cube), else the world's own image or cube.
+    pub fn world_bytes(&self) -> usize {
+        // A prepared world read in part holds only the tiles it read; the rest of its level
+        // images are zero pages never written.
+        if let Some(s) = &self.loaded {
+            return s.texels_read * std::mem::size_of::<glam::Vec3>();
+        }
+        match self.sampler.pyramid() {
+            Some(p) => p.bytes(),
+            None => self.sampler.world().bytes(),
+        }
+    }
+
+    /// The view at frame time `t`.
+    pub fn view_at(&self, t: f64) -> Result<View> {
+        view_at(&self.shot, &self.camera, t)
+    }
+
+    /// Before any frame is rendered: a half-cube world whose policy is `error` must not be
+    /// seen below its horizon. Scans each frame's border and a grid inside it (the lowest
+    /// direction of a perspective frame lies on its border; the grid covers the rest).
+    pub fn check_horizon(&self, frames: &[i64]) -> Result<()> {
+        if self.sampler.world().half_cube_policy() != Some(BelowHorizon::Error) {
+            return Ok(());
+        }
+        let (w, h) = (self.shot.width, self.shot.height);
+        for t in sample_times(&self.shot, frames) {
+            let view = self.view_at(t)?;
+            let below_at = |x: usize, y: usize| {
+                let uv = glam::DVec2::new((x as f64 + 0.5) / w as f64, (y as f64 + 0.5) / h as f64);
+                view.dir_from_uv(uv).is_some_and(|d| d.y < 0.0)
+            };
+            let border = (0..w)
+                .flat_map(|x| [(x, 0), (x, h - 1)])
+                .chain((0..h).flat_map(|y| [(0, y), (w - 1, y)]));
+            let grid = (0..h)
+                .step_by(4)
+                .flat_map(|y| (0..w).step_by(4).map(move |x| (x, y)));
+            if let Some((x, y)) = border.chain(grid).find(|&(x, y)| below_at(x, y)) {
+                return Err(Error::invalid(format!(
+                    "{}: frame time {t} looks below the horizon of the half-cube world (pixel {x},{y}); \
+                     set below_horizon: extend or Constant(r, g, b) in the world",
+                    self.shot.path.display()
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// Renders one frame: motion-blurred over the shutter when the shot has one and
+    /// `motion_blur` is on, else the still frame at the frame's time.
+    pub fn render_frame(&self, frame: i64, motion_blur: bool) -> Result<Image> {
+        match (&self.shot.shutter, motion_blur) {
+            (Some(shutter), true) => render_motion(
+                &self.sampler,
+                &|t| self.view_at(t),
+                frame as f64,
+                shutter,
+                self.shot.width,
+                self.shot.height,
+                &MotionOptions::default(),
+            ),
+            _ => {
+                let view = self.view_at(frame as f64)?;
+                render_flat_with(&self.sampler, &view, self.shot.width, self.shot.height)
+            }
+        }
+    }
+}
+
+/// The times a plan or a check looks at: each frame's time and, with a shutter, 17 times
+/// across it (the pose moves smoothly, and the planner's margin covers what lies between).
+fn sample_times(shot: &Shot, frames: &[i64]) -> Vec<f64> {
+    let mut out = vec![];
+    for &f in frames {
+        out.push(f as f64);
+        if let Some(s) = &shot.shutter {
+            out.extend((0..=16).map(|i| f as f64 + s.open + s.length() * i as f64 / 16.0));
+        }
+    }
+    out
+}
+
+/// The camera's view at frame time `t` (fractional times lie inside a frame).
+fn view_at(shot: &Shot, camera: &CameraPath, t: f64) -> Result<View> {
+    let pose = camera.pose(t);
+    let lens = &shot.lens;
+    let options = LensOptions {
+        fov: pose.fov.or(lens.options.fov),
+        ..lens.options
+    };
+    let aspect = shot.width as f64 / shot.height as f64;
+    let flat = flat_projection(lens.kind, &options, aspect)?;
+    Ok(View::new(flat, DMat3::from_quat(pose.world_from_camera)))
+}
