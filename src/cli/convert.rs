@@ -10,7 +10,9 @@ use super::{check_output_folder, choice, nan_check, parse_below};
 use worldproj::filter::{
     render_cube_with, render_flat_with, BuildOptions, Filter, FilterOptions, Sampler,
 };
-use worldproj::io::image_file::{encode_image, write_image, Display, Format, Tonemap};
+use worldproj::io::image_file::{
+    encode_image_tagged, write_image_tagged, Display, Format, Tonemap,
+};
 use worldproj::io::layout::{self, CubeLayout, FaceConvention};
 use worldproj::io::spec::{
     flat_projection, load_world, LensOptions, NanPolicy, ProjectionKind, WorldSource,
@@ -215,11 +217,12 @@ pub fn run(a: ConvertArgs) -> Result<()> {
         let cube = render_cube_with(&sampler, n, half, rot)?;
         if out_layout == CubeLayout::Six {
             layout::write_six(&cube, &a.output, a.faces, |to, dest, img| {
-                encode_image(to, dest, Format::of_path(dest)?, img, &display)
+                let format = Format::of_path(dest)?;
+                encode_image_tagged(to, dest, format, img, &display, &a.to.tags())
             })?;
         } else {
             let img = layout::pack(&cube, out_layout, a.faces)?;
-            write_image(&a.output, &img, &display)?;
+            write_image_tagged(&a.output, &img, &display, &a.to.tags())?;
         }
         return Ok(());
     }
@@ -256,7 +259,7 @@ pub fn run(a: ConvertArgs) -> Result<()> {
         }
     }
     let img = render_flat_with(&sampler, &View::new(flat, rot), w, h)?;
-    write_image(&a.output, &img, &display)?;
+    write_image_tagged(&a.output, &img, &display, &a.to.tags())?;
     Ok(())
 }
 

@@ -5,7 +5,9 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::Args;
 
-use worldproj::io::image_file::{channel_names, read_image};
+use worldproj::io::image_file::{
+    channel_names, read_exr_header, read_image, ExrBlocks, ExrHeader, ExrLevels, Format,
+};
 use worldproj::io::layout::{six_paths, CubeLayout};
 use worldproj::io::spec::detect_world;
 use worldproj::named::Named;
@@ -29,24 +31,90 @@ pub fn run(a: InfoArgs) -> Result<()> {
     };
     let mut images = vec![];
     let mut channels = vec![];
+    let mut headers = vec![];
     for p in &paths {
         channels.push(channel_names(p)?);
+        headers.push(match Format::of_path(p)? {
+            Format::Exr => Some(read_exr_header(p)?),
+            _ => None,
+        });
         images.push(read_image(p)?);
     }
-    match &det {
-        Ok(d) => match d.layout {
-            Some(l) => println!("projection: {} (layout {})", d.projection.name(), l.name()),
-            None => println!("projection: {}", d.projection.name()),
-        },
-        Err(e) => println!("projection: unknown ({e})"),
+    let layout = match &det {
+        Ok(d) => d.layout.map(|l| format!(" (layout {})", l.name())),
+        Err(_) => None,
+    };
+    match (
+        headers
+            .first()
+            .and_then(|h| h.as_ref()?.projection.as_ref()),
+        &det,
+    ) {
+        // The file says what it is: trust it over the image shape.
+        (Some(named), det) => {
+            // A layout detected from the shape applies only if the shape agrees.
+            let layout = match det {
+                Ok(d) if d.projection.name() == named => layout.unwrap_or_default(),
+                _ => String::new(),
+            };
+            println!("projection: {named}{layout} (from the file's worldproj:projection attribute)")
+        }
+        (None, Ok(d)) => println!(
+            "projection: {}{}",
+            d.projection.name(),
+            layout.unwrap_or_default()
+        ),
+        (None, Err(e)) => println!("projection: unknown ({e})"),
     }
-    for (p, (img, ch)) in paths.iter().zip(images.iter().zip(&channels)) {
+    for (i, p) in paths.iter().enumerate() {
+        let (img, ch) = (&images[i], &channels[i]);
         let s = img.stats();
         println!("file: {}", p.display());
         println!("  size: {}x{}", img.width, img.height);
         println!("  channels: {}", ch.join(","));
+        if let Some(h) = &headers[i] {
+            print_exr(h);
+        }
         println!("  min: {}  max: {}  mean: {:.6}", s.min, s.max, s.mean);
         println!("  nan: {}  inf: {}  negative: {}", s.nan, s.inf, s.negative);
     }
     Ok(())
+}
+
+/// The OpenEXR header lines of one file.
+fn print_exr(h: &ExrHeader) {
+    if h.parts > 1 {
+        println!("  parts: {} (the lines below describe the first)", h.parts);
+    }
+    match h.compression_level {
+        Some(level) => println!("  compression: {} (level {level})", h.compression),
+        None => println!("  compression: {}", h.compression),
+    }
+    let (x0, y0, x1, y1) = h.data_window;
+    println!("  data window: ({x0}, {y0}) - ({x1}, {y1})");
+    match h.blocks {
+        ExrBlocks::ScanLines => println!("  tiles: none (scan lines)"),
+        ExrBlocks::Tiles {
+            width,
+            height,
+            levels,
+            round_up,
+        } => {
+            let round = if round_up { "up" } else { "down" };
+            match levels {
+                ExrLevels::One => println!("  tiles: {width}x{height}, one level"),
+                ExrLevels::Mip(n) => println!(
+                    "  tiles: {width}x{height}, mip levels {n} (level sizes rounded {round})"
+                ),
+                ExrLevels::Rip(nx, ny) => println!(
+                    "  tiles: {width}x{height}, rip levels {nx}x{ny} (level sizes rounded {round})"
+                ),
+            }
+        }
+    }
+    let types: Vec<String> = h.channels.iter().map(|(n, t)| format!("{n} {t}")).collect();
+    println!("  channel types: {}", types.join(", "));
+    if let Some(e) = h.envmap {
+        println!("  envmap: {}", e.name());
+    }
 }

@@ -41,8 +41,9 @@ pub fn level_semi2(semi: f64, scale: f64, correction: f64) -> f64 {
     ((semi * scale).powi(2) - correction).max(1.0)
 }
 
-/// [`pixel_weight`] tabulated over r^2 in [0, 1) at 256 points (texel weights of EWA).
-fn table() -> &'static [f32; 256] {
+/// [`pixel_weight`] tabulated over r^2 in [0, 1) at 256 points (texel weights of EWA): entry
+/// `i` holds the weight at the middle of `[i, i + 1) / 256`.
+pub fn table() -> &'static [f32; 256] {
     static T: OnceLock<[f32; 256]> = OnceLock::new();
     T.get_or_init(|| std::array::from_fn(|i| pixel_weight((i as f64 + 0.5) / 256.0) as f32))
 }

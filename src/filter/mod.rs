@@ -33,6 +33,7 @@ pub mod resample;
 mod sampler;
 pub mod sphere;
 pub mod swept;
+pub mod texels;
 
 use glam::DVec3;
 

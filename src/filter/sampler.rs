@@ -6,12 +6,13 @@ use glam::Vec3;
 use super::axes::{angular_axes, lod, magnified, texel_axes, Axes};
 use super::ewa::ewa_on_level;
 use super::sphere::{SphereTables, SPHERE_RADIUS};
+use super::texels::{Level, Pyramid};
 use super::{BuildOptions, Filter, FilterOptions, Footprint};
 use crate::error::Result;
 use crate::math::geom::FaceUv;
 use crate::world::bake::bake;
 use crate::world::image::check_size;
-use crate::world::{BelowHorizon, CubeMap, Interp, Lookup, MipCube, World};
+use crate::world::{BelowHorizon, Interp, Lookup, MipCube, World};
 
 /// Face edge of the cube a function of direction (the procedural sky, an analytic world) is
 /// baked into when nothing else is asked: it has no resolution of its own.
@@ -19,12 +20,22 @@ pub const FUNCTION_BAKE_EDGE: usize = 1024;
 
 /// A world prepared for one filter.
 pub struct Sampler {
-    /// The world; for trilinear and EWA always a [`World::Pyramid`].
-    pub(super) world: World,
     pub(super) filter: Filter,
     pub(super) opts: FilterOptions,
-    /// Texel tables of the levels small enough for whole-sphere filtering (pyramid filters).
-    sphere: Option<SphereTables>,
+    source: Source,
+}
+
+/// What a sampler reads.
+enum Source {
+    /// The world itself, for the point filters (nearest, bilinear).
+    World(World),
+    /// A padded mip pyramid, for trilinear and EWA.
+    Pyramid {
+        pyramid: Pyramid,
+        below: BelowHorizon,
+        /// Texel tables of the levels small enough for whole-sphere filtering.
+        sphere: SphereTables,
+    },
 }
 
 impl Sampler {
@@ -45,10 +56,9 @@ impl Sampler {
     ) -> Result<Sampler> {
         if !filter.needs_pyramid() {
             return Ok(Sampler {
-                world,
                 filter,
                 opts,
-                sphere: None,
+                source: Source::World(world),
             });
         }
         let bake_edge = |w: &World| {
@@ -67,20 +77,17 @@ impl Sampler {
                 (MipCube::build_faces(cube, build.faces), BelowHorizon::Error)
             }
         };
-        let sphere = Some(SphereTables::new(&mip));
+        let pyramid = Pyramid::from_mip(mip);
+        let sphere = SphereTables::new(&pyramid);
         Ok(Sampler {
-            world: World::Pyramid {
-                mip: Box::new(mip),
-                below,
-            },
             filter,
             opts,
-            sphere,
+            source: Source::Pyramid {
+                pyramid,
+                below,
+                sphere,
+            },
         })
-    }
-
-    pub fn world(&self) -> &World {
-        &self.world
     }
 
     pub fn filter(&self) -> Filter {
@@ -92,18 +99,32 @@ impl Sampler {
     }
 
     /// The mip pyramid, when the filter uses one.
-    pub fn pyramid(&self) -> Option<&MipCube> {
-        match &self.world {
-            World::Pyramid { mip, .. } if self.filter.needs_pyramid() => Some(mip),
-            _ => None,
-        }
+    pub fn pyramid(&self) -> Option<&Pyramid> {
+        self.pyramid_and_policy().map(|(p, _)| p)
     }
 
     /// The pyramid and its below-horizon policy, when the filter uses one.
-    pub(super) fn pyramid_and_policy(&self) -> Option<(&MipCube, BelowHorizon)> {
-        match &self.world {
-            World::Pyramid { mip, below } if self.filter.needs_pyramid() => Some((mip, *below)),
-            _ => None,
+    pub(super) fn pyramid_and_policy(&self) -> Option<(&Pyramid, BelowHorizon)> {
+        match &self.source {
+            Source::Pyramid { pyramid, below, .. } => Some((pyramid, *below)),
+            Source::World(_) => None,
+        }
+    }
+
+    /// The below-horizon policy of a half-cube world (`None` for other worlds).
+    pub fn half_cube_policy(&self) -> Option<BelowHorizon> {
+        match &self.source {
+            Source::Pyramid { pyramid, below, .. } if pyramid.base().half => Some(*below),
+            Source::Pyramid { .. } => None,
+            Source::World(w) => w.half_cube_policy(),
+        }
+    }
+
+    /// Bytes of texel memory the sampler holds (the pyramid, borders included, or the world).
+    pub fn bytes(&self) -> usize {
+        match &self.source {
+            Source::Pyramid { pyramid, .. } => pyramid.bytes(),
+            Source::World(w) => w.bytes(),
         }
     }
 
@@ -114,9 +135,16 @@ impl Sampler {
         if !fp.dir.is_finite() || fp.dir == glam::DVec3::ZERO {
             return Some(Vec3::ZERO);
         }
-        let Some((mip, below)) = self.pyramid_and_policy() else {
-            let interp = self.filter.point_interp().unwrap_or(Interp::Bilinear);
-            return self.world.sample(fp.dir, interp);
+        let (mip, below, sphere) = match &self.source {
+            Source::World(world) => {
+                let interp = self.filter.point_interp().unwrap_or(Interp::Bilinear);
+                return world.sample(fp.dir, interp);
+            }
+            Source::Pyramid {
+                pyramid,
+                below,
+                sphere,
+            } => (pyramid, *below, sphere),
         };
         let p = match mip.base().locate(fp.dir, below) {
             Lookup::Refused => return None,
@@ -125,11 +153,11 @@ impl Sampler {
         };
         Some(match self.filter {
             Filter::Trilinear => self.trilinear(mip, p, fp),
-            _ => self.ewa(mip, p, fp),
+            _ => self.ewa(mip, sphere, p, fp),
         })
     }
 
-    fn trilinear(&self, mip: &MipCube, p: FaceUv, fp: &Footprint) -> Vec3 {
+    fn trilinear(&self, mip: &Pyramid, p: FaceUv, fp: &Footprint) -> Vec3 {
         let Some(ax) = texel_axes(p, fp, mip.base().size, self.opts.max_anisotropy) else {
             return mip.base().bilinear(p);
         };
@@ -138,17 +166,13 @@ impl Sampler {
         })
     }
 
-    fn ewa(&self, mip: &MipCube, p: FaceUv, fp: &Footprint) -> Vec3 {
+    fn ewa(&self, mip: &Pyramid, sphere: &SphereTables, p: FaceUv, fp: &Footprint) -> Vec3 {
         // The major semi-axis is at most the Frobenius norm: most footprints skip the test.
         let bound = (fp.dx.length_squared() + fp.dy.length_squared()).sqrt();
         if bound.is_nan() || fp.dir.is_nan() {
             return mip.base().bilinear(p);
         }
         if bound > SPHERE_RADIUS {
-            let sphere = self
-                .sphere
-                .as_ref()
-                .expect("pyramid filters have sphere tables");
             match angular_axes(fp, self.opts.max_anisotropy) {
                 Some(a) if a.major > SPHERE_RADIUS => return sphere.sample(mip, fp, a),
                 Some(_) => {}
@@ -184,7 +208,7 @@ impl Sampler {
 }
 
 /// Evaluates `f` on the two levels around `lod` and blends them.
-fn blend_levels(mip: &MipCube, lod: f64, f: impl Fn(&CubeMap) -> Vec3) -> Vec3 {
+fn blend_levels(mip: &Pyramid, lod: f64, f: impl Fn(&Level) -> Vec3) -> Vec3 {
     let last = mip.levels.len() - 1;
     let l0 = (lod.floor() as usize).min(last);
     if l0 >= last {

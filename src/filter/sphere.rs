@@ -7,11 +7,12 @@ use glam::{DVec2, DVec3, Vec3};
 
 use super::axes::Axes;
 use super::kernel::tabulated;
+use super::texels::{Level, Pyramid};
 use super::Footprint;
 use crate::math::geom::{CubeFace, FaceUv};
 use crate::projection::cube::dir_from_face_uv;
 use crate::world::mip::plane_solid_angle;
-use crate::world::{BelowHorizon, CubeMap, Lookup, MipCube};
+use crate::world::{BelowHorizon, Lookup};
 
 /// Beyond this angular semi-axis (radians) a footprint is filtered over the whole sphere.
 pub const SPHERE_RADIUS: f64 = 0.35;
@@ -36,7 +37,7 @@ pub(crate) struct SphereTables {
 }
 
 impl SphereTables {
-    pub fn new(mip: &MipCube) -> SphereTables {
+    pub fn new(mip: &Pyramid) -> SphereTables {
         SphereTables {
             levels: mip
                 .levels
@@ -50,7 +51,7 @@ impl SphereTables {
 
     /// The footprint `fp` of angular axes `ax` filtered over the sphere (an infinite
     /// footprint reads the world's mean).
-    pub fn sample(&self, mip: &MipCube, fp: &Footprint, ax: Axes) -> Vec3 {
+    pub fn sample(&self, mip: &Pyramid, fp: &Footprint, ax: Axes) -> Vec3 {
         // The level whose texels are about as wide as the minor semi-axis, among the small ones.
         let want = (std::f64::consts::FRAC_PI_2 / ax.minor.max(1e-9)).ceil() as usize;
         let (k, texels) = self
@@ -64,7 +65,7 @@ impl SphereTables {
         if !ax.major.is_finite() {
             let (mut sum, mut wsum) = (Vec3::ZERO, 0.0);
             for t in texels {
-                sum += level.face(t.face).get(t.x, t.y) * t.omega as f32;
+                sum += level.get(t.face, t.x, t.y) * t.omega as f32;
                 wsum += t.omega;
             }
             return sum / wsum as f32;
@@ -88,7 +89,7 @@ impl SphereTables {
             let r2 = off.dot(e1).powi(2) / m2 + off.dot(e2).powi(2) / n2;
             if r2 < 1.0 {
                 let w = tabulated(r2) as f64 * t.omega;
-                sum += level.face(t.face).get(t.x, t.y) * w as f32;
+                sum += level.get(t.face, t.x, t.y) * w as f32;
                 wsum += w;
             }
         }
@@ -108,14 +109,14 @@ impl SphereTables {
 }
 
 /// Directions and solid angles of every stored texel of a level.
-fn sphere_texels(level: &CubeMap) -> Vec<SphereTexel> {
+fn sphere_texels(level: &Level) -> Vec<SphereTexel> {
     let n = level.size;
     let corner = |i: usize| 2.0 * i as f64 / n as f64 - 1.0;
     let mut out = vec![];
     for face in CubeFace::ALL {
-        let img = level.face(face);
-        for y in 0..img.height {
-            for x in 0..img.width {
+        let width = if level.rows(face) > 0 { n } else { 0 };
+        for y in 0..level.rows(face) {
+            for x in 0..width {
                 // A half-cube's straddling row only counts above the horizon.
                 let y1 = if level.half && face != CubeFace::PosY {
                     (corner(y + 1)).min(0.0)

@@ -22,10 +22,11 @@ use super::axes::{texel_axes, Axes};
 use super::ewa::{ewa_on_level, MAX_TAPS};
 use super::kernel::{level_semi2, KERNEL_FLOOR, KERNEL_VARIANCE};
 use super::sphere::SPHERE_RADIUS;
+use super::texels::{Level, BORDER};
 use super::{Filter, Footprint, Sampler};
 use crate::math::geom::{CubeFace, FaceUv};
 use crate::math::numeric::{ceil_i, floor_i, floor_log2, sym2_eigen};
-use crate::world::{CubeMap, Lookup};
+use crate::world::Lookup;
 
 /// How far from its face's axis a swept path may reach: every point of a path the kernel
 /// models lies within about 55 degrees of the axis of the face holding its middle (0.44 of a
@@ -360,7 +361,7 @@ const SLIGHT_SAG: f64 = 0.2;
 /// level-0 texels); see the module docs. `None` when the region would take more than
 /// [`MAX_TAPS`] texels on this level.
 fn capsule_on_level(
-    level: &CubeMap,
+    level: &Level,
     p: FaceUv,
     ax: &Axes,
     motion: DVec2,
@@ -403,9 +404,9 @@ enum Setup<'a> {
 /// the band the kernel sweeps lengthwise: few lines, long runs. `i` counts texels along a
 /// line, `o` lines.
 struct Sweep<'a> {
-    level: &'a CubeMap,
+    level: &'a Level,
     face: CubeFace,
-    /// The level's face image, when the box lies inside it.
+    /// The box lies within the face and its border: rows are read by index.
     inside: bool,
     cols: bool,
     /// The path's centre, along the lines and across them.
@@ -435,7 +436,7 @@ struct Sweep<'a> {
 impl<'a> Sweep<'a> {
     /// The path's model and box on `level`, or why there is no path to sweep.
     fn setup(
-        level: &'a CubeMap,
+        level: &'a Level,
         p: FaceUv,
         ax: &Axes,
         motion: DVec2,
@@ -494,8 +495,7 @@ impl<'a> Sweep<'a> {
         if area.is_nan() || area > MAX_TAPS as f64 {
             return Setup::TooLarge;
         }
-        let img = level.face(p.face);
-        let inside = x0 >= 0 && y0 >= 0 && x1 < img.width as i64 && y1 < img.height as i64;
+        let inside = level.holds(p.face, x0, x1, y0, y1);
         let cols = mt.y.abs() > mt.x.abs();
         let sw = |v: DVec2| if cols { DVec2::new(v.y, v.x) } else { v };
         let (ic, oc) = if cols { (yc, xc) } else { (xc, yc) };
@@ -530,12 +530,10 @@ impl<'a> Sweep<'a> {
     /// The texel at `i` along line `o`.
     #[inline]
     fn fetch(&self, o: i64, i: i64) -> Vec3 {
-        let img = self.level.face(self.face);
-        match (self.cols, self.inside) {
-            (false, true) => img.pixels[o as usize * img.width + i as usize],
-            (true, true) => img.get(o as usize, i as usize),
-            (true, false) => self.level.texel(self.face, o as isize, i as isize),
-            (false, false) => self.level.texel(self.face, i as isize, o as isize),
+        if self.cols {
+            self.level.texel(self.face, o as isize, i as isize)
+        } else {
+            self.level.texel(self.face, i as isize, o as isize)
         }
     }
 
@@ -554,9 +552,9 @@ impl<'a> Sweep<'a> {
         if hi < lo {
             return (Vec3::ZERO, 0.0);
         }
-        let img = self.level.face(self.face);
-        let row =
-            (self.inside && !self.cols).then(|| &img.pixels[o as usize * img.width..][..img.width]);
+        // A row of the face with its border (lines along rows only): texel i is at
+        // `i + BORDER`.
+        let row = (self.inside && !self.cols).then(|| self.level.row(self.face, o).0);
         // Both chord coordinates are linear along the line.
         let (e_line, a_line) = (self.g_across.y * po, self.g_along.y * po);
         let (mut rsum, mut rw) = (Vec3::ZERO, 0.0f32);
@@ -586,10 +584,13 @@ impl<'a> Sweep<'a> {
                 steep: self.steep,
             };
             let (s, w) = match row {
-                Some(row) if !curved => {
-                    run.sum_straight(&tables.interior, &row[i_lo as usize..=i_hi as usize])
-                }
-                Some(row) => run.sum(&tables.interior, curved, i_lo, i_hi, |i| row[i as usize]),
+                Some(row) if !curved => run.sum_straight(
+                    &tables.interior,
+                    &row[(i_lo + BORDER as i64) as usize..=(i_hi + BORDER as i64) as usize],
+                ),
+                Some(row) => run.sum(&tables.interior, curved, i_lo, i_hi, |i| {
+                    row[(i + BORDER as i64) as usize]
+                }),
                 None => run.sum(&tables.interior, curved, i_lo, i_hi, |i| self.fetch(o, i)),
             };
             rsum += s;
@@ -606,7 +607,7 @@ impl<'a> Sweep<'a> {
             );
             if w > 0.0 {
                 let t = match row {
-                    Some(row) => row[i as usize],
+                    Some(row) => row[(i + BORDER as i64) as usize],
                     None => self.fetch(o, i),
                 };
                 rsum += t * w;
@@ -657,8 +658,9 @@ fn span(g: DVec2, py: f64, c: f64, r: f64) -> Option<(f64, f64)> {
 mod tests {
     use super::*;
     use crate::filter::kernel::BOX_CORRECTION;
+    use crate::filter::texels::Pyramid;
     use crate::math::geom::CubeFace;
-    use crate::world::MipCube;
+    use crate::world::{CubeMap, MipCube};
 
     /// The whole swept kernel on one level against the mean of still kernels (the same
     /// ellipse, the same level) at 1024 points of the modelled path: straight, slightly and
@@ -682,7 +684,7 @@ mod tests {
                 }
             }
         }
-        let mip = MipCube::build(cube);
+        let mip = Pyramid::from_mip(MipCube::build(cube));
         let mut worst: f64 = 0.0;
         for case in 0..240 {
             let level = &mip.levels[case % 2];

@@ -222,9 +222,47 @@ fn read_with_image_crate(path: &Path) -> Result<Image> {
     })
 }
 
+/// The name of the string attribute in which the project's OpenEXR outputs name their
+/// projection (the names users write: `equirect`, `cube`, `perspective` ...).
+pub const PROJECTION_ATTRIBUTE: &str = "worldproj:projection";
+
+/// Values of OpenEXR's standard `envmap` attribute (`ImfEnvmap.h`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Envmap {
+    /// `ENVMAP_LATLONG` (0): a latitude-longitude map.
+    LatLong,
+    /// `ENVMAP_CUBE` (1): six faces stacked vertically, +X -X +Y -Y +Z -Z, each as seen from
+    /// the cube centre.
+    Cube,
+}
+
+impl Envmap {
+    /// The name OpenEXR's tools print for the value.
+    pub fn name(self) -> &'static str {
+        match self {
+            Envmap::LatLong => "latlong",
+            Envmap::Cube => "cube",
+        }
+    }
+}
+
+/// Header attributes written into OpenEXR outputs; other formats ignore them.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Tags {
+    /// Written as the [`PROJECTION_ATTRIBUTE`] string attribute.
+    pub projection: Option<&'static str>,
+    /// Written as OpenEXR's `envmap` attribute.
+    pub envmap: Option<Envmap>,
+}
+
 /// Writes an image atomically; the format comes from the extension. EXR is written as 32-bit
 /// float RGB with RLE compression; PNG and JPEG go through `display`.
 pub fn write_image(path: &Path, img: &Image, display: &Display) -> Result<()> {
+    write_image_tagged(path, img, display, &Tags::default())
+}
+
+/// [`write_image`], with `tags` in the header of an EXR output.
+pub fn write_image_tagged(path: &Path, img: &Image, display: &Display, tags: &Tags) -> Result<()> {
     let format = Format::of_path(path)?;
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         if !dir.is_dir() {
@@ -234,7 +272,9 @@ pub fn write_image(path: &Path, img: &Image, display: &Display) -> Result<()> {
             ));
         }
     }
-    write_atomic(path, |tmp| encode_image(tmp, path, format, img, display))
+    write_atomic(path, |tmp| {
+        encode_image_tagged(tmp, path, format, img, display, tags)
+    })
 }
 
 /// Encodes `img` as `format` into the file `to`, which is written in place (callers manage
@@ -246,9 +286,21 @@ pub fn encode_image(
     img: &Image,
     display: &Display,
 ) -> Result<()> {
+    encode_image_tagged(to, dest, format, img, display, &Tags::default())
+}
+
+/// [`encode_image`], with `tags` in the header of an EXR output.
+pub fn encode_image_tagged(
+    to: &Path,
+    dest: &Path,
+    format: Format,
+    img: &Image,
+    display: &Display,
+    tags: &Tags,
+) -> Result<()> {
     let create = || std::fs::File::create(to).map_err(|e| Error::io(dest, e));
     match format {
-        Format::Exr => write_exr(to, img).map_err(|e| Error::encode(dest, e)),
+        Format::Exr => write_exr(to, img, tags).map_err(|e| Error::encode(dest, e)),
         Format::Hdr => {
             let data: Vec<::image::Rgb<f32>> = img
                 .pixels
@@ -283,15 +335,28 @@ pub fn encode_image(
     }
 }
 
-fn write_exr(tmp: &Path, img: &Image) -> std::result::Result<(), String> {
+fn write_exr(tmp: &Path, img: &Image, tags: &Tags) -> std::result::Result<(), String> {
+    use exr::meta::attribute::EnvironmentMap;
     use exr::prelude::*;
     let channels = SpecificChannels::rgb(|pos: Vec2<usize>| {
         let p = img.get(pos.x(), pos.y());
         (p.x, p.y, p.z)
     });
+    let mut attributes = LayerAttributes::default();
+    if let Some(name) = tags.projection {
+        let text = Text::new_or_none(name)
+            .ok_or_else(|| format!("projection name {name:?} is not an OpenEXR string"))?;
+        attributes
+            .other
+            .insert(Text::from(PROJECTION_ATTRIBUTE), AttributeValue::Text(text));
+    }
+    attributes.environment_map = tags.envmap.map(|e| match e {
+        Envmap::LatLong => EnvironmentMap::LatitudeLongitude,
+        Envmap::Cube => EnvironmentMap::Cube,
+    });
     let layer = Layer::new(
         (img.width, img.height),
-        LayerAttributes::default(),
+        attributes,
         // 32-bit float renders barely compress with ZIP, so frames use lossless RLE, which
         // still packs black borders well.
         Encoding {
@@ -305,6 +370,139 @@ fn write_exr(tmp: &Path, img: &Image) -> std::result::Result<(), String> {
         .write()
         .to_file(tmp)
         .map_err(|e| format!("cannot write OpenEXR: {e}"))
+}
+
+/// How an OpenEXR file stores its pixels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ExrBlocks {
+    ScanLines,
+    Tiles {
+        width: usize,
+        height: usize,
+        levels: ExrLevels,
+        /// Whether level sizes round up (else down) when halved.
+        round_up: bool,
+    },
+}
+
+/// The resolution levels of a tiled OpenEXR file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ExrLevels {
+    One,
+    /// A mip-map with this many levels.
+    Mip(usize),
+    /// A rip-map with this many levels across and down.
+    Rip(usize, usize),
+}
+
+/// What the header of an OpenEXR file says (its first part, for multi-part files).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExrHeader {
+    /// Number of parts (layers) in the file.
+    pub parts: usize,
+    /// The compression, named as OpenEXR names it (`none`, `rle`, `zips`, `zip`, `piz`,
+    /// `pxr24`, `b44`, `b44a`, `dwaa`, `dwab`, `htj2k32`, `htj2k256`).
+    pub compression: &'static str,
+    /// The DWAA / DWAB compression level, where the file gives one.
+    pub compression_level: Option<f32>,
+    /// The data window, OpenEXR's inclusive (x min, y min, x max, y max).
+    pub data_window: (i64, i64, i64, i64),
+    pub blocks: ExrBlocks,
+    /// Channel names and sample types (`half`, `f32`, `u32`).
+    pub channels: Vec<(String, &'static str)>,
+    /// The [`PROJECTION_ATTRIBUTE`] string, if the file has one.
+    pub projection: Option<String>,
+    /// OpenEXR's `envmap` attribute, if present.
+    pub envmap: Option<Envmap>,
+}
+
+/// OpenEXR's name for a compression method (as `exrheader` prints it).
+fn compression_name(c: exr::compression::Compression) -> (&'static str, Option<f32>) {
+    use exr::compression::Compression::*;
+    match c {
+        Uncompressed => ("none", None),
+        RLE => ("rle", None),
+        ZIP1 => ("zips", None),
+        ZIP16 => ("zip", None),
+        PIZ => ("piz", None),
+        PXR24 => ("pxr24", None),
+        B44 => ("b44", None),
+        B44A => ("b44a", None),
+        DWAA(level) => ("dwaa", level),
+        DWAB(level) => ("dwab", level),
+        HTJ2K32 => ("htj2k32", None),
+        HTJ2K256 => ("htj2k256", None),
+    }
+}
+
+/// Reads the header of an OpenEXR file (no pixels).
+pub fn read_exr_header(path: &Path) -> Result<ExrHeader> {
+    use exr::math::RoundingMode;
+    use exr::meta::attribute::{AttributeValue, EnvironmentMap, LevelMode, SampleType};
+    use exr::meta::{compute_level_count, BlockDescription};
+    let meta = exr::meta::MetaData::read_from_file(path, false)
+        .map_err(|e| Error::decode(path, format!("not a readable OpenEXR file: {e}")))?;
+    let h = meta
+        .headers
+        .first()
+        .ok_or_else(|| Error::decode(path, "OpenEXR file has no layers"))?;
+    let (compression, compression_level) = compression_name(h.compression);
+    let pos = h.own_attributes.layer_position;
+    let (w, ht) = (h.layer_size.width() as i64, h.layer_size.height() as i64);
+    let (x0, y0) = (pos.x() as i64, pos.y() as i64);
+    let blocks = match h.blocks {
+        BlockDescription::ScanLines => ExrBlocks::ScanLines,
+        BlockDescription::Tiles(t) => {
+            let round = t.rounding_mode;
+            let (lw, lh) = (h.layer_size.width(), h.layer_size.height());
+            ExrBlocks::Tiles {
+                width: t.tile_size.width(),
+                height: t.tile_size.height(),
+                levels: match t.level_mode {
+                    LevelMode::Singular => ExrLevels::One,
+                    LevelMode::MipMap => ExrLevels::Mip(compute_level_count(round, lw.max(lh))),
+                    LevelMode::RipMap => ExrLevels::Rip(
+                        compute_level_count(round, lw),
+                        compute_level_count(round, lh),
+                    ),
+                },
+                round_up: round == RoundingMode::Up,
+            }
+        }
+    };
+    let channels = h
+        .channels
+        .list
+        .iter()
+        .map(|c| {
+            let ty = match c.sample_type {
+                SampleType::F16 => "half",
+                SampleType::F32 => "f32",
+                SampleType::U32 => "u32",
+            };
+            (c.name.to_string(), ty)
+        })
+        .collect();
+    let projection = [&h.own_attributes.other, &h.shared_attributes.other]
+        .into_iter()
+        .find_map(|attrs| match attrs.get(PROJECTION_ATTRIBUTE.as_bytes()) {
+            Some(AttributeValue::Text(t)) => Some(t.to_string()),
+            _ => None,
+        });
+    let envmap = h.own_attributes.environment_map.map(|e| match e {
+        EnvironmentMap::LatitudeLongitude => Envmap::LatLong,
+        EnvironmentMap::Cube => Envmap::Cube,
+    });
+    Ok(ExrHeader {
+        parts: meta.headers.len(),
+        compression,
+        compression_level,
+        data_window: (x0, y0, x0 + w - 1, y0 + ht - 1),
+        blocks,
+        channels,
+        projection,
+        envmap,
+    })
 }
 
 /// Channel names of an image file (EXR channel names; R,G,B[,A] or Y[,A] for other formats).

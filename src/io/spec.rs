@@ -5,11 +5,12 @@ use std::path::{Path, PathBuf};
 
 use glam::{DMat3, DVec2};
 
-use super::image_file::{read_dimensions, read_image};
+use super::image_file::{read_dimensions, read_image, Envmap, Tags};
 use super::layout::{self, CubeLayout, FaceConvention, Shape};
 use super::prepared::{prepared_face, read_prepared, read_prepared_tiles, ReadStats};
 use crate::error::{Error, Result};
 use crate::math::geom::FaceSet;
+use crate::named::Named;
 use crate::pipeline::plan::TilePlan;
 use crate::projection::{Flat, Lens, LensModel, Mercator, OmnimaxParams, View};
 use crate::world::{BelowHorizon, Image, World};
@@ -43,6 +44,22 @@ crate::named!(ProjectionKind {
 });
 
 impl ProjectionKind {
+    /// The header tags of an EXR image in this projection (a cube in any layout: `cube` or
+    /// `half-cube`).
+    ///
+    /// `envmap` is written only for lat-long maps. OpenEXR's cube map (`ENVMAP_CUBE`) is a
+    /// 1:6 strip in the order +X -X +Y -Y +Z -Z with every face as seen from the cube centre;
+    /// no layout here is that (`c1x6` with natural faces ends -Z +Z, with `gl` faces the order
+    /// matches but the faces are mirrored), so cube outputs carry only the projection name.
+    /// OpenEXR's own lat-long directions put +Z at the centre column, where this project
+    /// (and ffmpeg's v360) puts -Z: README's Conventions say so.
+    pub fn tags(self) -> Tags {
+        Tags {
+            projection: Some(self.name()),
+            envmap: (self == ProjectionKind::Equirect).then_some(Envmap::LatLong),
+        }
+    }
+
     pub fn is_cube(self) -> bool {
         matches!(self, ProjectionKind::Cube | ProjectionKind::HalfCube)
     }

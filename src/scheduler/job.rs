@@ -95,18 +95,16 @@ impl Job {
         })
     }
 
-    /// Texel memory held for the world: the tiles read of a prepared world, the pyramid when
-    /// the filter uses one (its level 0 is the cube), else the world's own image or cube.
+    /// Texel memory held for the world: the tiles read of a prepared world, else what the
+    /// sampler holds (the pyramid when the filter uses one, else the world's own image or
+    /// cube).
     pub fn world_bytes(&self) -> usize {
         // A prepared world read in part holds only the tiles it read; the rest of its level
         // images are zero pages never written.
         if let Some(s) = &self.loaded {
             return s.texels_read * std::mem::size_of::<glam::Vec3>();
         }
-        match self.sampler.pyramid() {
-            Some(p) => p.bytes(),
-            None => self.sampler.world().bytes(),
-        }
+        self.sampler.bytes()
     }
 
     /// The view at frame time `t`.
@@ -118,7 +116,7 @@ impl Job {
     /// seen below its horizon. Scans each frame's border and a grid inside it (the lowest
     /// direction of a perspective frame lies on its border; the grid covers the rest).
     pub fn check_horizon(&self, frames: &[i64]) -> Result<()> {
-        if self.sampler.world().half_cube_policy() != Some(BelowHorizon::Error) {
+        if self.sampler.half_cube_policy() != Some(BelowHorizon::Error) {
             return Ok(());
         }
         let (w, h) = (self.shot.width, self.shot.height);

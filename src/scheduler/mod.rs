@@ -13,7 +13,7 @@ pub use job::Job;
 
 use crate::error::{Error, Result};
 use crate::filter::Filter;
-use crate::io::image_file::{write_image, Display};
+use crate::io::image_file::{write_image_tagged, Display};
 use crate::io::shot::Shot;
 use crate::pipeline::frames::parse_frames;
 
@@ -142,9 +142,10 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
     todo.par_iter().try_for_each(|o| -> Result<()> {
         let t0 = Instant::now();
         let img = job.render_frame(o.frame, !opts.no_motion_blur)?;
-        write_image(&o.main, &img, &Display::default())?;
+        let tags = job.shot.lens.kind.tags();
+        write_image_tagged(&o.main, &img, &Display::default(), &tags)?;
         if let (Some(p), Some((_, display))) = (&o.preview, &job.shot.preview) {
-            write_image(p, &img, display)?;
+            write_image_tagged(p, &img, display, &tags)?;
         }
         progress.frame_done(&FrameDone {
             frame: o.frame,

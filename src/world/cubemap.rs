@@ -86,10 +86,7 @@ impl CubeMap {
 
     /// The stored texel nearest to `p` (which must lie on a stored part of the cube).
     pub fn nearest(&self, p: FaceUv) -> Vec3 {
-        let n = self.size as f64;
-        let x = ((p.uv.x * n) as isize).clamp(0, self.size as isize - 1);
-        let y = ((p.uv.y * n) as isize).clamp(0, self.rows(p.face) as isize - 1);
-        self.face(p.face).get(x as usize, y as usize)
+        nearest_texel(self, p)
     }
 
     /// Bilinear interpolation of the four texels around `p`. Taps that fall off the face are
@@ -100,40 +97,88 @@ impl CubeMap {
         bilinear(p.uv.x * n, p.uv.y * n, |x, y| self.texel(p.face, x, y))
     }
 
-    /// Texel (x, y) of `face`, where x and y may lie one or more texels beyond the face.
+    /// Texel (x, y) of `face`, where x and y may lie one or more texels beyond the face (see
+    /// [`seamless_texel`]).
     pub fn texel(&self, face: CubeFace, x: isize, y: isize) -> Vec3 {
-        let n = self.size as isize;
-        let rows = self.rows(face) as isize;
-        if (0..n).contains(&x) && (0..rows).contains(&y) {
-            return self.face(face).get(x as usize, y as usize);
-        }
-        if self.half && face != CubeFace::PosY && y >= rows && (0..n).contains(&x) {
-            return self.face(face).get(x as usize, rows as usize - 1);
-        }
-        // Off the face: follow the texel centre's direction onto the face that holds it, and
-        // interpolate there (within that face), so the tap stands exactly where it should.
-        let uv = DVec2::new((x as f64 + 0.5) / n as f64, (y as f64 + 0.5) / n as f64);
-        let mut d = dir_from_face_uv(FaceUv { face, uv });
-        if self.half && d.y < 0.0 {
-            d.y = 0.0;
-        }
-        self.bilinear_within(face_uv_from_dir(d))
-    }
-
-    /// Bilinear interpolation with the taps clamped to the face of `p` (no crossing).
-    fn bilinear_within(&self, p: FaceUv) -> Vec3 {
-        let img = self.face(p.face);
-        let (w, h) = (img.width as isize, img.height as isize);
-        let n = self.size as f64;
-        bilinear(p.uv.x * n, p.uv.y * n, |x, y| {
-            img.get(x.clamp(0, w - 1) as usize, y.clamp(0, h - 1) as usize)
-        })
+        seamless_texel(self, face, x, y)
     }
 
     /// Where a lookup in direction `d` reads, after the half-cube policy.
     pub fn locate(&self, d: DVec3, below: BelowHorizon) -> Lookup {
         locate(self.half, d, below)
     }
+}
+
+/// The stored texels of a cube's faces, however they are laid out in memory: what the
+/// seamless fetch needs to read across edges.
+pub trait FaceTexels {
+    /// The face edge.
+    fn size(&self) -> usize;
+    fn half(&self) -> bool;
+    /// Stored rows of a face (a half-cube's side faces keep the rows above the horizon).
+    fn rows(&self, f: CubeFace) -> usize;
+    /// Stored texel (x, y) of a face: x below the edge, y below [`FaceTexels::rows`].
+    fn stored(&self, f: CubeFace, x: usize, y: usize) -> Vec3;
+}
+
+impl FaceTexels for CubeMap {
+    fn size(&self) -> usize {
+        self.size
+    }
+    fn half(&self) -> bool {
+        self.half
+    }
+    fn rows(&self, f: CubeFace) -> usize {
+        self.faces[f.index()].height
+    }
+    #[inline]
+    fn stored(&self, f: CubeFace, x: usize, y: usize) -> Vec3 {
+        self.faces[f.index()].get(x, y)
+    }
+}
+
+/// Texel (x, y) of `face`, where x and y may lie one or more texels beyond the face: a texel
+/// off the face is read through the neighbouring face, at the direction its centre stands
+/// for, so that filters see no seam; on a half-cube, texels below the horizon repeat the
+/// horizon row.
+pub fn seamless_texel<T: FaceTexels + ?Sized>(t: &T, face: CubeFace, x: isize, y: isize) -> Vec3 {
+    let n = t.size() as isize;
+    let rows = t.rows(face) as isize;
+    if (0..n).contains(&x) && (0..rows).contains(&y) {
+        return t.stored(face, x as usize, y as usize);
+    }
+    if t.half() && face != CubeFace::PosY && y >= rows && (0..n).contains(&x) {
+        return t.stored(face, x as usize, rows as usize - 1);
+    }
+    // Off the face: follow the texel centre's direction onto the face that holds it, and
+    // interpolate there (within that face), so the tap stands exactly where it should.
+    let uv = DVec2::new((x as f64 + 0.5) / n as f64, (y as f64 + 0.5) / n as f64);
+    let mut d = dir_from_face_uv(FaceUv { face, uv });
+    if t.half() && d.y < 0.0 {
+        d.y = 0.0;
+    }
+    bilinear_within(t, face_uv_from_dir(d))
+}
+
+/// Bilinear interpolation with the taps clamped to the face of `p` (no crossing).
+fn bilinear_within<T: FaceTexels + ?Sized>(t: &T, p: FaceUv) -> Vec3 {
+    let (w, h) = (t.size() as isize, t.rows(p.face) as isize);
+    let n = t.size() as f64;
+    bilinear(p.uv.x * n, p.uv.y * n, |x, y| {
+        t.stored(
+            p.face,
+            x.clamp(0, w - 1) as usize,
+            y.clamp(0, h - 1) as usize,
+        )
+    })
+}
+
+/// The stored texel containing `p` (clamped to the stored part of its face).
+pub fn nearest_texel<T: FaceTexels + ?Sized>(t: &T, p: FaceUv) -> Vec3 {
+    let n = t.size() as f64;
+    let x = ((p.uv.x * n) as isize).clamp(0, t.size() as isize - 1);
+    let y = ((p.uv.y * n) as isize).clamp(0, t.rows(p.face) as isize - 1);
+    t.stored(p.face, x as usize, y as usize)
 }
 
 /// Where a lookup in direction `d` reads on a cube (or, if `half`, a half-cube) under the
