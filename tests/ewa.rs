@@ -667,10 +667,11 @@ fn ewa_converges_to_the_function_on_a_smooth_world() {
     assert!(rms(&ee) < rms(&en), "EWA rms not below nearest's");
 }
 
-/// As the footprint shrinks from 1e-2 to 1e-4 rad (1.6 to 0.016 texels of 256) the filtered
-/// value tends to the function: the blur's own error (curvature times the footprint's
-/// variance) falls, and what is left is the reconstruction's. So each step's error may not
-/// exceed the previous step's (5% slack plus f32 rounding).
+/// As the footprint shrinks from 3e-3 to 1e-4 rad (0.38 to 0.013 texels of 256), EWA hands
+/// over to bilinear reconstruction and the filtered value tends to the function: each step's
+/// error may not exceed the previous step's (5% slack plus f32 rounding). A footprint of 1e-2
+/// rad (1.3 texels, minified) reads a convex combination of texels within its kernel, whose
+/// semi-axis is at most 1.5 texels, plus a texel across an edge: within that bound.
 #[test]
 fn ewa_error_does_not_grow_as_the_footprint_shrinks() {
     let w = smooth_setup();
@@ -688,7 +689,13 @@ fn ewa_error_does_not_grow_as_the_footprint_shrinks() {
         );
         stats.push((r, rms(&e), percentile(&e, 1.0)));
     }
-    for s in stats.windows(2) {
+    let minified = stats[0].2;
+    let bound = convex_bound(w.n, 2.5);
+    assert!(
+        minified < bound,
+        "a 1e-2 rad footprint reads beyond its kernel: max error {minified:.3e}, bound {bound:.3e}"
+    );
+    for s in stats[1..].windows(2) {
         let ((r0, rms0, max0), (r1, rms1, max1)) = (s[0], s[1]);
         assert!(
             rms1 <= rms0 * 1.05 + 1e-6 && max1 <= max0 * 1.05 + 1e-6,
@@ -698,12 +705,6 @@ fn ewa_error_does_not_grow_as_the_footprint_shrinks() {
     }
 }
 
-// ---------------------------------------------------------------------------------------------
-// 4. No seam in a perspective view across cube edges and corners
-// ---------------------------------------------------------------------------------------------
-
-/// `world_from_view` for a camera looking along `forward` (view -Z), with view +Y as near
-/// world +Y as possible.
 fn look_along(forward: DVec3) -> DMat3 {
     let f = forward.normalize();
     let right = f.cross(DVec3::Y).normalize();
@@ -1127,4 +1128,59 @@ fn footprint_sign_and_swap_do_not_matter() {
         }
         eprintln!("{filter:?}: {count} sign/swap variants, worst difference {worst:.2e}");
     }
+}
+
+/// EWA changes continuously as a footprint grows into coarser levels: over a sweep of
+/// footprint sizes (1.5 to 40 texels, 4000 steps), the largest change between neighbouring
+/// sizes stays within a small multiple of the typical change. The control, one level with a
+/// hard switch (`level_blend` 0), jumps at each switch, so the test can fail.
+#[test]
+fn ewa_is_continuous_across_level_switches() {
+    let n = 256;
+    let mut rng = Rng(23);
+    let mut cube = CubeMap::new(n, false);
+    for f in cube.faces.iter_mut() {
+        for p in f.pixels.iter_mut() {
+            *p = Vec3::splat(rng.next_f64() as f32);
+        }
+    }
+    let dir = texel_dir(CubeFace::PosZ, 100.3, 140.7, n);
+    let texel = 2.0 / n as f64; // face-plane units per texel at the face centre (about)
+    let worst_ratio = |level_blend: f64| {
+        let s = Sampler::new(
+            World::Cube {
+                cube: cube.clone(),
+                below: BelowHorizon::Error,
+            },
+            Filter::Ewa,
+            FilterOptions {
+                level_blend,
+                ..FilterOptions::default()
+            },
+        )
+        .unwrap();
+        let steps = 4000;
+        let values: Vec<f64> = (0..=steps)
+            .map(|k| {
+                let r = 1.5 * (40.0f64 / 1.5).powf(k as f64 / steps as f64) * texel;
+                let v = s.sample(&ellipse(dir, r, r, 0.3)).unwrap();
+                v.x as f64
+            })
+            .collect();
+        let mut d: Vec<f64> = values.windows(2).map(|w| (w[1] - w[0]).abs()).collect();
+        let worst = d.iter().cloned().fold(0.0, f64::max);
+        d.sort_by(|a, b| a.total_cmp(b));
+        worst / d[d.len() * 9 / 10]
+    };
+    let blended = worst_ratio(FilterOptions::default().level_blend);
+    let hard = worst_ratio(0.0);
+    eprintln!("largest step / 90th-percentile step: default {blended:.1}, hard switch {hard:.1}");
+    assert!(
+        hard > 3.0 * blended,
+        "the control does not jump: {hard} vs {blended}"
+    );
+    assert!(
+        blended < 25.0,
+        "EWA jumps as the footprint grows: {blended}"
+    );
 }

@@ -52,7 +52,8 @@ pub fn table() -> &'static [f32; 256] {
 /// callers do not ask).
 #[inline]
 pub fn tabulated(r2: f64) -> f32 {
-    table()[((r2 * 256.0) as usize).min(255)]
+    // `as u8` saturates, so r^2 beyond the rim reads the last entry.
+    table()[(r2 * 256.0) as u8 as usize]
 }
 
 #[cfg(test)]

@@ -15,8 +15,9 @@
 //!   neighbouring face (at the same mip level), so there is no seam;
 //! - the minor axis is widened to at most `max_anisotropy` times shorter than the major axis,
 //!   and the mip level is the one where the minor axis is about 1.4 to 2.8 texels at the
-//!   default `lod_bias` of -0.5 (two levels are blended), so the cost per pixel is bounded
-//!   whatever the cube's resolution;
+//!   default `lod_bias` of -0.5 (the next coarser level is blended in over the last tenth of
+//!   each octave, `level_blend`), so the cost per pixel is bounded whatever the cube's
+//!   resolution;
 //! - a footprint wider than [`SPHERE_RADIUS`] radians (a pixel that sees much of the world)
 //!   is not a plane ellipse at all: it is filtered over the whole sphere at a coarse level
 //!   ([`sphere`]), each texel weighted by its solid angle and by the kernel of its angular
@@ -38,7 +39,10 @@ pub mod texels;
 use glam::DVec3;
 
 pub use axes::footprint_lod;
-pub use resample::{render_cube, render_cube_with, render_flat, render_flat_with};
+pub use resample::{
+    render_cube, render_cube_with, render_flat, render_flat_cached, render_flat_with,
+    LensFootprints,
+};
 pub use sampler::{Sampler, FUNCTION_BAKE_EDGE};
 pub use sphere::SPHERE_RADIUS;
 
@@ -96,6 +100,12 @@ pub struct FilterOptions {
     /// The texel box (texels^2) taken off a kernel's squared semi-axes on a mip level
     /// ([`kernel::BOX_CORRECTION`]; -1 is pbrt's "+1 texel").
     pub box_correction: f64,
+    /// The part of each octave of footprint size, at its coarse end, over which EWA blends
+    /// the level the footprint falls in with the next coarser one (0 to 1): elsewhere it
+    /// reads one level. 1 blends over the whole octave, as pbrt does; the narrow default keeps
+    /// the answer continuous as a footprint grows into the next level, and sharp: a coarser
+    /// level's texels blur more than the kernel asks (`worldproj report`'s ablation rows).
+    pub level_blend: f64,
     /// Largest ratio of length to width of a swept (motion-blurred) region; longer ones are
     /// filtered on a coarser level.
     pub max_swept_anisotropy: f64,
@@ -107,6 +117,7 @@ impl Default for FilterOptions {
             max_anisotropy: 16.0,
             lod_bias: -0.5,
             box_correction: kernel::BOX_CORRECTION,
+            level_blend: 0.1,
             max_swept_anisotropy: 32.0,
         }
     }

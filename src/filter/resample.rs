@@ -2,14 +2,14 @@
 //! run. For each output pixel centre, the output projection gives a world direction (and its
 //! Jacobian, the pixel's footprint), and the sampler is asked there. Rows run in parallel.
 
-use glam::{DMat3, DVec2, Vec3};
+use glam::{DMat3, DVec2, DVec3, Vec3};
 use rayon::prelude::*;
 
 use super::{Filter, FilterOptions, Footprint, Sampler};
 use crate::error::{Error, Result};
 use crate::math::geom::{CubeFace, FaceUv};
 use crate::projection::cube::{dir_from_face_uv, dir_jacobian};
-use crate::projection::View;
+use crate::projection::{DirJacobian, Flat, View};
 use crate::world::{CubeMap, Image, World};
 
 /// Renders `world` through `view` into a `width x height` image with `filter`. Pixels the
@@ -43,13 +43,17 @@ pub fn render_flat(
 }
 
 /// Renders through `view` with a prepared sampler: each pixel's footprint comes from the exact
-/// Jacobian of the projection.
+/// Jacobian of the projection (through a [`LensFootprints`] table, as a shot's frames do, so
+/// that a frame and a conversion of the same view agree to the bit).
 pub fn render_flat_with(
     sampler: &Sampler,
     view: &View,
     width: usize,
     height: usize,
 ) -> Result<Image> {
+    if let Some(table) = LensFootprints::new(view.flat, width, height) {
+        return render_flat_cached(sampler, &table, view.world_from_view);
+    }
     let mut img = Image::new(width, height);
     let (sx, sy) = (1.0 / width as f64, 1.0 / height as f64);
     let refused = fill_rows(&mut img, |x, y| {
@@ -58,6 +62,93 @@ pub fn render_flat_with(
             None => Some(Vec3::ZERO),
             Some(j) => sampler.sample(&Footprint::of_pixel(&j, sx, sy)),
         }
+    });
+    check_refused(refused)?;
+    Ok(img)
+}
+
+/// The Jacobian of every pixel of a lens image in the lens's own frame (view space), computed
+/// once and turned with the camera for each frame: a shot whose lens does not change
+/// differentiates its projection once, not once a frame. 72 bytes a pixel; the turned
+/// Jacobians are those [`View::dir_jacobian`] gives, to the bit.
+pub struct LensFootprints {
+    flat: Flat,
+    width: usize,
+    height: usize,
+    /// Per pixel; a NaN direction where the image shows nothing.
+    table: Vec<DirJacobian>,
+}
+
+impl LensFootprints {
+    /// Largest table kept (bytes); larger frames differentiate their projection each frame.
+    pub const MAX_BYTES: usize = 256 << 20;
+
+    /// The table of `flat` at `width x height`, or `None` when it would exceed
+    /// [`LensFootprints::MAX_BYTES`].
+    pub fn new(flat: Flat, width: usize, height: usize) -> Option<LensFootprints> {
+        let bytes = std::mem::size_of::<DirJacobian>();
+        if width.saturating_mul(height).saturating_mul(bytes) > Self::MAX_BYTES {
+            return None;
+        }
+        let (sx, sy) = (1.0 / width as f64, 1.0 / height as f64);
+        let none = DirJacobian {
+            dir: DVec3::NAN,
+            d_du: DVec3::NAN,
+            d_dv: DVec3::NAN,
+        };
+        let mut table = vec![none; width * height];
+        table
+            .par_chunks_mut(width)
+            .enumerate()
+            .for_each(|(y, row)| {
+                for (x, t) in row.iter_mut().enumerate() {
+                    let uv = DVec2::new((x as f64 + 0.5) * sx, (y as f64 + 0.5) * sy);
+                    if let Some(j) = flat.dir_jacobian(uv) {
+                        *t = j;
+                    }
+                }
+            });
+        Some(LensFootprints {
+            flat,
+            width,
+            height,
+            table,
+        })
+    }
+
+    /// Whether the table serves `flat` at `width x height`.
+    pub fn serves(&self, flat: &Flat, width: usize, height: usize) -> bool {
+        self.flat == *flat && self.width == width && self.height == height
+    }
+}
+
+/// Renders through the lens of `table`, turned by `world_from_view`, with a prepared sampler:
+/// [`render_flat_with`] for a lens whose footprints are already known.
+pub fn render_flat_cached(
+    sampler: &Sampler,
+    table: &LensFootprints,
+    world_from_view: DMat3,
+) -> Result<Image> {
+    let (w, h) = (table.width, table.height);
+    let (sx, sy) = (1.0 / w as f64, 1.0 / h as f64);
+    let mut img = Image::new(w, h);
+    // The point filters read only the direction.
+    let point = !sampler.filter().needs_pyramid();
+    let refused = fill_rows(&mut img, |x, y| {
+        let j = &table.table[y * w + x];
+        if j.dir.x.is_nan() {
+            return Some(Vec3::ZERO);
+        }
+        let fp = if point {
+            Footprint {
+                dir: world_from_view * j.dir,
+                dx: DVec3::ZERO,
+                dy: DVec3::ZERO,
+            }
+        } else {
+            Footprint::of_pixel(&j.rotated(world_from_view), sx, sy)
+        };
+        sampler.sample(&fp)
     });
     check_refused(refused)?;
     Ok(img)

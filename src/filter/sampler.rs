@@ -161,7 +161,7 @@ impl Sampler {
         let Some(ax) = texel_axes(p, fp, mip.base().size, self.opts.max_anisotropy) else {
             return mip.base().bilinear(p);
         };
-        blend_levels(mip, lod(Filter::Trilinear, &ax, &self.opts), |l| {
+        blend_levels(mip, lod(Filter::Trilinear, &ax, &self.opts), 1.0, |l| {
             l.bilinear(p)
         })
     }
@@ -186,7 +186,8 @@ impl Sampler {
         let n0 = mip.base().size as f64;
         let correction = self.opts.box_correction;
         let ewa = || {
-            blend_levels(mip, lod(Filter::Ewa, &ax, &self.opts), |l| {
+            let zone = self.opts.level_blend;
+            blend_levels(mip, lod(Filter::Ewa, &ax, &self.opts), zone, |l| {
                 ewa_on_level(l, p, &ax, l.size as f64 / n0, correction)
             })
         };
@@ -207,14 +208,22 @@ impl Sampler {
     }
 }
 
-/// Evaluates `f` on the two levels around `lod` and blends them.
-fn blend_levels(mip: &Pyramid, lod: f64, f: impl Fn(&Level) -> Vec3) -> Vec3 {
+/// Evaluates `f` on the level `lod` falls in, and, over the last `zone` of that octave (0 to 1),
+/// blends it with the next coarser level, so that the answer changes continuously as a
+/// footprint grows into the next level (`zone` 1 blends over the whole octave, as pbrt's
+/// trilinear lookup does).
+fn blend_levels(mip: &Pyramid, lod: f64, zone: f64, f: impl Fn(&Level) -> Vec3) -> Vec3 {
     let last = mip.levels.len() - 1;
     let l0 = (lod.floor() as usize).min(last);
     if l0 >= last {
         return f(&mip.levels[last]);
     }
-    let t = (lod - l0 as f64) as f32;
+    let frac = lod - l0 as f64;
+    let t = if zone <= 0.0 {
+        0.0
+    } else {
+        ((frac - (1.0 - zone)) / zone).max(0.0) as f32
+    };
     let a = f(&mip.levels[l0]);
     if t <= 0.0 {
         return a;

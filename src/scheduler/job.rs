@@ -4,7 +4,9 @@
 use glam::DMat3;
 
 use crate::error::{Error, Result};
-use crate::filter::{render_flat_with, BuildOptions, FilterOptions, Sampler};
+use crate::filter::{
+    render_flat_cached, render_flat_with, BuildOptions, FilterOptions, LensFootprints, Sampler,
+};
 use crate::io::prepared::{prepared_face, ReadStats, TILE};
 use crate::io::shot::{Shot, WorldSpec};
 use crate::io::spec::{flat_projection, load_world_part, LensOptions, NanPolicy, Part};
@@ -27,6 +29,9 @@ pub struct Job {
     /// The world, prepared once for the shot's filter (a mip pyramid for EWA).
     pub sampler: Sampler,
     pub camera: CameraPath,
+    /// The lens's footprints, when the lens is the same in every frame (no key changes its
+    /// field of view): still frames turn them instead of differentiating the projection.
+    lens: Option<LensFootprints>,
 }
 
 impl Job {
@@ -87,11 +92,19 @@ impl Job {
             bake_size: shot.bake_size,
         };
         let sampler = Sampler::with_build(world, shot.filter, opts, &build)?;
+        let lens = match (shot.keys.iter().all(|k| k.fov.is_none()), frames.first()) {
+            (true, Some(&f)) => {
+                let flat = view_at(&shot, &camera, f as f64)?.flat;
+                LensFootprints::new(flat, shot.width, shot.height)
+            }
+            _ => None,
+        };
         Ok(Job {
             shot,
             loaded,
             sampler,
             camera,
+            lens,
         })
     }
 
@@ -158,7 +171,13 @@ impl Job {
             ),
             _ => {
                 let view = self.view_at(frame as f64)?;
-                render_flat_with(&self.sampler, &view, self.shot.width, self.shot.height)
+                let (w, h) = (self.shot.width, self.shot.height);
+                match &self.lens {
+                    Some(lens) if lens.serves(&view.flat, w, h) => {
+                        render_flat_cached(&self.sampler, lens, view.world_from_view)
+                    }
+                    _ => render_flat_with(&self.sampler, &view, w, h),
+                }
             }
         }
     }

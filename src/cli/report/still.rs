@@ -88,6 +88,20 @@ fn ablations() -> Vec<(String, FilterOptions)> {
         },
     ));
     out.push((
+        "ewa, two levels blended over each octave (pbrt)".into(),
+        FilterOptions {
+            level_blend: 1.0,
+            ..d
+        },
+    ));
+    out.push((
+        "ewa, one level (hard switch)".into(),
+        FilterOptions {
+            level_blend: 0.0,
+            ..d
+        },
+    ));
+    out.push((
         "ewa, pbrt's +1 texel (no variance match)".into(),
         FilterOptions {
             box_correction: -1.0,
