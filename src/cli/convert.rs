@@ -8,7 +8,8 @@ use glam::DVec2;
 
 use super::{check_output_folder, choice, nan_check, parse_below};
 use worldproj::filter::{
-    render_cube_with, render_flat_with, BuildOptions, Filter, FilterOptions, Sampler,
+    pyramid_edge, render_cube_with, render_flat_with, BuildOptions, Filter, FilterOptions,
+    Footprint, Sampler,
 };
 use worldproj::io::image_file::{
     encode_image_tagged, write_image_tagged, Display, Format, Tonemap,
@@ -19,6 +20,7 @@ use worldproj::io::spec::{
 };
 use worldproj::math::geom::{mat, world_from_camera_ypr};
 use worldproj::named::Named;
+use worldproj::pipeline::plan::{cube_footprints, faces_read, finest_level_of, Probe};
 use worldproj::projection::{LensModel, View};
 use worldproj::world::image::check_size;
 
@@ -179,24 +181,31 @@ pub fn run(a: ConvertArgs) -> Result<()> {
     // A file's world always has a resolution of its own.
     let native_width = world.native_equirect_width().unwrap_or(2048);
     let default_cube = (native_width / 4).max(2) & !1;
-    let sampler = Sampler::with_build(
-        world,
-        a.filter,
-        FilterOptions {
-            max_anisotropy: a.max_anisotropy,
-            ..FilterOptions::default()
-        },
-        &BuildOptions {
-            bake_size: a.bake_size,
-            ..BuildOptions::default()
-        },
-    )?;
+    let filter_opts = FilterOptions {
+        max_anisotropy: a.max_anisotropy,
+        ..FilterOptions::default()
+    };
     let opts = LensOptions {
         model: a.lens,
         fov: a.fov,
         max_lat: a.max_lat.unwrap_or(LensOptions::default().max_lat),
         shift: DVec2::new(a.shift_x, a.shift_y),
         tilt: a.tilt.unwrap_or(LensOptions::default().tilt),
+    };
+    // Only the levels the output reads are built (a minified output never bakes level 0): every
+    // output pixel's footprint is planned, so the plan is exact.
+    let plan = |footprints: &mut dyn Iterator<Item = Footprint>| -> BuildOptions {
+        let first_level = match pyramid_edge(&world, a.bake_size) {
+            Some(n) if a.filter.needs_pyramid() => {
+                finest_level_of(footprints, n, a.filter, &filter_opts)
+            }
+            _ => 0,
+        };
+        BuildOptions {
+            bake_size: a.bake_size,
+            first_level,
+            ..BuildOptions::default()
+        }
     };
     if a.to.is_cube() {
         let half = a.to == ProjectionKind::HalfCube;
@@ -214,6 +223,8 @@ pub fn run(a: ConvertArgs) -> Result<()> {
                 a.to.name()
             );
         }
+        let build = plan(&mut cube_footprints(n, half, rot));
+        let sampler = Sampler::with_build(world, a.filter, filter_opts, &build)?;
         let cube = render_cube_with(&sampler, n, half, rot)?;
         if out_layout == CubeLayout::Six {
             layout::write_six(&cube, &a.output, a.faces, |to, dest, img| {
@@ -248,6 +259,17 @@ pub fn run(a: ConvertArgs) -> Result<()> {
     };
     check_size("output", w as u64, h as u64)?;
     let flat = flat_projection(a.to, &opts, w as f64 / h as f64)?;
+    let view = View::new(flat, rot);
+    let probe = Probe {
+        views: std::slice::from_ref(&view),
+        width: w,
+        height: h,
+        stride: 1,
+    };
+    let build = BuildOptions {
+        faces: faces_read(&[view], w, h),
+        ..plan(&mut probe.footprints())
+    };
     if matches!(a.to, ProjectionKind::Dome | ProjectionKind::Omnimax) {
         let want = flat.natural_aspect();
         let got = w as f64 / h as f64;
@@ -258,7 +280,8 @@ pub fn run(a: ConvertArgs) -> Result<()> {
             );
         }
     }
-    let img = render_flat_with(&sampler, &View::new(flat, rot), w, h)?;
+    let sampler = Sampler::with_build(world, a.filter, filter_opts, &build)?;
+    let img = render_flat_with(&sampler, &view, w, h)?;
     write_image_tagged(&a.output, &img, &display, &a.to.tags())?;
     Ok(())
 }

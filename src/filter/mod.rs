@@ -43,7 +43,9 @@ pub use resample::{
     render_cube, render_cube_with, render_flat, render_flat_cached, render_flat_with,
     LensFootprints,
 };
-pub use sampler::{Sampler, FUNCTION_BAKE_EDGE};
+pub use sampler::{
+    default_bake_edge, pyramid_edge, Sampler, FUNCTION_BAKE_EDGE, MAX_DEFAULT_BAKE_EDGE,
+};
 pub use sphere::SPHERE_RADIUS;
 
 use crate::math::geom::FaceSet;
@@ -126,13 +128,14 @@ impl Default for FilterOptions {
 /// What a [`Sampler`] builds for the pyramid filters: planning's answer and the bake size.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BuildOptions {
-    /// Face edge of the cube a flat or function world is baked into; `None` takes the world's
-    /// own resolution ([`crate::world::World::native_face_edge`]), or
-    /// [`FUNCTION_BAKE_EDGE`] for a function of direction.
+    /// Face edge of the cube a flat or function world is baked into; `None` takes
+    /// [`default_bake_edge`].
     pub bake_size: Option<usize>,
     /// The faces a render can read (from planning, see [`crate::pipeline::plan`]); others are
     /// neither baked nor mip-mapped, and read as black.
     pub faces: FaceSet,
+    /// The finest mip level a render can read (from planning): finer ones are not built.
+    pub first_level: usize,
 }
 
 impl Default for BuildOptions {
@@ -140,6 +143,7 @@ impl Default for BuildOptions {
         BuildOptions {
             bake_size: None,
             faces: FaceSet::ALL,
+            first_level: 0,
         }
     }
 }

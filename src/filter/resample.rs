@@ -164,17 +164,29 @@ pub fn render_cube_with(
 ) -> Result<CubeMap> {
     let mut cube = CubeMap::new(size, half);
     let mut refused = 0;
-    let s = 1.0 / size as f64;
     for face in CubeFace::ALL {
         let img = &mut cube.faces[face.index()];
         refused += fill_rows(img, |x, y| {
-            let uv = DVec2::new((x as f64 + 0.5) * s, (y as f64 + 0.5) * s);
-            let j = dir_jacobian(FaceUv { face, uv }).rotated(world_from_cube);
-            sampler.sample(&Footprint::of_pixel(&j, s, s))
+            sampler.sample(&cube_texel_footprint(face, x, y, size, world_from_cube))
         });
     }
     check_refused(refused)?;
     Ok(cube)
+}
+
+/// The footprint of texel (x, y) of `face` of a cube of edge `size` turned by
+/// `world_from_cube`: what [`render_cube_with`] asks the sampler for.
+pub fn cube_texel_footprint(
+    face: CubeFace,
+    x: usize,
+    y: usize,
+    size: usize,
+    world_from_cube: DMat3,
+) -> Footprint {
+    let s = 1.0 / size as f64;
+    let uv = DVec2::new((x as f64 + 0.5) * s, (y as f64 + 0.5) * s);
+    let j = dir_jacobian(FaceUv { face, uv }).rotated(world_from_cube);
+    Footprint::of_pixel(&j, s, s)
 }
 
 /// Renders `world` into a cube (or half-cube) whose axes are turned by `world_from_cube`,

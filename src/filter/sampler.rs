@@ -10,13 +10,47 @@ use super::texels::{Level, Pyramid};
 use super::{BuildOptions, Filter, FilterOptions, Footprint};
 use crate::error::Result;
 use crate::math::geom::FaceUv;
-use crate::world::bake::bake;
+use crate::world::bake::pyramid;
 use crate::world::image::check_size;
 use crate::world::{BelowHorizon, Interp, Lookup, MipCube, World};
 
 /// Face edge of the cube a function of direction (the procedural sky, an analytic world) is
 /// baked into when nothing else is asked: it has no resolution of its own.
 pub const FUNCTION_BAKE_EDGE: usize = 1024;
+
+/// Largest face edge [`default_bake_edge`] gives (a 16k lat-long map bakes to 4096^2 faces,
+/// 1.1 GiB with its pyramid for all six; `bake_size` asks for more).
+pub const MAX_DEFAULT_BAKE_EDGE: usize = 4096;
+
+/// The face edge a flat or function world is baked into when nothing else is asked: for an
+/// image, twice its own face edge ([`World::native_face_edge`]: a lat-long map of width W
+/// bakes to W / 2). A cube face is least dense at its centre: at the native edge W / 4 it
+/// holds pi / 4 texels per source pixel of a lat-long map's equator there, at twice that
+/// 1.57, so the bilinear bake keeps the source's detail (the report's bake-size rows on the
+/// shipped courtyard measure the choice). Capped at [`MAX_DEFAULT_BAKE_EDGE`].
+pub fn default_bake_edge(world: &World) -> usize {
+    match world.native_face_edge() {
+        Some(n) => (2 * n).min(MAX_DEFAULT_BAKE_EDGE),
+        None => FUNCTION_BAKE_EDGE,
+    }
+}
+
+/// The face edge of level 0 of the pyramid a pyramid filter builds for `world` with
+/// `bake_size`: the cube's own, or the bake's. Planning asks it which levels exist, so it is
+/// `None` where levels are not planned: a loaded pyramid (it has its own) and a half-cube
+/// (lookups below its horizon move to the horizon, where planning does not look).
+pub fn pyramid_edge(world: &World, bake_size: Option<usize>) -> Option<usize> {
+    if world.half_cube_policy().is_some() {
+        return None;
+    }
+    match world {
+        World::Cube { cube, .. } => Some(cube.size),
+        World::Flat { .. } | World::Function(_) => {
+            Some(bake_size.unwrap_or_else(|| default_bake_edge(world)))
+        }
+        World::Pyramid { .. } => None,
+    }
+}
 
 /// A world prepared for one filter.
 pub struct Sampler {
@@ -61,20 +95,17 @@ impl Sampler {
                 source: Source::World(world),
             });
         }
-        let bake_edge = |w: &World| {
-            build
-                .bake_size
-                .or(w.native_face_edge())
-                .unwrap_or(FUNCTION_BAKE_EDGE)
-        };
         let (mip, below) = match world {
             World::Pyramid { mip, below } => (*mip, below),
-            World::Cube { cube, below } => (MipCube::build_faces(cube, build.faces), below),
+            World::Cube { cube, below } => (
+                MipCube::build_faces(cube, build.faces).keep_from(build.first_level),
+                below,
+            ),
             World::Flat { .. } | World::Function(_) => {
-                let n = bake_edge(&world);
+                let n = build.bake_size.unwrap_or_else(|| default_bake_edge(&world));
                 check_size("baked cube", 6 * n as u64, n as u64)?;
-                let cube = bake(&world, n, build.faces);
-                (MipCube::build_faces(cube, build.faces), BelowHorizon::Error)
+                let mip = pyramid(&world, n, build.faces, build.first_level);
+                (mip, BelowHorizon::Error)
             }
         };
         let pyramid = Pyramid::from_mip(mip);
@@ -158,7 +189,7 @@ impl Sampler {
     }
 
     fn trilinear(&self, mip: &Pyramid, p: FaceUv, fp: &Footprint) -> Vec3 {
-        let Some(ax) = texel_axes(p, fp, mip.base().size, self.opts.max_anisotropy) else {
+        let Some(ax) = texel_axes(p, fp, mip.n0, self.opts.max_anisotropy) else {
             return mip.base().bilinear(p);
         };
         blend_levels(mip, lod(Filter::Trilinear, &ax, &self.opts), 1.0, |l| {
@@ -180,10 +211,10 @@ impl Sampler {
                 None => return sphere.sample(mip, fp, Axes::infinite()),
             }
         }
-        let Some(ax) = texel_axes(p, fp, mip.base().size, self.opts.max_anisotropy) else {
+        let Some(ax) = texel_axes(p, fp, mip.n0, self.opts.max_anisotropy) else {
             return mip.base().bilinear(p);
         };
-        let n0 = mip.base().size as f64;
+        let n0 = mip.n0 as f64;
         let correction = self.opts.box_correction;
         let ewa = || {
             let zone = self.opts.level_blend;
@@ -213,10 +244,10 @@ impl Sampler {
 /// footprint grows into the next level (`zone` 1 blends over the whole octave, as pbrt's
 /// trilinear lookup does).
 fn blend_levels(mip: &Pyramid, lod: f64, zone: f64, f: impl Fn(&Level) -> Vec3) -> Vec3 {
-    let last = mip.levels.len() - 1;
+    let last = mip.last();
     let l0 = (lod.floor() as usize).min(last);
     if l0 >= last {
-        return f(&mip.levels[last]);
+        return f(mip.level(last));
     }
     let frac = lod - l0 as f64;
     let t = if zone <= 0.0 {
@@ -224,9 +255,9 @@ fn blend_levels(mip: &Pyramid, lod: f64, zone: f64, f: impl Fn(&Level) -> Vec3) 
     } else {
         ((frac - (1.0 - zone)) / zone).max(0.0) as f32
     };
-    let a = f(&mip.levels[l0]);
+    let a = f(mip.level(l0));
     if t <= 0.0 {
         return a;
     }
-    a * (1.0 - t) + f(&mip.levels[l0 + 1]) * t
+    a * (1.0 - t) + f(mip.level(l0 + 1)) * t
 }

@@ -71,7 +71,7 @@ impl Sampler {
             Lookup::Constant(c) => return Some(c),
             Lookup::At(p) => p,
         };
-        let (face, n0) = (p.face, base.size as f64);
+        let (face, n0) = (p.face, mip.n0 as f64);
         // The three points (unit directions) in the face's plane, in level-0 texels.
         let plane = |d: DVec3| -> Option<DVec2> {
             let m = d.dot(face.normal());
@@ -85,7 +85,7 @@ impl Sampler {
         let (Some(a), Some(b), Some(c)) = (plane(from), plane(to), plane(fp.dir)) else {
             return gaussian();
         };
-        let Some(still) = texel_axes(p, fp, base.size, self.opts.max_anisotropy) else {
+        let Some(still) = texel_axes(p, fp, mip.n0, self.opts.max_anisotropy) else {
             return self.sample(fp);
         };
         let motion = b - a;
@@ -113,16 +113,16 @@ impl Sampler {
         // level small; blending two levels, as the still lookup does, would read both.
         // A level where the region would take more than `MAX_TAPS` (a long path across a
         // wide ellipse) passes to the next coarser one.
-        let last = mip.levels.len() - 1;
+        let last = mip.last();
         let correction = self.opts.box_correction;
         Some(
-            (lod.min(last)..=last)
+            (lod.clamp(mip.first, last)..=last)
                 .find_map(|k| {
-                    let l = &mip.levels[k];
+                    let l = mip.level(k);
                     let scale = l.size as f64 / n0;
                     capsule_on_level(l, centre_uv, &still, motion, bow, scale, correction)
                 })
-                .unwrap_or_else(|| mip.levels[last].bilinear(centre_uv)),
+                .unwrap_or_else(|| mip.level(last).bilinear(centre_uv)),
         )
     }
 }

@@ -162,11 +162,14 @@ impl Level {
     }
 }
 
-/// A mip pyramid of padded levels; `levels[0]` is the finest built.
+/// A mip pyramid of padded levels: `levels[k]` is level `first + k` of a pyramid whose
+/// level 0 has face edge `n0` (see [`MipCube`]).
 pub struct Pyramid {
     pub levels: Vec<Level>,
     /// The faces that were built (planning may leave some out).
     pub faces: FaceSet,
+    pub first: usize,
+    pub n0: usize,
 }
 
 impl Pyramid {
@@ -178,11 +181,28 @@ impl Pyramid {
             .into_iter()
             .map(|l| Level::pad(&l, faces))
             .collect();
-        Pyramid { levels, faces }
+        Pyramid {
+            levels,
+            faces,
+            first: mip.first,
+            n0: mip.n0,
+        }
     }
 
+    /// The finest level held.
     pub fn base(&self) -> &Level {
         &self.levels[0]
+    }
+
+    /// Level `k` of the whole pyramid (0 the finest), clamped to the levels held.
+    #[inline]
+    pub fn level(&self, k: usize) -> &Level {
+        &self.levels[k.saturating_sub(self.first).min(self.levels.len() - 1)]
+    }
+
+    /// The index (in the whole pyramid) of the coarsest level.
+    pub fn last(&self) -> usize {
+        self.first + self.levels.len() - 1
     }
 
     /// Bytes of texel memory over all levels (borders included) of the faces built.

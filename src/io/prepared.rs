@@ -225,5 +225,13 @@ pub fn read_prepared_tiles(
         stats.texels_read += texels;
         stats.chunks_skipped += total - read;
     }
-    Ok((MipCube { levels, faces }, stats))
+    Ok((
+        MipCube {
+            levels,
+            faces,
+            first: first_level,
+            n0,
+        },
+        stats,
+    ))
 }

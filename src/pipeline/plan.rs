@@ -96,21 +96,51 @@ impl Probe<'_> {
     }
 }
 
-/// The finest mip level (an integer, rounded down, less one for safety) that rendering the
-/// probed frames with `filter` reads from a cube of face edge `n`.
+/// The finest mip level that rendering the probed frames with `filter` reads from a cube of
+/// face edge `n`: exact when every pixel is probed, one level finer (for safety) when every
+/// `stride`-th is.
 pub fn finest_level(probe: Probe, n: usize, filter: Filter, opts: &FilterOptions) -> usize {
+    let margin = usize::from(probe.stride > 1);
+    finest_level_of(probe.footprints(), n, filter, opts).saturating_sub(margin)
+}
+
+/// The finest mip level (rounded down) that `filter` reads for any of `footprints` from a
+/// cube of face edge `n`; 0 when one of them cannot say (a degenerate footprint).
+pub fn finest_level_of(
+    footprints: impl Iterator<Item = Footprint>,
+    n: usize,
+    filter: Filter,
+    opts: &FilterOptions,
+) -> usize {
     let mut finest = f64::INFINITY;
-    for fp in probe.footprints() {
+    for fp in footprints {
         match footprint_lod(&fp, n, filter, opts) {
             Some(l) => finest = finest.min(l),
             None => return 0,
         }
     }
     if finest.is_finite() {
-        (finest.floor() as usize).saturating_sub(1)
+        finest.floor() as usize
     } else {
         0
     }
+}
+
+/// The footprints of every texel of a cube (or half-cube) output of face edge `size` turned by
+/// `world_from_cube`, as [`crate::filter::render_cube_with`] renders them.
+pub fn cube_footprints(
+    size: usize,
+    half: bool,
+    world_from_cube: glam::DMat3,
+) -> impl Iterator<Item = Footprint> {
+    CubeFace::ALL.into_iter().flat_map(move |face| {
+        let rows = crate::world::cubemap::face_dims(size, half, face).1;
+        (0..rows).flat_map(move |y| {
+            (0..size).map(move |x| {
+                crate::filter::resample::cube_texel_footprint(face, x, y, size, world_from_cube)
+            })
+        })
+    })
 }
 
 /// One tile of a prepared world: a face, a level of its file (0 the finest) and the tile's

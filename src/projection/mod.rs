@@ -169,7 +169,7 @@ fn lat_lon_dir<T: Real>(lat: T, lon: T) -> V3<T> {
 }
 
 /// Equirect image point to direction: longitude (u - 0.5) 2 pi, latitude (0.5 - v) pi.
-pub(crate) fn equirect_dir<T: Real>(u: T, v: T) -> V3<T> {
+pub fn equirect_dir<T: Real>(u: T, v: T) -> V3<T> {
     lat_lon_dir((T::cst(0.5) - v).scale(PI), (u - T::cst(0.5)).scale(TAU))
 }
 

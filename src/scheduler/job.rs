@@ -5,7 +5,8 @@ use glam::DMat3;
 
 use crate::error::{Error, Result};
 use crate::filter::{
-    render_flat_cached, render_flat_with, BuildOptions, FilterOptions, LensFootprints, Sampler,
+    pyramid_edge, render_flat_cached, render_flat_with, BuildOptions, FilterOptions,
+    LensFootprints, Sampler,
 };
 use crate::io::prepared::{prepared_face, ReadStats, TILE};
 use crate::io::shot::{Shot, WorldSpec};
@@ -13,7 +14,7 @@ use crate::io::spec::{flat_projection, load_world_part, LensOptions, NanPolicy, 
 use crate::math::geom::FaceSet;
 use crate::pipeline::camera::CameraPath;
 use crate::pipeline::motion::{render_motion, MotionOptions};
-use crate::pipeline::plan::{faces_read_strided, tiles_read, Probe};
+use crate::pipeline::plan::{faces_read_strided, finest_level, tiles_read, Probe};
 use crate::projection::View;
 use crate::world::{BelowHorizon, Image, World};
 
@@ -49,11 +50,22 @@ impl Job {
         };
         let mut faces = FaceSet::ALL;
         let mut part = None;
-        if plan && shot.filter.needs_pyramid() {
-            let views = sample_times(&shot, frames)
+        let plan = plan && shot.filter.needs_pyramid();
+        let views = if plan {
+            sample_times(&shot, frames)
                 .into_iter()
                 .map(|t| view_at(&shot, &camera, t))
-                .collect::<Result<Vec<_>>>()?;
+                .collect::<Result<Vec<_>>>()?
+        } else {
+            vec![]
+        };
+        let probe = Probe {
+            views: &views,
+            width: shot.width,
+            height: shot.height,
+            stride: PLAN_STRIDE,
+        };
+        if plan {
             faces = faces_read_strided(&views, shot.width, shot.height, PLAN_STRIDE);
             // A prepared world is read only in part: the faces and levels the frames use.
             if let WorldSpec::File(src) = &shot.world {
@@ -62,12 +74,6 @@ impl Job {
                     .flatten();
                 if let Some(first) = prepared {
                     let (n, _) = crate::io::image_file::read_dimensions(&first)?;
-                    let probe = Probe {
-                        views: &views,
-                        width: shot.width,
-                        height: shot.height,
-                        stride: PLAN_STRIDE,
-                    };
                     let tiles = tiles_read(probe, n, TILE, shot.filter, &opts);
                     part = Some(Part { faces, tiles });
                 }
@@ -87,9 +93,16 @@ impl Job {
                 part,
             )?,
         };
+        // The finest level the frames read, of the cube the world is (or is baked into): finer
+        // ones are not built (a prepared world was read from that level already).
+        let first_level = match pyramid_edge(&world, shot.bake_size) {
+            Some(n) if plan => finest_level(probe, n, shot.filter, &opts),
+            _ => 0,
+        };
         let build = BuildOptions {
             faces,
             bake_size: shot.bake_size,
+            first_level,
         };
         let sampler = Sampler::with_build(world, shot.filter, opts, &build)?;
         let lens = match (shot.keys.iter().all(|k| k.fov.is_none()), frames.first()) {

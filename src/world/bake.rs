@@ -1,12 +1,22 @@
-//! Baking: a flat or function world resampled into a cube projection, so that mip-mapped
-//! filters can read it.
+//! Baking: a flat or function world resampled into a cube projection and its mip pyramid, so
+//! that mip-mapped filters can read it.
+//!
+//! A cube texel should hold the world's mean over the texel's solid angle. Texels finer than
+//! the source are baked by pulling: the mean of four bilinear lookups at the texel's quarter
+//! points ([`bake`]). Texels coarser than the source (two of its pixels or more) are better
+//! and far more cheaply made by pushing: every source pixel's quarters are added to the texel
+//! holding them, weighted by their solid angle ([`splat`]). [`pyramid`] uses each where it
+//! serves, and builds no level finer than a render reads.
 
-use glam::{DVec2, Vec3};
+use glam::{DMat3, DVec2, DVec3, Vec3};
 use rayon::prelude::*;
 
+use super::image::Image;
+use super::mip::{halvings, level_sizes, MipCube};
 use super::{CubeMap, Interp, World};
-use crate::math::geom::{FaceSet, FaceUv};
-use crate::projection::cube::dir_from_face_uv;
+use crate::math::geom::{CubeFace, FaceSet, FaceUv};
+use crate::projection::cube::{dir_from_face_uv, face_uv_from_dir};
+use crate::projection::{equirect_dir, Flat};
 
 /// Bakes `world` into a cube of face edge `n` (only the faces in `faces`; the others stay
 /// black), each texel the mean of a 2x2 grid of lookups (bilinear for images, exact for
@@ -20,15 +30,211 @@ pub fn bake(world: &World, n: usize, faces: FaceSet) -> CubeMap {
             .enumerate()
             .for_each(|(y, row)| {
                 for (x, px) in row.iter_mut().enumerate() {
-                    let mut sum = Vec3::ZERO;
-                    for (sx, sy) in [(0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75)] {
-                        let uv = DVec2::new((x as f64 + sx) / n as f64, (y as f64 + sy) / n as f64);
-                        let d = dir_from_face_uv(FaceUv { face, uv });
-                        sum += world.sample(d, Interp::Bilinear).unwrap_or(Vec3::ZERO);
-                    }
-                    *px = sum * 0.25;
+                    *px = pulled_texel(world, face, x, y, n);
                 }
             });
     }
     cube
+}
+
+/// Texel (x, y) of `face` of a cube of edge `n`, by four bilinear lookups at its quarter points.
+fn pulled_texel(world: &World, face: CubeFace, x: usize, y: usize, n: usize) -> Vec3 {
+    let mut sum = Vec3::ZERO;
+    for (sx, sy) in [(0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75)] {
+        let uv = DVec2::new((x as f64 + sx) / n as f64, (y as f64 + sy) / n as f64);
+        let d = dir_from_face_uv(FaceUv { face, uv });
+        sum += world.sample(d, Interp::Bilinear).unwrap_or(Vec3::ZERO);
+    }
+    sum * 0.25
+}
+
+/// The pyramid of `world` for the filters, level 0 of face edge `n`, holding levels `first`
+/// and coarser (finer ones are not built), of the faces in `faces`.
+///
+/// For a lat-long image: level 0 is [`bake`]d and each level below is halved from the one
+/// above, down to the first level whose texels span two source pixels at a face's centre,
+/// which is [`splat`]ted from the source instead, and the rest are halved from it. The levels
+/// are the same whatever `first` is, so planning changes no value; a minified view that reads
+/// only the splatted level and coarser ones never bakes level 0. Other worlds bake level 0 and
+/// halve.
+pub fn pyramid(world: &World, n: usize, faces: FaceSet, first: usize) -> MipCube {
+    let sizes = level_sizes(n);
+    let first = first.min(sizes.len() - 1);
+    let built = |levels: Vec<CubeMap>, at: usize| MipCube {
+        levels,
+        faces,
+        first: at,
+        n0: n,
+    };
+    let Some(k) = splat_level(world, &sizes) else {
+        return built(halvings(bake(world, n, faces), faces, usize::MAX), 0).keep_from(first);
+    };
+    let coarse = halvings(splat(world, sizes[k], faces), faces, usize::MAX);
+    if first >= k {
+        return built(coarse, k).keep_from(first);
+    }
+    let mut levels = halvings(bake(world, n, faces), faces, k);
+    levels.extend(coarse);
+    built(levels, 0).keep_from(first)
+}
+
+/// The first level of `sizes` that [`splat`] can make from `world`: a lat-long image's, whose
+/// texels at a face's centre (where a cube is least dense) span two source pixels or more.
+fn splat_level(world: &World, sizes: &[usize]) -> Option<usize> {
+    let World::Flat {
+        image,
+        view: crate::projection::View {
+            flat: Flat::Equirect,
+            ..
+        },
+    } = world
+    else {
+        return None;
+    };
+    // A face of edge m spans 90 degrees at its centre with m / 2 texels per unit of tan, so a
+    // texel there is 2 / m radians; a source pixel is 2 pi / W.
+    let pixel = std::f64::consts::TAU / image.width as f64;
+    sizes.iter().position(|&m| 2.0 / m as f64 >= 2.0 * pixel)
+}
+
+/// A lat-long `world` pushed into a cube of face edge `n` (the faces in `faces`): each texel
+/// the solid-angle-weighted mean of the source pixels' quarters whose directions fall in it,
+/// each quarter carrying its pixel's value. For texels of two source pixels or more; a texel
+/// that no quarter reaches (only possible where texels are smaller) is pulled.
+pub fn splat(world: &World, n: usize, faces: FaceSet) -> CubeMap {
+    let World::Flat { image, view } = world else {
+        return bake(world, n, faces);
+    };
+    let (w, h) = (image.width, image.height);
+    // Sub-sample rows and columns: latitude and longitude of each quarter, its trigonometry,
+    // and the solid angle of a quarter pixel in each row (the band between its edges).
+    let sub_rows: Vec<(f64, f64, f64)> = (0..2 * h)
+        .map(|j| {
+            let v = (j as f64 + 0.5) / (2 * h) as f64;
+            let d = equirect_dir(0.5, v);
+            let edge = |k: f64| {
+                (std::f64::consts::FRAC_PI_2 - std::f64::consts::PI * k / (2 * h) as f64).sin()
+            };
+            let band = (edge(j as f64) - edge(j as f64 + 1.0)).abs();
+            ((d.x * d.x + d.z * d.z).sqrt(), d.y, band)
+        })
+        .collect();
+    let sub_cols: Vec<(f64, f64)> = (0..2 * w)
+        .map(|i| {
+            let lon = ((i as f64 + 0.5) / (2 * w) as f64 - 0.5) * std::f64::consts::TAU;
+            (lon.sin(), lon.cos())
+        })
+        .collect();
+    let dlon = std::f64::consts::TAU / (2 * w) as f64;
+    let m: DMat3 = view.world_from_view;
+    // Per-thread sums of (r, g, b, weight) over the faces built (f32: a texel holds at most a
+    // few thousand quarters, near the poles), then added up.
+    let threads = rayon::current_num_threads().max(1);
+    let chunk = (2 * h).div_ceil(threads);
+    let texels = 6 * n * n;
+    let sums = (0..threads)
+        .into_par_iter()
+        .map(|t| {
+            let mut acc = vec![[0.0f32; 4]; texels];
+            for (j, &(cl, sl, band)) in sub_rows.iter().enumerate().skip(t * chunk).take(chunk) {
+                let weight = (band * dlon) as f32;
+                let row = &image.pixels[(j / 2) * w..][..w];
+                for (i, &(so, co)) in sub_cols.iter().enumerate() {
+                    let d: DVec3 = m * DVec3::new(cl * so, sl, -cl * co);
+                    let p = face_uv_from_dir(d);
+                    if !faces.contains(p.face) {
+                        continue;
+                    }
+                    let x = ((p.uv.x * n as f64) as usize).min(n - 1);
+                    let y = ((p.uv.y * n as f64) as usize).min(n - 1);
+                    let c = row[i / 2];
+                    let a = &mut acc[(p.face.index() * n + y) * n + x];
+                    a[0] += c.x * weight;
+                    a[1] += c.y * weight;
+                    a[2] += c.z * weight;
+                    a[3] += weight;
+                }
+            }
+            acc
+        })
+        .reduce_with(|mut a, b| {
+            for (x, y) in a.iter_mut().zip(&b) {
+                for k in 0..4 {
+                    x[k] += y[k];
+                }
+            }
+            a
+        })
+        .unwrap_or_default();
+    let mut cube = CubeMap::new(n, false);
+    for face in faces.iter() {
+        let img: &mut Image = &mut cube.faces[face.index()];
+        img.pixels
+            .par_chunks_mut(n)
+            .enumerate()
+            .for_each(|(y, row)| {
+                for (x, px) in row.iter_mut().enumerate() {
+                    let a = sums[(face.index() * n + y) * n + x];
+                    *px = if a[3] > 0.0 {
+                        Vec3::new(a[0], a[1], a[2]) / a[3]
+                    } else {
+                        pulled_texel(world, face, x, y, n)
+                    };
+                }
+            });
+    }
+    cube
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::projection::View;
+
+    /// A lat-long map of a smooth function, splatted, against the function's mean over each
+    /// texel (by 8x8 quadrature weighted by solid angle): the splat is the area average.
+    #[test]
+    fn splatted_texels_are_the_area_mean_of_the_source() {
+        let f = |d: DVec3| Vec3::new((1.0 + d.x) as f32, (2.0 + d.y * d.z) as f32, 0.5);
+        let (w, h) = (512, 256);
+        let image = Image::from_fn(w, h, |x, y| {
+            let u = (x as f64 + 0.5) / w as f64;
+            let v = (y as f64 + 0.5) / h as f64;
+            f(equirect_dir(u, v).val())
+        });
+        let world = World::Flat {
+            image,
+            view: View::new(Flat::Equirect, DMat3::from_rotation_y(0.3)),
+        };
+        let n = 32; // texels of about 2.8 degrees; source pixels of 0.7 degrees
+        let cube = splat(&world, n, FaceSet::ALL);
+        let mut worst = 0.0f64;
+        for face in CubeFace::ALL {
+            for y in 0..n {
+                for x in 0..n {
+                    let (mut sum, mut wsum) = (DVec3::ZERO, 0.0);
+                    for j in 0..8 {
+                        for i in 0..8 {
+                            let uv = DVec2::new(
+                                (x as f64 + (i as f64 + 0.5) / 8.0) / n as f64,
+                                (y as f64 + (j as f64 + 0.5) / 8.0) / n as f64,
+                            );
+                            let d = dir_from_face_uv(FaceUv { face, uv });
+                            // The face plane's area element, (1 + a^2 + b^2)^(-3/2).
+                            let (a, b) = (2.0 * uv.x - 1.0, 2.0 * uv.y - 1.0);
+                            let wt = (1.0 + a * a + b * b).powf(-1.5);
+                            sum += f(DMat3::from_rotation_y(0.3).transpose() * d).as_dvec3() * wt;
+                            wsum += wt;
+                        }
+                    }
+                    let want = sum / wsum;
+                    let got = cube.face(face).get(x, y).as_dvec3();
+                    worst = worst.max((got - want).abs().max_element());
+                }
+            }
+        }
+        // The function changes by about 0.05 across a texel: a source pixel's worth of
+        // boundary error is a fraction of that.
+        assert!(worst < 4e-3, "worst {worst}");
+    }
 }

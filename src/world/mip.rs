@@ -14,12 +14,18 @@ use super::cubemap::CubeMap;
 use super::image::Image;
 use crate::math::geom::FaceSet;
 
-/// A cube with all its mip levels; `levels[0]` is the full-resolution cube.
+/// A cube's mip levels, from level `first` of a pyramid whose level 0 has face edge `n0` down
+/// to 1 x 1 faces: `levels[k]` is level `first + k` (all of them, `first` 0, unless planning
+/// found that the frames read only coarser ones).
 #[derive(Clone, Debug)]
 pub struct MipCube {
     pub levels: Vec<CubeMap>,
     /// The faces that were built (planning may leave some out).
     pub faces: FaceSet,
+    /// The level that `levels[0]` is.
+    pub first: usize,
+    /// The face edge of level 0 (which may not be held).
+    pub n0: usize,
 }
 
 /// The face edges of a pyramid whose level 0 has edge `n`: each level halves the edge,
@@ -41,12 +47,23 @@ impl MipCube {
     /// Builds the levels of the faces in `faces` only (the others stay black at every level):
     /// what planning asks for when a shot reads part of the world.
     pub fn build_faces(base: CubeMap, faces: FaceSet) -> MipCube {
-        let mut levels = vec![base];
-        while levels.last().is_some_and(|l| l.size > 1) {
-            let next = downsample(levels.last().expect("non-empty"), faces);
-            levels.push(next);
+        let n0 = base.size;
+        MipCube {
+            levels: halvings(base, faces, usize::MAX),
+            faces,
+            first: 0,
+            n0,
         }
-        MipCube { levels, faces }
+    }
+
+    /// Drops the levels finer than level `first` (a render that reads only coarser ones).
+    pub fn keep_from(mut self, first: usize) -> MipCube {
+        let drop = first
+            .saturating_sub(self.first)
+            .min(self.levels.len().saturating_sub(1));
+        self.levels.drain(..drop);
+        self.first += drop;
+        self
     }
 
     pub fn base(&self) -> &CubeMap {
@@ -60,6 +77,16 @@ impl MipCube {
             |c: &CubeMap| -> usize { self.faces.iter().map(|f| c.face(f).bytes()).sum() };
         self.levels.iter().map(per_face).sum()
     }
+}
+
+/// `base` and the levels halved from it, `count` levels in all at most (down to 1 x 1 faces).
+pub fn halvings(base: CubeMap, faces: FaceSet, count: usize) -> Vec<CubeMap> {
+    let mut levels = vec![base];
+    while levels.len() < count && levels.last().is_some_and(|l| l.size > 1) {
+        let next = downsample(levels.last().expect("non-empty"), faces);
+        levels.push(next);
+    }
+    levels
 }
 
 /// Solid angle of the part of a face plane between face coordinates (a0, b0) and (a1, b1):
