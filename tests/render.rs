@@ -261,3 +261,81 @@ fn shutter_blurs_and_bad_values_are_located() {
         "{err}"
     );
 }
+
+/// The horizon check reads only a frame's border, a circular lens's rim and the nadir; it must
+/// find every frame that a scan of all pixel centres finds looking below the horizon, on
+/// random views through every kind of lens (a miss would let a half-cube render garbage).
+/// Where it refuses and the scan does not, the lowest pixel lies within a pixel of the
+/// horizon (the rim is checked just inside the circle, between pixel centres).
+#[test]
+fn horizon_check_from_the_boundary_finds_what_a_full_scan_finds() {
+    use glam::DVec2;
+    use worldproj::math::geom::{mat, world_from_camera_ypr};
+    use worldproj::math::Rng;
+    use worldproj::projection::{Flat, Lens, LensModel, OmnimaxParams, View};
+    use worldproj::scheduler::below_horizon_pixel;
+    let (w, h) = (48, 30);
+    let lenses = [
+        Flat::Lens(Lens::perspective(1.2, w as f64 / h as f64, DVec2::ZERO)),
+        Flat::Lens(Lens::perspective(
+            2.6,
+            w as f64 / h as f64,
+            DVec2::new(0.1, -0.2),
+        )),
+        Flat::Lens(Lens::fisheye(
+            LensModel::Equidistant,
+            2.8,
+            w as f64 / h as f64,
+        )),
+        Flat::Lens(Lens::fisheye(
+            LensModel::Equisolid,
+            6.0,
+            w as f64 / h as f64,
+        )),
+        Flat::Lens(Lens::dome()),
+        Flat::Lens(Lens::omnimax(OmnimaxParams::default())),
+        Flat::Equirect,
+    ];
+    let mut rng = Rng(31);
+    let (mut refused, mut near_misses) = (0, 0);
+    for k in 0..700 {
+        let flat = lenses[k % lenses.len()];
+        let view = View::new(
+            flat,
+            // Mostly looking up, so that many frames stay above the horizon.
+            mat(world_from_camera_ypr(
+                rng.range(-3.2, 3.2),
+                rng.range(0.3, 1.57),
+                rng.range(-0.5, 0.5),
+            )),
+        );
+        let mut lowest = f64::INFINITY;
+        let mut pixel = None;
+        for y in 0..h {
+            for x in 0..w {
+                let uv = DVec2::new((x as f64 + 0.5) / w as f64, (y as f64 + 0.5) / h as f64);
+                if let Some(d) = view.dir_from_uv(uv) {
+                    if d.y < lowest {
+                        lowest = d.y;
+                        pixel = Some((x, y));
+                    }
+                }
+            }
+        }
+        let check = below_horizon_pixel(&view, w, h);
+        if lowest < 0.0 {
+            assert!(
+                check.is_some(),
+                "view {k}: pixel {pixel:?} looks down {lowest} unseen"
+            );
+            refused += 1;
+        } else if check.is_some() {
+            // A pixel of these lenses spans at most 0.2 rad.
+            assert!(lowest < 0.2, "view {k}: refused, lowest pixel {lowest}");
+            near_misses += 1;
+        }
+    }
+    eprintln!("{refused} views look below the horizon, {near_misses} refused within a pixel of it");
+    // Both answers are exercised.
+    assert!(refused > 100 && refused < 600, "{refused}");
+}

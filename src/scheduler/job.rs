@@ -1,7 +1,7 @@
 //! [`Job`]: one shot ready to render: validated, planned, its world loaded once and prepared
 //! for the shot's filter, its camera path built.
 
-use glam::DMat3;
+use glam::{DMat3, DVec2, DVec3};
 
 use crate::error::{Error, Result};
 use crate::filter::{
@@ -15,7 +15,7 @@ use crate::math::geom::FaceSet;
 use crate::pipeline::camera::CameraPath;
 use crate::pipeline::motion::{render_motion, MotionOptions};
 use crate::pipeline::plan::{faces_read_strided, finest_level, tiles_read, Probe};
-use crate::projection::View;
+use crate::projection::{Flat, View};
 use crate::world::{BelowHorizon, Image, World};
 
 /// Every `PLAN_STRIDE`-th pixel of every frame is probed by planning (the margin grows with
@@ -139,8 +139,8 @@ impl Job {
     }
 
     /// Before any frame is rendered: a half-cube world whose policy is `error` must not be
-    /// seen below its horizon. Scans each frame's border and a grid inside it (the lowest
-    /// direction of a perspective frame lies on its border; the grid covers the rest).
+    /// seen below its horizon, at each frame's time and across its shutter (see
+    /// [`below_horizon_pixel`]).
     pub fn check_horizon(&self, frames: &[i64]) -> Result<()> {
         if self.sampler.half_cube_policy() != Some(BelowHorizon::Error) {
             return Ok(());
@@ -148,17 +148,7 @@ impl Job {
         let (w, h) = (self.shot.width, self.shot.height);
         for t in sample_times(&self.shot, frames) {
             let view = self.view_at(t)?;
-            let below_at = |x: usize, y: usize| {
-                let uv = glam::DVec2::new((x as f64 + 0.5) / w as f64, (y as f64 + 0.5) / h as f64);
-                view.dir_from_uv(uv).is_some_and(|d| d.y < 0.0)
-            };
-            let border = (0..w)
-                .flat_map(|x| [(x, 0), (x, h - 1)])
-                .chain((0..h).flat_map(|y| [(0, y), (w - 1, y)]));
-            let grid = (0..h)
-                .step_by(4)
-                .flat_map(|y| (0..w).step_by(4).map(move |x| (x, y)));
-            if let Some((x, y)) = border.chain(grid).find(|&(x, y)| below_at(x, y)) {
+            if let Some((x, y)) = below_horizon_pixel(&view, w, h) {
                 return Err(Error::invalid(format!(
                     "{}: frame time {t} looks below the horizon of the half-cube world (pixel {x},{y}); \
                      set below_horizon: extend or Constant(r, g, b) in the world",
@@ -220,4 +210,49 @@ fn view_at(shot: &Shot, camera: &CameraPath, t: f64) -> Result<View> {
     let aspect = shot.width as f64 / shot.height as f64;
     let flat = flat_projection(lens.kind, &options, aspect)?;
     Ok(View::new(flat, DMat3::from_quat(pose.world_from_camera)))
+}
+
+/// A pixel of a `w x h` frame through `view` that sees below the horizon, if any.
+///
+/// The lowest direction a frame sees lies on the boundary of the region it shows, unless the
+/// region holds the nadir: height on the sphere has no other minimum. So it is enough to look
+/// at the frame's outer pixels, the rim of a circular lens's image within the frame (just
+/// inside it), and the nadir: a few thousand directions, not every pixel.
+pub fn below_horizon_pixel(view: &View, w: usize, h: usize) -> Option<(usize, usize)> {
+    let below = |uv: DVec2| view.dir_from_uv(uv).is_some_and(|d| d.y < 0.0);
+    let pixel_of = |uv: DVec2| {
+        (
+            ((uv.x * w as f64) as usize).min(w - 1),
+            ((uv.y * h as f64) as usize).min(h - 1),
+        )
+    };
+    let centre =
+        |x: usize, y: usize| DVec2::new((x as f64 + 0.5) / w as f64, (y as f64 + 0.5) / h as f64);
+    let border = (0..w)
+        .flat_map(|x| [(x, 0), (x, h - 1)])
+        .chain((0..h).flat_map(|y| [(0, y), (w - 1, y)]));
+    if let Some(p) = border.into_iter().find(|&(x, y)| below(centre(x, y))) {
+        return Some(p);
+    }
+    if let Flat::Lens(lens) = &view.flat {
+        if lens.circular {
+            // The rim, a hair inside, at about a quarter pixel's spacing.
+            let steps = 8 * (w + h);
+            for k in 0..steps {
+                let phi = std::f64::consts::TAU * k as f64 / steps as f64;
+                let r = lens.radius * (1.0 - 1e-9);
+                let x = lens.centre.x + r * phi.cos();
+                let y = lens.centre.y + r * phi.sin();
+                let uv = DVec2::new(x / (2.0 * lens.aspect) + 0.5, 0.5 - y / 2.0);
+                if (0.0..=1.0).contains(&uv.x) && (0.0..=1.0).contains(&uv.y) && below(uv) {
+                    return Some(pixel_of(uv));
+                }
+            }
+        }
+    }
+    let nadir = view.uv_from_dir(DVec3::NEG_Y)?;
+    let shown = (0.0..=1.0).contains(&nadir.x)
+        && (0.0..=1.0).contains(&nadir.y)
+        && view.dir_from_uv(nadir).is_some();
+    shown.then(|| pixel_of(nadir))
 }

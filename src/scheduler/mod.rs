@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-pub use job::Job;
+pub use job::{below_horizon_pixel, Job};
 
 use crate::error::{Error, Result};
 use crate::filter::Filter;
