@@ -27,7 +27,8 @@ fn quick_report_writes_table_and_plots() {
         "minified 4096^2",
         "fisheye 180",
         "Omnimax frame",
-        "real HDRI",
+        "real HDRI 1:1, lat-long world",
+        "real HDRI, minified",
     ] {
         for method in [
             "nearest",
@@ -47,6 +48,13 @@ fn quick_report_writes_table_and_plots() {
         }
     }
     assert!(md.contains("Seams (cube corner view, EWA)"));
+    // Step 4's figures: the bake-size table (the default among its rows), the whole minified
+    // conversion, and the goals' verdicts.
+    assert!(md.contains("## Bake size of a lat-long world"));
+    assert!(md.lines().any(|l| l.starts_with("| 512 (W/2), the default |")));
+    assert!(md.contains("## Minified conversion, whole"));
+    assert!(md.contains("EWA's time per frame against bilinear's"));
+    assert!(md.contains("with the default bake (goal: at least 48 dB"));
     let md = std::fs::read_to_string(out.join("motion.md")).unwrap();
     for motion in [
         "fast pan",

@@ -120,6 +120,13 @@ impl LensFootprints {
     pub fn serves(&self, flat: &Flat, width: usize, height: usize) -> bool {
         self.flat == *flat && self.width == width && self.height == height
     }
+
+    /// The Jacobian of pixel (x, y) in the lens's frame; `None` where the image shows nothing.
+    #[inline]
+    pub fn at(&self, x: usize, y: usize) -> Option<&DirJacobian> {
+        let j = &self.table[y * self.width + x];
+        (!j.dir.x.is_nan()).then_some(j)
+    }
 }
 
 /// Renders through the lens of `table`, turned by `world_from_view`, with a prepared sampler:

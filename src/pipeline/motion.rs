@@ -21,7 +21,7 @@ use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::filter::swept::{SWEPT_MAX_SLOPE, SWEPT_MIN_FACE_COS};
-use crate::filter::{Filter, Footprint, Sampler};
+use crate::filter::{Filter, Footprint, LensFootprints, Sampler};
 use crate::math::geom::CubeFace;
 use crate::projection::{DirJacobian, View};
 use crate::world::Image;
@@ -117,7 +117,24 @@ pub fn render_motion(
     height: usize,
     opts: &MotionOptions,
 ) -> Result<Image> {
-    let exposure = Exposure::new(sampler, view_at, frame, shutter, width, height, opts)?;
+    render_motion_cached(sampler, None, view_at, frame, shutter, width, height, opts)
+}
+
+/// [`render_motion`] with the lens's Jacobians known beforehand (a shot's [`LensFootprints`]),
+/// used when the lens is the same all through the shutter.
+#[allow(clippy::too_many_arguments)]
+pub fn render_motion_cached(
+    sampler: &Sampler,
+    lens: Option<&LensFootprints>,
+    view_at: &(dyn Fn(f64) -> Result<View> + Sync),
+    frame: f64,
+    shutter: &Shutter,
+    width: usize,
+    height: usize,
+    opts: &MotionOptions,
+) -> Result<Image> {
+    let mut exposure = Exposure::new(sampler, view_at, frame, shutter, width, height, opts)?;
+    exposure.lens = lens.filter(|l| exposure.rigid && l.serves(&exposure.views[0].flat, width, height));
     let mut img = Image::new(width, height);
     let refused: usize = img
         .pixels
@@ -152,6 +169,8 @@ struct Exposure<'a> {
     /// The same lens all through the shutter (a camera that only turns): each pixel's
     /// footprint is computed once, in the camera's frame, and turned with it.
     rigid: bool,
+    /// That lens's Jacobians, when they are known beforehand.
+    lens: Option<&'a LensFootprints>,
     /// The swept kernel is EWA's; the other filters take sub-frames less than a pixel apart.
     point: bool,
     /// One pixel in image coordinates.
@@ -197,6 +216,7 @@ impl<'a> Exposure<'a> {
             opts,
             n,
             rigid,
+            lens: None,
             views,
             point: sampler.filter() != Filter::Ewa,
             sx: 1.0 / width as f64,
@@ -209,7 +229,11 @@ impl<'a> Exposure<'a> {
     fn pixel(&self, work: &mut PixelWork, x: usize, y: usize) -> (Vec3, usize) {
         let uv = DVec2::new((x as f64 + 0.5) * self.sx, (y as f64 + 0.5) * self.sy);
         let local = if self.rigid {
-            match self.views[0].flat.dir_jacobian(uv) {
+            let j = match self.lens {
+                Some(lens) => lens.at(x, y).copied(),
+                None => self.views[0].flat.dir_jacobian(uv),
+            };
+            match j {
                 // Outside the lens's image (a fisheye's corners) at every time.
                 None => return (Vec3::ZERO, 0),
                 j => j,

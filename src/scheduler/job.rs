@@ -13,7 +13,7 @@ use crate::io::shot::{Shot, WorldSpec};
 use crate::io::spec::{flat_projection, load_world_part, LensOptions, NanPolicy, Part};
 use crate::math::geom::FaceSet;
 use crate::pipeline::camera::CameraPath;
-use crate::pipeline::motion::{render_motion, MotionOptions};
+use crate::pipeline::motion::{render_motion_cached, MotionOptions};
 use crate::pipeline::plan::{faces_read_strided, finest_level, tiles_read, Probe};
 use crate::projection::{Flat, View};
 use crate::world::{BelowHorizon, Image, World};
@@ -163,8 +163,9 @@ impl Job {
     /// `motion_blur` is on, else the still frame at the frame's time.
     pub fn render_frame(&self, frame: i64, motion_blur: bool) -> Result<Image> {
         match (&self.shot.shutter, motion_blur) {
-            (Some(shutter), true) => render_motion(
+            (Some(shutter), true) => render_motion_cached(
                 &self.sampler,
+                self.lens.as_ref(),
                 &|t| self.view_at(t),
                 frame as f64,
                 shutter,

@@ -1,6 +1,7 @@
 //! The still cases of the report: views that stress the filters (a cube corner, grazing
 //! footprints near a pole, a lat-long output, strong minification, a fisheye, an Omnimax
-//! frame with an HDR sun, a real HDRI), each over a world whose truth the reference knows.
+//! frame with an HDR sun, a real HDRI minified and at 1:1), each over a world whose truth the
+//! reference knows.
 
 use glam::{DMat3, DVec3};
 
@@ -17,13 +18,17 @@ pub(super) enum Truth {
     Analytic(DirFn),
     /// A world from a file (a real HDRI): the reference integrates its full-resolution cube.
     FullResolution(Box<World>),
+    /// A lat-long image as it is given: every method reads it through the sampler's defaults
+    /// (its own bake and planning), and the reference integrates the image itself.
+    LatLong(Box<World>),
 }
 
 /// One view to render.
 pub(super) struct Case {
     pub name: &'static str,
     pub truth: Truth,
-    /// Face edge of the cube the world is baked into.
+    /// Face edge of the cube the world is baked into (not used by [`Truth::LatLong`], which
+    /// the sampler bakes).
     pub cube: usize,
     pub view: View,
     pub width: usize,
@@ -119,6 +124,17 @@ pub(super) fn cases(o: &ReportOptions) -> Result<Vec<Case>> {
             ),
             width: s(334, 167),
             height: s(250, 125),
+            minified: false,
+        },
+        Case {
+            // About one source pixel per output pixel (0.31 against 0.35 degrees): the view of
+            // a shot over a lat-long HDRI, which the default bake must keep sharp.
+            name: "real HDRI 1:1, lat-long world",
+            truth: Truth::LatLong(Box::new(hdri.clone())),
+            cube: 0,
+            view: View::new(persp(60.0, 192, 108), look(50.0, 0.0)),
+            width: 192,
+            height: 108,
             minified: false,
         },
         Case {

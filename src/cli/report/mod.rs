@@ -94,7 +94,9 @@ pub fn run(a: ReportArgs) -> Result<()> {
         only: a.only,
     };
     std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
-    let reps = if opts.quick { 1 } else { 3 };
+    // Frames take milliseconds on a machine whose speed wanders by tens of percent from one
+    // moment to the next: the median of many runs.
+    let reps = if opts.quick { 1 } else { 9 };
     let mut written = vec![];
     if opts.only != Some(Section::Motion) {
         let (md, rows, curve) = still::section(&opts, reps)?;
@@ -119,13 +121,14 @@ pub fn run(a: ReportArgs) -> Result<()> {
     Ok(())
 }
 
-/// Median wall time in ms of `reps` runs of `f` (the last result is returned).
+/// Median wall time in ms of `reps` runs of `f`, after one run that is not timed (it touches
+/// the memory the others reuse); the last result is returned.
 fn timed<T>(
     reps: usize,
     mut f: impl FnMut() -> worldproj::error::Result<T>,
 ) -> worldproj::error::Result<(f64, T)> {
     let mut times = vec![];
-    let mut last = None;
+    let mut last = Some(f()?);
     for _ in 0..reps.max(1) {
         let t0 = Instant::now();
         last = Some(f()?);

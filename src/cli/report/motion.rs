@@ -8,10 +8,10 @@ use glam::{DMat3, DVec2, DVec3};
 
 use super::{persp, timed, ReportOptions, Row};
 use worldproj::error::Result;
-use worldproj::filter::{render_flat_with, Filter, FilterOptions, Sampler};
+use worldproj::filter::{render_flat_cached, Filter, FilterOptions, LensFootprints, Sampler};
 use worldproj::io::image_file::Tonemap;
 use worldproj::math::geom::{mat, world_from_camera_ypr, FaceSet};
-use worldproj::pipeline::motion::{render_motion, MotionOptions, Shutter, ShutterCurve};
+use worldproj::pipeline::motion::{render_motion_cached, MotionOptions, Shutter, ShutterCurve};
 use worldproj::projection::{Flat, Lens, OmnimaxParams, View};
 use worldproj::validation::metrics::compare;
 use worldproj::validation::reference::render_motion_reference;
@@ -25,6 +25,8 @@ use worldproj::world::{BelowHorizon, DirFn, Image, World};
 /// pixel moves) x 2x2 stratified samples of the pixel filter of the analytic world per pixel.
 /// Box shutter of 180 degrees centred on frame 0.
 pub(super) fn section(opts: &ReportOptions, reps: usize) -> Result<(String, Vec<Row>)> {
+    // Motion-blurred frames take tens to hundreds of milliseconds: fewer runs suffice.
+    let reps = reps.min(5);
     let (w, h) = if opts.quick { (128, 72) } else { (256, 144) };
     let n = if opts.quick { 256 } else { 512 };
     let shutter = Shutter::centred(180.0, ShutterCurve::Box);
@@ -119,6 +121,8 @@ pub(super) fn section(opts: &ReportOptions, reps: usize) -> Result<(String, Vec<
         )?;
         ref_notes.push(format!("{name}: {moved:.0} px, {ref_times} sub-frames"));
         let ewa = Sampler::new(world.clone(), Filter::Ewa, FilterOptions::default())?;
+        // Every method renders as a shot's frames do: the lens's Jacobians made once.
+        let lens = LensFootprints::new(*flat, w, h).expect("report frames are small");
         let bil = Sampler::new(world.clone(), Filter::Bilinear, FilterOptions::default())?;
         let mut row = |method: String, ms: f64, img: &Image| -> Result<f64> {
             let e = compare(img, &reference, Some(Tonemap::Reinhard))?;
@@ -138,8 +142,9 @@ pub(super) fn section(opts: &ReportOptions, reps: usize) -> Result<(String, Vec<
             Ok(e.rel_rmse)
         };
         let (ms_swept, img) = timed(reps, || {
-            render_motion(
+            render_motion_cached(
                 &ewa,
+                Some(&lens),
                 &view_at,
                 0.0,
                 &shutter,
@@ -191,11 +196,13 @@ pub(super) fn section(opts: &ReportOptions, reps: usize) -> Result<(String, Vec<
             };
             let s = sampler.as_ref().unwrap_or(&ewa);
             let (ms, img) = timed(reps, || {
-                render_motion(s, &view_at, 0.0, &shutter, w, h, &mopts)
+                render_motion_cached(s, Some(&lens), &view_at, 0.0, &shutter, w, h, &mopts)
             })?;
             row(label, ms, &img)?;
         }
-        let (ms_still, img) = timed(reps, || render_flat_with(&ewa, &view_at(0.0)?, w, h))?;
+        let (ms_still, img) = timed(reps, || {
+            render_flat_cached(&ewa, &lens, view_at(0.0)?.world_from_view)
+        })?;
         row("still ewa (no blur)".into(), ms_still, &img)?;
         for k in [4usize, 8, 16, 32, 64] {
             for (label, s) in [("bilinear", &bil), ("ewa", &ewa)] {
@@ -203,7 +210,7 @@ pub(super) fn section(opts: &ReportOptions, reps: usize) -> Result<(String, Vec<
                     let mut acc = vec![DVec3::ZERO; w * h];
                     for i in 0..k {
                         let t = shutter.open + shutter.length() * (i as f64 + 0.5) / k as f64;
-                        let frame = render_flat_with(s, &view_at(t)?, w, h)?;
+                        let frame = render_flat_cached(s, &lens, view_at(t)?.world_from_view)?;
                         for (a, p) in acc.iter_mut().zip(&frame.pixels) {
                             *a += p.as_dvec3();
                         }
