@@ -42,18 +42,34 @@ impl Axes {
         }
     }
 
-    /// Quadratic-form coefficients, for r^2 = A x^2 + B x y + C y^2, of the kernel to run on a
-    /// mip level whose texels are `scale` level-0 texels wide, with the semi-axes shrunk by
-    /// the texel box `correction` ([`level_semi2`]).
-    pub fn quadratic(&self, scale: f64, correction: f64) -> (f64, f64, f64) {
+    /// The kernel to run on a mip level whose texels are `scale` level-0 texels wide, with the
+    /// semi-axes shrunk by the texel box `correction` ([`level_semi2`]): the coefficients of
+    /// r^2 = A x^2 + B x y + C y^2 and the half-widths of the ellipse's bounding box.
+    pub fn quadratic(&self, scale: f64, correction: f64) -> Quadratic {
         let m2 = level_semi2(self.major, scale, correction);
         let n2 = level_semi2(self.minor, scale, correction);
-        let (c, s) = (self.c, self.s);
-        let a = c * c / m2 + s * s / n2;
-        let cc = s * s / m2 + c * c / n2;
-        let b = 2.0 * c * s * (1.0 / m2 - 1.0 / n2);
-        (a, b, cc)
+        let (im, inn) = (1.0 / m2, 1.0 / n2);
+        let (cc, ss, cs) = (self.c * self.c, self.s * self.s, self.c * self.s);
+        Quadratic {
+            a: cc * im + ss * inn,
+            b: 2.0 * cs * (im - inn),
+            c: ss * im + cc * inn,
+            // The inverse form, R diag(m2, n2) R^T, holds the box's squared half-widths.
+            hx: (m2 * cc + n2 * ss).sqrt(),
+            hy: (m2 * ss + n2 * cc).sqrt(),
+        }
     }
+}
+
+/// An EWA kernel's ellipse on one level: r^2 = a x^2 + b x y + c y^2 (texels from its centre),
+/// and the half-widths of its bounding box.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Quadratic {
+    pub a: f64,
+    pub b: f64,
+    pub c: f64,
+    pub hx: f64,
+    pub hy: f64,
 }
 
 /// The footprint's ellipse in texels of a cube of face edge `n`, on the face holding `p`.

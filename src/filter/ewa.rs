@@ -27,12 +27,13 @@ pub(crate) fn ewa_on_level(
     let n = level.size as f64;
     let (xc, yc) = (p.uv.x * n, p.uv.y * n);
     // The ellipse's quadratic form and its bounding box.
-    let (a, b, c) = ax.quadratic(scale, correction);
-    let det = a * c - 0.25 * b * b;
-    let (hx, hy) = ((c / det).sqrt(), (a / det).sqrt());
-    let (x0, x1) = (ceil_i(xc - 0.5 - hx), floor_i(xc - 0.5 + hx));
-    let (y0, y1) = (ceil_i(yc - 0.5 - hy), floor_i(yc - 0.5 + hy));
-    if (x1 - x0 + 1).saturating_mul(y1 - y0 + 1) > MAX_TAPS || !det.is_finite() || det <= 0.0 {
+    let q = ax.quadratic(scale, correction);
+    let (a, b, c) = (q.a, q.b, q.c);
+    let (x0, x1) = (ceil_i(xc - 0.5 - q.hx), floor_i(xc - 0.5 + q.hx));
+    let (y0, y1) = (ceil_i(yc - 0.5 - q.hy), floor_i(yc - 0.5 + q.hy));
+    if !(q.hx.is_finite() && q.hy.is_finite())
+        || (x1 - x0 + 1).saturating_mul(y1 - y0 + 1) > MAX_TAPS
+    {
         return level.bilinear(p);
     }
     let e = Ellipse {
