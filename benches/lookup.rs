@@ -224,5 +224,50 @@ fn swept(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, kernels, conversions, filtered, swept);
+/// The minified conversion of step 4's goal: a 1024x512 lat-long image into a cube of 64^2
+/// faces, bilinear against EWA, each whole as `convert` runs it in memory (the sampler's bake
+/// and pyramid, planned for the cube's footprints, then the render); no file I/O.
+fn minified_conversion(c: &mut Criterion) {
+    use worldproj::filter::{pyramid_edge, render_cube_with, BuildOptions, FilterOptions, Sampler};
+    use worldproj::pipeline::plan::{cube_footprints, finest_level_of};
+    let eq = World::Flat {
+        image: noise_image(1024, 512, 13),
+        view: View::new(Flat::Equirect, DMat3::IDENTITY),
+    };
+    let mut g = c.benchmark_group("convert_minified");
+    g.sample_size(20);
+    g.throughput(Throughput::Elements(6 * 64 * 64));
+    for filter in [Filter::Bilinear, Filter::Ewa] {
+        g.bench_function(format!("equirect1024_to_cube64/{filter:?}"), |b| {
+            b.iter(|| {
+                let o = FilterOptions::default();
+                let first_level = match pyramid_edge(&eq, None) {
+                    Some(n) if filter.needs_pyramid() => {
+                        finest_level_of(cube_footprints(64, false, DMat3::IDENTITY), n, filter, &o)
+                    }
+                    _ => 0,
+                };
+                let build = BuildOptions {
+                    first_level,
+                    ..BuildOptions::default()
+                };
+                let s = match Sampler::with_build(eq.clone(), filter, o, &build) {
+                    Ok(s) => s,
+                    Err(e) => panic!("{e}"),
+                };
+                black_box(render_cube_with(&s, 64, false, DMat3::IDENTITY))
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(
+    benches,
+    kernels,
+    conversions,
+    filtered,
+    swept,
+    minified_conversion
+);
 criterion_main!(benches);

@@ -51,7 +51,9 @@ fn quick_report_writes_table_and_plots() {
     // Step 4's figures: the bake-size table (the default among its rows), the whole minified
     // conversion, and the goals' verdicts.
     assert!(md.contains("## Bake size of a lat-long world"));
-    assert!(md.lines().any(|l| l.starts_with("| 512 (W/2), the default |")));
+    assert!(md
+        .lines()
+        .any(|l| l.starts_with("| 512 (W/2), the default |")));
     assert!(md.contains("## Minified conversion, whole"));
     assert!(md.contains("EWA's time per frame against bilinear's"));
     assert!(md.contains("with the default bake (goal: at least 48 dB"));

@@ -9,6 +9,78 @@ use super::{Filter, FilterOptions, Footprint};
 use crate::math::geom::FaceUv;
 use crate::math::numeric::sym2_eigen;
 
+/// An ellipse by its squared axes, what the still EWA needs (no square root): the unit major
+/// axis (c, s) as `cc` = c^2, `ss` = s^2, `cs` = c s, and the squared semi-axes
+/// `major2 >= minor2 > 0`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Spread {
+    pub cc: f64,
+    pub ss: f64,
+    pub cs: f64,
+    pub major2: f64,
+    pub minor2: f64,
+}
+
+impl Spread {
+    /// The image of the unit disc under the 2x2 matrix [[a, b], [c, d]] (columns: the images of
+    /// the screen x and y steps), widened to at most `max_aniso`. `None` for NaN input.
+    pub fn of_matrix(a: f64, b: f64, c: f64, d: f64, max_aniso: f64) -> Option<Spread> {
+        if !(a.is_finite() && b.is_finite() && c.is_finite() && d.is_finite()) {
+            return None;
+        }
+        // S = M M^T, symmetric: [[p, q], [q, r]], eigenvalues l1 >= l2. For the eigenvector
+        // (l1 - r, q) of l1, |v|^2 = (l1 - r)(l1 - l2), which gives c^2, s^2 and c s without
+        // normalising it.
+        let (p, q, r) = (a * a + b * b, a * c + b * d, c * c + d * d);
+        let mean = 0.5 * (p + r);
+        let disc = (0.25 * (p - r) * (p - r) + q * q).sqrt();
+        let (l1, l2) = (mean + disc, (mean - disc).max(0.0));
+        let gap = l1 - l2;
+        let (cc, ss, cs) = if gap > 1e-12 * l1 {
+            ((l1 - r) / gap, (l1 - p) / gap, q / gap)
+        } else {
+            (1.0, 0.0, 0.0)
+        };
+        Some(Spread {
+            cc,
+            ss,
+            cs,
+            major2: l1,
+            minor2: l2.max(l1 / (max_aniso * max_aniso)),
+        })
+    }
+
+    /// The same ellipse by its axes.
+    pub fn axes(&self) -> Axes {
+        let c = self.cc.max(0.0).sqrt();
+        let s = self.ss.max(0.0).sqrt().copysign(self.cs);
+        Axes {
+            c,
+            s,
+            major: self.major2.sqrt(),
+            minor: self.minor2.sqrt(),
+        }
+    }
+
+    /// The kernel to run on a mip level whose texels are `scale` level-0 texels wide, with the
+    /// semi-axes shrunk by the texel box `correction` ([`level_semi2`]): the coefficients of
+    /// r^2 = A x^2 + B x y + C y^2 and the half-widths of the ellipse's bounding box.
+    pub fn quadratic(&self, scale: f64, correction: f64) -> Quadratic {
+        let m2 = level_semi2(self.major2, scale, correction);
+        let n2 = level_semi2(self.minor2, scale, correction);
+        let (im, inn) = (1.0 / m2, 1.0 / n2);
+        let (cc, ss, cs) = (self.cc, self.ss, self.cs);
+        Quadratic {
+            a: cc * im + ss * inn,
+            b: 2.0 * cs * (im - inn),
+            c: ss * im + cc * inn,
+            // The inverse form, R diag(m2, n2) R^T, holds the box's squared half-widths.
+            hx: (m2 * cc + n2 * ss).sqrt(),
+            hy: (m2 * ss + n2 * cc).sqrt(),
+        }
+    }
+}
+
 /// An ellipse by its axes: `(c, s)` is the unit major axis, `major >= minor > 0` the semi-axes.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct Axes {
@@ -32,6 +104,17 @@ impl Axes {
         Some(Axes { c, s, major, minor })
     }
 
+    /// The same ellipse by its squared axes.
+    pub fn spread(&self) -> Spread {
+        Spread {
+            cc: self.c * self.c,
+            ss: self.s * self.s,
+            cs: self.c * self.s,
+            major2: self.major * self.major,
+            minor2: self.minor * self.minor,
+        }
+    }
+
     /// An ellipse covering everything: an infinite footprint.
     pub fn infinite() -> Axes {
         Axes {
@@ -39,24 +122,6 @@ impl Axes {
             s: 0.0,
             major: f64::INFINITY,
             minor: f64::INFINITY,
-        }
-    }
-
-    /// The kernel to run on a mip level whose texels are `scale` level-0 texels wide, with the
-    /// semi-axes shrunk by the texel box `correction` ([`level_semi2`]): the coefficients of
-    /// r^2 = A x^2 + B x y + C y^2 and the half-widths of the ellipse's bounding box.
-    pub fn quadratic(&self, scale: f64, correction: f64) -> Quadratic {
-        let m2 = level_semi2(self.major, scale, correction);
-        let n2 = level_semi2(self.minor, scale, correction);
-        let (im, inn) = (1.0 / m2, 1.0 / n2);
-        let (cc, ss, cs) = (self.c * self.c, self.s * self.s, self.c * self.s);
-        Quadratic {
-            a: cc * im + ss * inn,
-            b: 2.0 * cs * (im - inn),
-            c: ss * im + cc * inn,
-            // The inverse form, R diag(m2, n2) R^T, holds the box's squared half-widths.
-            hx: (m2 * cc + n2 * ss).sqrt(),
-            hy: (m2 * ss + n2 * cc).sqrt(),
         }
     }
 }
@@ -73,12 +138,17 @@ pub(crate) struct Quadratic {
 }
 
 /// The footprint's ellipse in texels of a cube of face edge `n`, on the face holding `p`.
-pub(crate) fn texel_axes(p: FaceUv, fp: &Footprint, n: usize, max_aniso: f64) -> Option<Axes> {
+pub(crate) fn texel_spread(p: FaceUv, fp: &Footprint, n: usize, max_aniso: f64) -> Option<Spread> {
     let n = n as f64;
     let (gu, gv) = face_uv_gradient(p, fp.dir)?;
     let (ux, uy) = (gu.dot(fp.dx) * n, gu.dot(fp.dy) * n);
     let (vx, vy) = (gv.dot(fp.dx) * n, gv.dot(fp.dy) * n);
-    Axes::of_matrix(ux, uy, vx, vy, max_aniso)
+    Spread::of_matrix(ux, uy, vx, vy, max_aniso)
+}
+
+/// [`texel_spread`] by its axes.
+pub(crate) fn texel_axes(p: FaceUv, fp: &Footprint, n: usize, max_aniso: f64) -> Option<Axes> {
+    Some(texel_spread(p, fp, n, max_aniso)?.axes())
 }
 
 /// Gradients of face coordinates (u, v) with respect to the direction `d` (any length, in the
@@ -114,11 +184,11 @@ pub(crate) fn angular_axes(fp: &Footprint, max_aniso: f64) -> Option<Axes> {
 /// footprint of `ax` (level-0 texels): trilinear where the major axis is a texel, EWA where
 /// the minor axis is, shifted by `lod_bias`. The sampler reads this level and the next
 /// coarser one; planning asks the same rule ([`footprint_lod`]).
-pub(crate) fn lod(filter: Filter, ax: &Axes, opts: &FilterOptions) -> f64 {
+pub(crate) fn lod(filter: Filter, ax: &Spread, opts: &FilterOptions) -> f64 {
     match filter {
         Filter::Nearest | Filter::Bilinear => 0.0,
-        Filter::Trilinear => ax.major.max(1e-12).log2().max(0.0),
-        Filter::Ewa => (ax.minor.max(1e-12).log2() + opts.lod_bias).max(0.0),
+        Filter::Trilinear => (0.5 * ax.major2.max(1e-24).log2()).max(0.0),
+        Filter::Ewa => (0.5 * ax.minor2.max(1e-24).log2() + opts.lod_bias).max(0.0),
     }
 }
 
@@ -132,7 +202,7 @@ pub fn footprint_lod(
     opts: &FilterOptions,
 ) -> Option<f64> {
     let p = crate::projection::cube::face_uv_from_dir(fp.dir);
-    let ax = texel_axes(p, fp, n, opts.max_anisotropy)?;
+    let ax = texel_spread(p, fp, n, opts.max_anisotropy)?;
     Some(match filter {
         // A magnified footprint is handed over to level 0's bilinear lookup.
         Filter::Ewa if magnified(&ax) => 0.0,
@@ -143,6 +213,51 @@ pub fn footprint_lod(
 /// Whether EWA hands a footprint of `ax` over to bilinear interpolation of level 0, at least
 /// in part: the whole footprint lies within a texel, where reconstruction, not the pixel
 /// filter, decides the value.
-pub(crate) fn magnified(ax: &Axes) -> bool {
-    ax.major < 1.0
+pub(crate) fn magnified(ax: &Spread) -> bool {
+    ax.major2 < 1.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::Rng;
+
+    /// The square-root-free spread is the ellipse of the eigen-decomposition: the same
+    /// squared axes, and the same quadratic form (as a matrix, the inverse of R diag(m2, n2)
+    /// R^T), on random matrices from round to 1e6:1, and on a circle.
+    #[test]
+    fn spread_is_the_ellipse_of_the_axes() {
+        let mut rng = Rng(17);
+        for k in 0..2000 {
+            let m: [f64; 4] = std::array::from_fn(|_| rng.normal() * rng.log_range(1e-3, 1e3));
+            let m = if k == 0 { [2.0, 0.0, 0.0, 2.0] } else { m };
+            let aniso = [4.0, 16.0, 1e6][k % 3];
+            let (Some(sp), Some(ax)) = (
+                Spread::of_matrix(m[0], m[1], m[2], m[3], aniso),
+                Axes::of_matrix(m[0], m[1], m[2], m[3], aniso),
+            ) else {
+                panic!("finite input");
+            };
+            let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1e-12);
+            assert!(close(sp.major2, ax.major * ax.major), "{k}: {sp:?} {ax:?}");
+            assert!(close(sp.minor2, ax.minor * ax.minor), "{k}: {sp:?} {ax:?}");
+            let (q1, q2) = (
+                sp.quadratic(0.5, 1.0 / 3.0),
+                ax.spread().quadratic(0.5, 1.0 / 3.0),
+            );
+            for (a, b) in [
+                (q1.a, q2.a),
+                (q1.b, q2.b),
+                (q1.c, q2.c),
+                (q1.hx, q2.hx),
+                (q1.hy, q2.hy),
+            ] {
+                assert!(
+                    (a - b).abs() <= 1e-6 * q2.a.abs().max(q2.c.abs()).max(q2.hx),
+                    "{k}: {q1:?} {q2:?}"
+                );
+            }
+        }
+        assert_eq!(Spread::of_matrix(f64::NAN, 0.0, 0.0, 1.0, 4.0), None);
+    }
 }

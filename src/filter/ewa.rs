@@ -3,7 +3,7 @@
 
 use glam::{DVec3, Vec3};
 
-use super::axes::Axes;
+use super::axes::Spread;
 use super::kernel::table;
 use super::texels::Level;
 use crate::math::geom::FaceUv;
@@ -20,7 +20,7 @@ const NARROW_BOX: i64 = 8;
 pub(crate) fn ewa_on_level(
     level: &Level,
     p: FaceUv,
-    ax: &Axes,
+    ax: &Spread,
     scale: f64,
     correction: f64,
 ) -> Vec3 {

@@ -34,11 +34,11 @@ pub fn pixel_weight(r2: f64) -> f64 {
 pub const BOX_CORRECTION: f64 = 1.0 / 3.0;
 
 /// The squared semi-axis, in texels of a level `scale` times as fine as level 0, of the kernel
-/// that stands for a semi-axis of `semi` level-0 texels: shrunk by `correction` texels^2 and
-/// held at no less than one texel, so that the discrete weights stay smooth.
+/// that stands for a squared semi-axis of `semi2` level-0 texels^2: shrunk by `correction`
+/// texels^2 and held at no less than one texel, so that the discrete weights stay smooth.
 #[inline]
-pub fn level_semi2(semi: f64, scale: f64, correction: f64) -> f64 {
-    ((semi * scale).powi(2) - correction).max(1.0)
+pub fn level_semi2(semi2: f64, scale: f64, correction: f64) -> f64 {
+    (semi2 * scale * scale - correction).max(1.0)
 }
 
 /// [`pixel_weight`] tabulated over r^2 in [0, 1) at 256 points (texel weights of EWA): entry

@@ -3,7 +3,7 @@
 
 use glam::Vec3;
 
-use super::axes::{angular_axes, lod, magnified, texel_axes, Axes};
+use super::axes::{angular_axes, lod, magnified, texel_spread, Axes};
 use super::ewa::ewa_on_level;
 use super::sphere::{SphereTables, SPHERE_RADIUS};
 use super::texels::{Level, Pyramid};
@@ -189,7 +189,7 @@ impl Sampler {
     }
 
     fn trilinear(&self, mip: &Pyramid, p: FaceUv, fp: &Footprint) -> Vec3 {
-        let Some(ax) = texel_axes(p, fp, mip.n0, self.opts.max_anisotropy) else {
+        let Some(ax) = texel_spread(p, fp, mip.n0, self.opts.max_anisotropy) else {
             return mip.base().bilinear(p);
         };
         blend_levels(mip, lod(Filter::Trilinear, &ax, &self.opts), 1.0, |l| {
@@ -211,7 +211,7 @@ impl Sampler {
                 None => return sphere.sample(mip, fp, Axes::infinite()),
             }
         }
-        let Some(ax) = texel_axes(p, fp, mip.n0, self.opts.max_anisotropy) else {
+        let Some(ax) = texel_spread(p, fp, mip.n0, self.opts.max_anisotropy) else {
             return mip.base().bilinear(p);
         };
         let n0 = mip.n0 as f64;
@@ -228,7 +228,7 @@ impl Sampler {
         // Magnified (the whole footprint within a texel): reconstruction, not the pixel filter,
         // decides the value, and a one-texel Gaussian is no interpolator; hand over to
         // bilinear smoothly as the footprint shrinks below a texel.
-        let t = (ax.major * ax.major) as f32;
+        let t = ax.major2 as f32;
         if t >= 1.0 {
             ewa()
         } else if t <= 1e-4 {

@@ -37,7 +37,7 @@ pub const SWEPT_MIN_FACE_COS: f64 = 0.57;
 
 /// Largest turn of a swept kernel's arc: the slope of its parabola at the ends
 /// (4 bow / chord; 0.3 is about 17 degrees). Within it the kernel matches the mean of still
-/// kernels along the path to 0.5% of the texture's range (`tests`).
+/// kernels along the path within 0.8% of the texture's range (the bound `tests` asserts).
 pub const SWEPT_MAX_SLOPE: f64 = 0.3;
 
 impl Sampler {
@@ -370,7 +370,7 @@ fn capsule_on_level(
     correction: f64,
 ) -> Option<Vec3> {
     let sweep = match Sweep::setup(level, p, ax, motion, bow, scale, correction) {
-        Setup::Still => return Some(ewa_on_level(level, p, ax, scale, correction)),
+        Setup::Still => return Some(ewa_on_level(level, p, &ax.spread(), scale, correction)),
         Setup::TooLarge => return None,
         Setup::Path(s) => s,
     };
@@ -446,8 +446,8 @@ impl<'a> Sweep<'a> {
     ) -> Setup<'a> {
         let n = level.size as f64;
         // The still ellipse on this level, corrected for the texel box as EWA's is.
-        let semi_major = level_semi2(ax.major, scale, correction).sqrt();
-        let semi_minor = level_semi2(ax.minor, scale, correction).sqrt();
+        let semi_major = level_semi2(ax.major * ax.major, scale, correction).sqrt();
+        let semi_minor = level_semi2(ax.minor * ax.minor, scale, correction).sqrt();
         let (u_major, u_minor) = (DVec2::new(ax.c, ax.s), DVec2::new(-ax.s, ax.c));
         // Whitening W: texel offsets to coordinates where the ellipse is the unit disc.
         let white = |d: DVec2| DVec2::new(u_major.dot(d) / semi_major, u_minor.dot(d) / semi_minor);
@@ -730,7 +730,8 @@ mod tests {
                     face,
                     uv: at / n as f64,
                 };
-                want += ewa_on_level(level, q, &ax, scale, BOX_CORRECTION).as_dvec3() / k as f64;
+                want += ewa_on_level(level, q, &ax.spread(), scale, BOX_CORRECTION).as_dvec3()
+                    / k as f64;
             }
             let err = (got.as_dvec3() - want).abs().max_element();
             worst = worst.max(err);

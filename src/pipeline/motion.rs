@@ -134,7 +134,8 @@ pub fn render_motion_cached(
     opts: &MotionOptions,
 ) -> Result<Image> {
     let mut exposure = Exposure::new(sampler, view_at, frame, shutter, width, height, opts)?;
-    exposure.lens = lens.filter(|l| exposure.rigid && l.serves(&exposure.views[0].flat, width, height));
+    exposure.lens =
+        lens.filter(|l| exposure.rigid && l.serves(&exposure.views[0].flat, width, height));
     let mut img = Image::new(width, height);
     let refused: usize = img
         .pixels

@@ -15,14 +15,16 @@ use worldproj::filter::{
     default_bake_edge, pyramid_edge, render_cube_with, render_flat_cached, BuildOptions, Filter,
     FilterOptions, LensFootprints, Sampler,
 };
+use worldproj::io::image_file::Tonemap;
 use worldproj::io::image_file::{read_image, write_image, Display};
 use worldproj::io::layout::{pack, CubeLayout, FaceConvention};
-use worldproj::projection::{Flat, Lens};
-use worldproj::io::image_file::Tonemap;
 use worldproj::math::geom::CubeFace;
 use worldproj::named::Named;
-use worldproj::pipeline::plan::{cube_footprints, faces_read, finest_level, finest_level_of, Probe};
+use worldproj::pipeline::plan::{
+    cube_footprints, faces_read, finest_level, finest_level_of, Probe,
+};
 use worldproj::projection::View;
+use worldproj::projection::{Flat, Lens};
 use worldproj::validation::metrics::compare;
 use worldproj::validation::reference::render_supersampled;
 use worldproj::validation::worlds;
@@ -250,7 +252,10 @@ fn run_case(case: &Case, ref_n: usize, reps: usize, rows: &mut Vec<Row>) -> Resu
         let default = default_bake_edge(wld);
         for (label, n) in [
             ("W/4", width / 4),
-            ("W/pi", (width as f64 / std::f64::consts::PI).round() as usize & !1),
+            (
+                "W/pi",
+                (width as f64 / std::f64::consts::PI).round() as usize & !1,
+            ),
             ("3W/8", width * 3 / 8),
             ("W/2", width / 2),
             ("3W/4", width * 3 / 4),
@@ -258,8 +263,12 @@ fn run_case(case: &Case, ref_n: usize, reps: usize, rows: &mut Vec<Row>) -> Resu
         ] {
             let o = FilterOptions::default();
             let t0 = Instant::now();
-            let sampler =
-                Sampler::with_build(world.clone(), Filter::Ewa, o, &build(Filter::Ewa, &o, Some(n)))?;
+            let sampler = Sampler::with_build(
+                world.clone(),
+                Filter::Ewa,
+                o,
+                &build(Filter::Ewa, &o, Some(n)),
+            )?;
             let build_ms = t0.elapsed().as_secs_f64() * 1e3;
             let mib = sampler.bytes() as f64 / (1 << 20) as f64;
             let (ms, img) = timed(reps, || frame(&sampler))?;
@@ -423,7 +432,11 @@ fn conversion(opts: &ReportOptions, reps: usize) -> Result<Vec<Row>> {
     // The reference, face by face: a face is a 90-degree perspective view down its axis.
     let face_view = |f: CubeFace| {
         View::new(
-            Flat::Lens(Lens::perspective(std::f64::consts::FRAC_PI_2, 1.0, DVec2::ZERO)),
+            Flat::Lens(Lens::perspective(
+                std::f64::consts::FRAC_PI_2,
+                1.0,
+                DVec2::ZERO,
+            )),
             DMat3::from_cols(f.right(), -f.down(), -f.normal()),
         )
     };
@@ -454,7 +467,11 @@ fn conversion(opts: &ReportOptions, reps: usize) -> Result<Vec<Row>> {
             };
             let sampler = Sampler::with_build(world, filter, o, &build)?;
             let cube = render_cube_with(&sampler, n, false, DMat3::IDENTITY)?;
-            write_image(&out, &pack(&cube, CubeLayout::C6x1, FaceConvention::Natural)?, &Display::default())?;
+            write_image(
+                &out,
+                &pack(&cube, CubeLayout::C6x1, FaceConvention::Natural)?,
+                &Display::default(),
+            )?;
             Ok(cube)
         })?;
         // The six faces side by side against the reference's.
