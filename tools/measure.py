@@ -59,7 +59,7 @@ def main():
     subprocess.run(["cargo", "build", "--release", "-q"], cwd=ROOT, check=True)
     if shutil.which("ffmpeg") is None:
         sys.exit("ffmpeg is needed for the side-by-side figures (apt-get install ffmpeg)")
-    ffv = run(["ffmpeg", "-hide_banner", "-version"]).stdout.splitlines()[0]
+    ffv = " ".join(run(["ffmpeg", "-hide_banner", "-version"]).stdout.split()[:3])
     t = tempfile.mkdtemp()
     p = lambda n: os.path.join(t, n)
     ff = ["ffmpeg", "-hide_banner", "-loglevel", "error", "-y", "-i"]

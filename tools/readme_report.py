@@ -1,10 +1,12 @@
 #!/usr/bin/env python3
-"""Copies the latest report into README.md between its markers.
+"""Copies the committed report into README.md between its markers.
 
-`python3 tools/readme_report.py` after `worldproj report --out report`: the still table
-(report/filters.md, whole) and the motion summary (report/motion.md: the default swept
-filter, the still frame and 32 sub-frames per case, then the goals) replace what README holds
-between `<!-- report:still -->` / `<!-- report:motion -->` and the matching `<!-- end -->`.
+`python3 tools/readme_report.py` after `worldproj report --update` and
+`python3 tools/measure.py`: the still table (report/filters.md, whole), the motion summary
+(report/motion.md: the default swept filter, the still frame and 32 sub-frames per case, then
+the goals) and the whole-process figures (report/measure.md, without its title) replace what
+README holds between `<!-- report:still -->` / `<!-- report:motion -->` /
+`<!-- report:measure -->` and the matching `<!-- end -->`.
 """
 import pathlib
 import re
@@ -40,8 +42,12 @@ def put(text, tag, body):
     return text[:i] + "\n" + body + "\n" + text[j:]
 
 
+measure = (root / "report" / "measure.md").read_text().strip()
+measure = "\n".join(l for l in measure.splitlines() if not l.startswith("# ")).strip()
+
 text = readme.read_text()
 text = put(text, "still", still)
 text = put(text, "motion", summary)
+text = put(text, "measure", measure)
 readme.write_text(text)
 print("README.md: report blocks updated")

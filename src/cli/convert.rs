@@ -20,7 +20,9 @@ use worldproj::io::spec::{
 };
 use worldproj::math::geom::{mat, world_from_camera_ypr};
 use worldproj::named::Named;
-use worldproj::pipeline::plan::{cube_footprints, faces_read, finest_level_of, Probe};
+use worldproj::pipeline::plan::{
+    cube_footprints, faces_read_strided, finest_level, finest_level_of, Probe, PLAN_STRIDE,
+};
 use worldproj::projection::{LensModel, View};
 use worldproj::world::image::check_size;
 
@@ -192,8 +194,9 @@ pub fn run(a: ConvertArgs) -> Result<()> {
         shift: DVec2::new(a.shift_x, a.shift_y),
         tilt: a.tilt.unwrap_or(LensOptions::default().tilt),
     };
-    // Only the levels the output reads are built (a minified output never bakes level 0): every
-    // output pixel's footprint is planned, so the plan is exact.
+    // Only the levels the output reads are built (a minified output never bakes level 0). A
+    // cube output plans every texel's footprint (exact); a flat one every 8th pixel, as shots
+    // do (a level finer for safety).
     let plan = |footprints: &mut dyn Iterator<Item = Footprint>| -> BuildOptions {
         let first_level = match pyramid_edge(&world, a.bake_size) {
             Some(n) if a.filter.needs_pyramid() => {
@@ -260,15 +263,24 @@ pub fn run(a: ConvertArgs) -> Result<()> {
     check_size("output", w as u64, h as u64)?;
     let flat = flat_projection(a.to, &opts, w as f64 / h as f64)?;
     let view = View::new(flat, rot);
-    let probe = Probe {
-        views: std::slice::from_ref(&view),
-        width: w,
-        height: h,
-        stride: 1,
-    };
-    let build = BuildOptions {
-        faces: faces_read(&[view], w, h),
-        ..plan(&mut probe.footprints())
+    let build = if a.filter.needs_pyramid() {
+        let probe = Probe {
+            views: std::slice::from_ref(&view),
+            width: w,
+            height: h,
+            stride: PLAN_STRIDE,
+        };
+        let first_level = match pyramid_edge(&world, a.bake_size) {
+            Some(n) => finest_level(probe, n, a.filter, &filter_opts),
+            None => 0,
+        };
+        BuildOptions {
+            faces: faces_read_strided(&[view], w, h, PLAN_STRIDE),
+            first_level,
+            bake_size: a.bake_size,
+        }
+    } else {
+        BuildOptions::default()
     };
     if matches!(a.to, ProjectionKind::Dome | ProjectionKind::Omnimax) {
         let want = flat.natural_aspect();

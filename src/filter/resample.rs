@@ -43,17 +43,14 @@ pub fn render_flat(
 }
 
 /// Renders through `view` with a prepared sampler: each pixel's footprint comes from the exact
-/// Jacobian of the projection (through a [`LensFootprints`] table, as a shot's frames do, so
-/// that a frame and a conversion of the same view agree to the bit).
+/// Jacobian of the projection ([`render_flat_cached`] gives the same image, to the bit, from
+/// Jacobians made beforehand).
 pub fn render_flat_with(
     sampler: &Sampler,
     view: &View,
     width: usize,
     height: usize,
 ) -> Result<Image> {
-    if let Some(table) = LensFootprints::new(view.flat, width, height) {
-        return render_flat_cached(sampler, &table, view.world_from_view);
-    }
     let mut img = Image::new(width, height);
     let (sx, sy) = (1.0 / width as f64, 1.0 / height as f64);
     let refused = fill_rows(&mut img, |x, y| {

@@ -29,6 +29,10 @@ const MARGIN: [(f64, f64); 9] = [
     (-4.0, -4.0),
 ];
 
+/// The stride at which shots (and flat conversions) probe their frames: every 8th pixel, in
+/// a few milliseconds, with margins widened to match.
+pub const PLAN_STRIDE: usize = 8;
+
 /// The faces that rendering `views` at `width x height` can read.
 pub fn faces_read(views: &[View], width: usize, height: usize) -> FaceSet {
     faces_read_strided(views, width, height, 1)

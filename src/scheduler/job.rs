@@ -14,13 +14,9 @@ use crate::io::spec::{flat_projection, load_world_part, LensOptions, NanPolicy, 
 use crate::math::geom::FaceSet;
 use crate::pipeline::camera::CameraPath;
 use crate::pipeline::motion::{render_motion_cached, MotionOptions};
-use crate::pipeline::plan::{faces_read_strided, finest_level, tiles_read, Probe};
+use crate::pipeline::plan::{faces_read_strided, finest_level, tiles_read, Probe, PLAN_STRIDE};
 use crate::projection::{Flat, View};
 use crate::world::{BelowHorizon, Image, World};
-
-/// Every `PLAN_STRIDE`-th pixel of every frame is probed by planning (the margin grows with
-/// the stride, so it stays conservative).
-const PLAN_STRIDE: usize = 8;
 
 /// A shot ready to render: validated, world loaded, camera path built.
 pub struct Job {

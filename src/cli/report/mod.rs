@@ -95,7 +95,7 @@ pub fn run(a: ReportArgs) -> Result<()> {
     };
     std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
     // Frames take milliseconds on a machine whose speed wanders by tens of percent from one
-    // moment to the next: the median of many runs.
+    // moment to the next: the fastest of many runs.
     let reps = if opts.quick { 1 } else { 9 };
     let mut written = vec![];
     if opts.only != Some(Section::Motion) {
@@ -121,8 +121,9 @@ pub fn run(a: ReportArgs) -> Result<()> {
     Ok(())
 }
 
-/// Median wall time in ms of `reps` runs of `f`, after one run that is not timed (it touches
-/// the memory the others reuse); the last result is returned.
+/// Wall time in ms of `f`: the fastest of `reps` runs, after one run that is not timed (it
+/// touches the memory the others reuse); the last result is returned. The fastest, not the
+/// median: on a shared machine other work only ever adds time, by up to 2x here.
 fn timed<T>(
     reps: usize,
     mut f: impl FnMut() -> worldproj::error::Result<T>,
@@ -134,8 +135,8 @@ fn timed<T>(
         last = Some(f()?);
         times.push(t0.elapsed().as_secs_f64() * 1e3);
     }
-    times.sort_by(|a, b| a.total_cmp(b));
-    Ok((times[times.len() / 2], last.expect("reps >= 1")))
+    let fastest = times.iter().cloned().fold(f64::INFINITY, f64::min);
+    Ok((fastest, last.expect("f ran")))
 }
 
 /// `world_from_camera` for a yaw and pitch in degrees.

@@ -85,7 +85,7 @@ pub(super) fn section(opts: &ReportOptions, reps: usize) -> Result<(String, Vec<
          with the defaults; the `swept ewa, ...` rows change one default each. `N sub-frames` average N \
          still frames across the shutter. Errors are relative RMSE of Reinhard tone-mapped values against \
          at least 256 sub-frames (more for fast motion, listed below the table) x 2x2 samples of the exact pixel filter per pixel and sub-frame, of the analytic world; times are \
-         medians of {reps} runs on this machine. Frames {w}x{h}, cube {n}^2.\n"
+         the fastest of {reps} runs on this machine. Frames {w}x{h}, cube {n}^2.\n"
     );
     let _ = writeln!(md, "| motion | method | ms / frame | rel. RMSE | PSNR dB |");
     let _ = writeln!(md, "| --- | --- | ---: | ---: | ---: |");

@@ -506,7 +506,7 @@ fn markdown(rows: &[Row], x: &Extras, opts: &ReportOptions) -> String {
         md,
         "Measured by `worldproj report{}` on {} threads. Errors are against the reference (the \
          pixel filter integrated exactly by stratified supersampling), on Reinhard tone-mapped values; \
-         time is the median wall time per frame, rendered as a shot's frames are (the pyramid and \
+         time is the fastest of repeated runs per frame, rendered as a shot's frames are (the pyramid and \
          the lens's Jacobians made once beforehand).\n",
         if opts.quick { " --quick" } else { "" },
         rayon::current_num_threads()
