@@ -139,6 +139,26 @@ fn timed<T>(
     Ok((fastest, last.expect("f ran")))
 }
 
+/// [`timed`] for `n` methods at once, `f(k)` running method `k`: the runs are interleaved
+/// (each round runs every method once), so that what slows the machine for a while slows all
+/// of them alike. The fastest time of each, and each one's last result.
+fn timed_together<T>(
+    reps: usize,
+    n: usize,
+    f: impl Fn(usize) -> worldproj::error::Result<T>,
+) -> worldproj::error::Result<(Vec<f64>, Vec<T>)> {
+    let mut fastest = vec![f64::INFINITY; n];
+    let mut last: Vec<T> = (0..n).map(&f).collect::<worldproj::error::Result<_>>()?;
+    for _ in 0..reps.max(1) {
+        for (k, out) in last.iter_mut().enumerate() {
+            let t0 = Instant::now();
+            *out = f(k)?;
+            fastest[k] = fastest[k].min(t0.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    Ok((fastest, last))
+}
+
 /// `world_from_camera` for a yaw and pitch in degrees.
 fn look(yaw: f64, pitch: f64) -> DMat3 {
     mat(world_from_camera_ypr(

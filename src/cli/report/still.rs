@@ -8,7 +8,7 @@ use std::time::Instant;
 use glam::{DMat3, DVec2, Vec3};
 
 use super::cases::{cases, Case, Truth};
-use super::{look, persp, timed, ReportOptions, Row};
+use super::{look, persp, timed, timed_together, ReportOptions, Row};
 use worldproj::error::Result;
 use worldproj::filter::kernel::BOX_CORRECTION;
 use worldproj::filter::{
@@ -210,12 +210,14 @@ fn run_case(case: &Case, ref_n: usize, reps: usize, rows: &mut Vec<Row>) -> Resu
     let frame = |s: &Sampler| render_flat_cached(s, &lens, case.view.world_from_view);
     let (mut pyramid_ms, mut pyramid_mb) = (0.0, 0.0);
     let mut ewa_img = None;
-    for filter in [
+    let filters = [
         Filter::Nearest,
         Filter::Bilinear,
         Filter::Trilinear,
         Filter::Ewa,
-    ] {
+    ];
+    let mut samplers = vec![];
+    for filter in filters {
         let o = FilterOptions::default();
         let t0 = Instant::now();
         let sampler = Sampler::with_build(world.clone(), filter, o, &build(filter, &o, None))?;
@@ -223,9 +225,13 @@ fn run_case(case: &Case, ref_n: usize, reps: usize, rows: &mut Vec<Row>) -> Resu
             pyramid_ms = t0.elapsed().as_secs_f64() * 1e3;
             pyramid_mb = p.bytes() as f64 / (1 << 20) as f64;
         }
-        let (ms, img) = timed(reps, || frame(&sampler))?;
+        samplers.push(sampler);
+    }
+    // The four filters' frames interleaved, so that the machine's moods fall on all of them.
+    let timings = timed_together(reps, samplers.len(), |k| frame(&samplers[k]))?;
+    for ((filter, ms), img) in filters.iter().zip(timings.0).zip(timings.1) {
         add(filter.name().to_string(), ms, &img)?;
-        if filter == Filter::Ewa {
+        if *filter == Filter::Ewa {
             ewa_img = Some(img);
         }
     }
@@ -388,14 +394,15 @@ fn resolution_curve(opts: &ReportOptions, reps: usize) -> Result<Vec<CurvePoint>
             cube: bake(&World::Function(world_fn.clone()), n, faces),
             below: BelowHorizon::Error,
         };
+        let samplers = [Filter::Ewa, Filter::Bilinear]
+            .map(|f| Sampler::with_build(world.clone(), f, FilterOptions::default(), &build));
+        let samplers = samplers.into_iter().collect::<Result<Vec<_>>>()?;
+        let (times, imgs) = timed_together(reps, 2, |k| {
+            render_flat_cached(&samplers[k], &lens, view.world_from_view)
+        })?;
         let mut figures = vec![];
-        for filter in [Filter::Ewa, Filter::Bilinear] {
-            let sampler =
-                Sampler::with_build(world.clone(), filter, FilterOptions::default(), &build)?;
-            let (ms, img) = timed(reps, || {
-                render_flat_cached(&sampler, &lens, view.world_from_view)
-            })?;
-            let e = compare(&img, &reference, Some(Tonemap::Reinhard))?;
+        for (ms, img) in times.iter().zip(&imgs) {
+            let e = compare(img, &reference, Some(Tonemap::Reinhard))?;
             figures.push((ms * 1e6 / (w * h) as f64, e.rel_rmse));
         }
         out.push((n, figures[0].0, figures[0].1, figures[1].0, figures[1].1));
@@ -447,33 +454,35 @@ fn conversion(opts: &ReportOptions, reps: usize) -> Result<Vec<Row>> {
         })?);
     }
     let out = std::env::temp_dir().join(format!("worldproj-report-{}.exr", std::process::id()));
+    let filters = [Filter::Bilinear, Filter::Ewa];
+    let o = FilterOptions::default();
+    let (times, cubes) = timed_together(reps.max(3), 2, |k| {
+        let filter = filters[k];
+        let world = World::Flat {
+            image: read_image(&opts.hdri)?,
+            view: View::new(Flat::Equirect, DMat3::IDENTITY),
+        };
+        let first_level = match pyramid_edge(&world, None) {
+            Some(e) if filter.needs_pyramid() => {
+                finest_level_of(cube_footprints(n, false, DMat3::IDENTITY), e, filter, &o)
+            }
+            _ => 0,
+        };
+        let build = BuildOptions {
+            first_level,
+            ..BuildOptions::default()
+        };
+        let sampler = Sampler::with_build(world, filter, o, &build)?;
+        let cube = render_cube_with(&sampler, n, false, DMat3::IDENTITY)?;
+        write_image(
+            &out,
+            &pack(&cube, CubeLayout::C6x1, FaceConvention::Natural)?,
+            &Display::default(),
+        )?;
+        Ok(cube)
+    })?;
     let mut rows = vec![];
-    for filter in [Filter::Bilinear, Filter::Ewa] {
-        let o = FilterOptions::default();
-        let (ms, cube) = timed(reps.max(3), || {
-            let world = World::Flat {
-                image: read_image(&opts.hdri)?,
-                view: View::new(Flat::Equirect, DMat3::IDENTITY),
-            };
-            let first_level = match pyramid_edge(&world, None) {
-                Some(e) if filter.needs_pyramid() => {
-                    finest_level_of(cube_footprints(n, false, DMat3::IDENTITY), e, filter, &o)
-                }
-                _ => 0,
-            };
-            let build = BuildOptions {
-                first_level,
-                ..BuildOptions::default()
-            };
-            let sampler = Sampler::with_build(world, filter, o, &build)?;
-            let cube = render_cube_with(&sampler, n, false, DMat3::IDENTITY)?;
-            write_image(
-                &out,
-                &pack(&cube, CubeLayout::C6x1, FaceConvention::Natural)?,
-                &Display::default(),
-            )?;
-            Ok(cube)
-        })?;
+    for ((filter, ms), cube) in filters.iter().zip(times).zip(cubes) {
         // The six faces side by side against the reference's.
         let strip = |faces: &[&Image]| {
             let mut out = Image::new(n * 6, n);
@@ -507,7 +516,7 @@ fn markdown(rows: &[Row], x: &Extras, opts: &ReportOptions) -> String {
         "Measured by `worldproj report{}` on {} threads. Errors are against the reference (the \
          pixel filter integrated exactly by stratified supersampling), on Reinhard tone-mapped values; \
          time is the fastest of repeated runs per frame, rendered as a shot's frames are (the pyramid and \
-         the lens's Jacobians made once beforehand).\n",
+         the lens's Jacobians made once beforehand), the filters' runs interleaved.\n",
         if opts.quick { " --quick" } else { "" },
         rayon::current_num_threads()
     );
