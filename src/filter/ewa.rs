@@ -1,10 +1,16 @@
 //! EWA on one mip level: the texels inside the footprint's ellipse, weighted by the pixel
 //! kernel (Greene and Heckbert 1986; pbrt's `MIPMap::EWA`).
+//!
+//! The texels of a row are weighed four at a time in vector lanes: r^2 of four neighbours,
+//! their kernel weights ([`weights`]), and four multiply-adds of (r, g, b, 1) texels, which
+//! sum the weights in their fourth lane. Lanes outside the ellipse or past the row weigh
+//! nothing. Most boxes are three to six texels a side (a minor semi-axis of 1.4 to 2.8 texels
+//! of the level), so this is one or two groups a row, without a branch per texel.
 
-use glam::{DVec3, Vec3};
+use glam::{DVec4, Vec3, Vec4};
 
 use super::axes::Spread;
-use super::kernel::table;
+use super::kernel::weights;
 use super::texels::Level;
 use crate::math::geom::FaceUv;
 use crate::math::numeric::{ceil_i, floor_i};
@@ -14,6 +20,10 @@ pub(crate) const MAX_TAPS: i64 = 1 << 12;
 
 /// Boxes narrower than this many texels are scanned whole rather than row span by row span.
 const NARROW_BOX: i64 = 8;
+
+/// Rows summed in f32 before their sums are added into f64 (at most a few hundred taps), so
+/// that thousands of taps of an HDR texture do not drift.
+const ROWS_PER_FLUSH: i64 = 16;
 
 /// EWA on one level. `ax` is in level-0 texels; `scale` converts to this level's texels;
 /// `correction` is the texel box taken off the kernel ([`super::kernel::level_semi2`]).
@@ -28,7 +38,6 @@ pub(crate) fn ewa_on_level(
     let (xc, yc) = (p.uv.x * n, p.uv.y * n);
     // The ellipse's quadratic form and its bounding box.
     let q = ax.quadratic(scale, correction);
-    let (a, b, c) = (q.a, q.b, q.c);
     let (x0, x1) = (ceil_i(xc - 0.5 - q.hx), floor_i(xc - 0.5 + q.hx));
     let (y0, y1) = (ceil_i(yc - 0.5 - q.hy), floor_i(yc - 0.5 + q.hy));
     if !(q.hx.is_finite() && q.hy.is_finite())
@@ -37,9 +46,9 @@ pub(crate) fn ewa_on_level(
         return level.bilinear(p);
     }
     let e = Ellipse {
-        a,
-        b,
-        c,
+        a: q.a,
+        b: q.b,
+        c: q.c,
         xc,
         yc,
         x0,
@@ -47,19 +56,26 @@ pub(crate) fn ewa_on_level(
         y0,
         y1,
     };
-    // Within the face and its border the texels are read by index; beyond, through `texel`.
-    let (sum, wsum) = if level.holds(p.face, x0, x1, y0, y1) {
-        e.sum(|y, lo, hi| {
+    // Within the face and its border (up to three texels past the box, the last group's
+    // spare lanes) the texels are read by index; beyond, through `texel`. Both read the same
+    // texels, so both give the same sums.
+    let total = if level.holds(p.face, x0, x1 + 3, y0, y1) {
+        e.sum(|y, x| {
             let (row, off) = level.row(p.face, y);
-            row[(lo + off) as usize..=(hi + off) as usize]
-                .iter()
-                .copied()
+            let at = (x + off) as usize;
+            let t = &row[at..at + 4];
+            [t[0], t[1], t[2], t[3]]
         })
     } else {
-        e.sum(|y, lo, hi| (lo..=hi).map(move |x| level.texel(p.face, x as isize, y as isize)))
+        e.sum(|y, x| {
+            std::array::from_fn(|k| {
+                let x = (x + k as i64) as isize;
+                level.texel(p.face, x, y as isize).extend(1.0)
+            })
+        })
     };
-    if wsum > 0.0 {
-        (sum / wsum).as_vec3()
+    if total.w > 0.0 {
+        (total.truncate() / total.w).as_vec3()
     } else {
         level.bilinear(p)
     }
@@ -80,73 +96,101 @@ struct Ellipse {
 }
 
 impl Ellipse {
-    /// The kernel-weighted sum and the weight of the texels inside, `row(y, lo, hi)` giving
-    /// the texels `lo..=hi` of row `y`. Rows are summed in f32 (a few dozen taps), rows into
-    /// f64, so that thousands of taps of an HDR texture do not drift. Kept out of line so
-    /// that the sums stay in registers.
-    #[inline(never)]
-    fn sum<I: Iterator<Item = Vec3>>(&self, row: impl Fn(i64, i64, i64) -> I) -> (DVec3, f64) {
-        let Ellipse {
-            a,
-            b,
-            c,
-            xc,
-            yc,
-            x0,
-            x1,
-            y0,
-            y1,
-        } = *self;
-        let table = table();
-        let half_over_a = 0.5 / a;
-        // A narrow box is scanned whole (the weights are zero outside the ellipse); a wide
-        // one row by row over the ellipse's span, which costs a square root a row.
-        let narrow = x1 - x0 < NARROW_BOX;
-        let (mut sum, mut wsum) = (DVec3::ZERO, 0.0f64);
-        for y in y0..=y1 {
-            let py = y as f64 + 0.5 - yc;
-            let bb = b * py;
-            let (lo, hi) = if narrow {
-                (x0, x1)
-            } else {
-                // The row's span inside the ellipse: a px^2 + (b py) px + (c py^2 - 1) < 0.
-                let cc = c * py * py - 1.0;
-                let disc = bb * bb - 4.0 * a * cc;
-                if disc <= 0.0 {
-                    continue;
-                }
-                let root = disc.sqrt();
-                let lo = (ceil_i(xc - 0.5 + (-bb - root) * half_over_a)).max(x0);
-                let hi = (floor_i(xc - 0.5 + (-bb + root) * half_over_a)).min(x1);
-                (lo, hi)
-            };
-            if hi < lo {
-                continue;
-            }
-            // r^2 at the row's first texel, and its forward differences along the row:
-            // r^2(x + 1) - r^2(x) = a (2 px + 1) + b py, which grows by 2 a a texel.
-            let px = lo as f64 + 0.5 - xc;
-            let mut r2 = a * px * px + bb * px + c * py * py;
-            let mut dr = a * (2.0 * px + 1.0) + bb;
-            let (mut sr, mut sg, mut sb, mut sw) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
-            for t in row(y, lo, hi) {
-                // `as u8` saturates: r^2 in [0, 1) indexes the 256 entries; outside the
-                // ellipse the weight is zero (without a branch).
-                let k = if r2 < 1.0 {
-                    table[(r2 * 256.0) as u8 as usize]
-                } else {
-                    0.0
-                };
-                sr += t.x * k;
-                sg += t.y * k;
-                sb += t.z * k;
-                sw += k;
-                r2 += dr;
-                dr += 2.0 * a;
-            }
-            sum += DVec3::new(sr as f64, sg as f64, sb as f64);
-            wsum += sw as f64;
+    /// Columns `lo..=hi` of row `y` to visit, and py: the whole box for a narrow one (the
+    /// weights are zero outside the ellipse), else the row's span inside the ellipse, which
+    /// costs a square root a row.
+    #[inline]
+    fn span(&self, y: i64) -> Option<(i64, i64, f64)> {
+        let py = y as f64 + 0.5 - self.yc;
+        if self.x1 - self.x0 < NARROW_BOX {
+            return Some((self.x0, self.x1, py));
         }
-        (sum, wsum)
+        // a px^2 + (b py) px + (c py^2 - 1) < 0.
+        let (a, bb) = (self.a, self.b * py);
+        let disc = bb * bb - 4.0 * a * (self.c * py * py - 1.0);
+        if disc <= 0.0 {
+            return None;
+        }
+        let (root, half_over_a) = (disc.sqrt(), 0.5 / a);
+        let lo = ceil_i(self.xc - 0.5 + (-bb - root) * half_over_a).max(self.x0);
+        let hi = floor_i(self.xc - 0.5 + (-bb + root) * half_over_a).min(self.x1);
+        (lo <= hi).then_some((lo, hi, py))
+    }
+
+    /// The kernel-weighted sum of the texels inside, with the sum of the weights in the
+    /// fourth lane; `group(y, x)` gives texels `x..x + 4` of row `y` as (r, g, b, 1). Each
+    /// lane position keeps its own sum (no add waits on the one before it in the row); f32
+    /// sums go into f64 every [`ROWS_PER_FLUSH`] rows. Kept out of line so that the sums
+    /// stay in registers.
+    #[inline(never)]
+    fn sum(&self, group: impl Fn(i64, i64) -> [Vec4; 4]) -> DVec4 {
+        if self.x1 - self.x0 < 4 {
+            return self.sum_narrow(group);
+        }
+        let lanes = Vec4::new(0.0, 1.0, 2.0, 3.0);
+        let a = Vec4::splat(self.a as f32);
+        let mut acc = [Vec4::ZERO; 4];
+        let mut total = DVec4::ZERO;
+        for y in self.y0..=self.y1 {
+            if let Some((lo, hi, py)) = self.span(y) {
+                // r^2 = (a px + b py) px + c py^2, px from the row's first texel (a few
+                // texels from the centre, so f32 holds it well).
+                let (bb, cc) = (
+                    Vec4::splat((self.b * py) as f32),
+                    Vec4::splat((self.c * py * py) as f32),
+                );
+                let px0 = Vec4::splat((lo as f64 + 0.5 - self.xc) as f32);
+                let count = Vec4::splat((hi - lo + 1) as f32);
+                let mut x = lo;
+                while x <= hi {
+                    let at = lanes + Vec4::splat((x - lo) as f32);
+                    let px = px0 + at;
+                    let r2 = (a * px + bb) * px + cc;
+                    let k = Vec4::select(at.cmplt(count), weights(r2), Vec4::ZERO);
+                    let t = group(y, x);
+                    acc[0] += t[0] * k.x;
+                    acc[1] += t[1] * k.y;
+                    acc[2] += t[2] * k.z;
+                    acc[3] += t[3] * k.w;
+                    x += 4;
+                }
+            }
+            if (y - self.y0) % ROWS_PER_FLUSH == ROWS_PER_FLUSH - 1 {
+                total += ((acc[0] + acc[1]) + (acc[2] + acc[3])).as_dvec4();
+                acc = [Vec4::ZERO; 4];
+            }
+        }
+        total + ((acc[0] + acc[1]) + (acc[2] + acc[3])).as_dvec4()
+    }
+
+    /// [`Ellipse::sum`] of a box at most four texels wide: one group a row.
+    #[inline]
+    fn sum_narrow(&self, group: impl Fn(i64, i64) -> [Vec4; 4]) -> DVec4 {
+        let lanes = Vec4::new(0.0, 1.0, 2.0, 3.0);
+        let a = Vec4::splat(self.a as f32);
+        let px = lanes + Vec4::splat((self.x0 as f64 + 0.5 - self.xc) as f32);
+        let inside = lanes.cmplt(Vec4::splat((self.x1 - self.x0 + 1) as f32));
+        let apx = a * px;
+        let mut acc = [Vec4::ZERO; 4];
+        let mut total = DVec4::ZERO;
+        for y in self.y0..=self.y1 {
+            let py = y as f64 + 0.5 - self.yc;
+            let (bb, cc) = (
+                Vec4::splat((self.b * py) as f32),
+                Vec4::splat((self.c * py * py) as f32),
+            );
+            let r2 = (apx + bb) * px + cc;
+            let k = Vec4::select(inside, weights(r2), Vec4::ZERO);
+            let t = group(y, self.x0);
+            acc[0] += t[0] * k.x;
+            acc[1] += t[1] * k.y;
+            acc[2] += t[2] * k.z;
+            acc[3] += t[3] * k.w;
+            if (y - self.y0) % ROWS_PER_FLUSH == ROWS_PER_FLUSH - 1 {
+                total += ((acc[0] + acc[1]) + (acc[2] + acc[3])).as_dvec4();
+                acc = [Vec4::ZERO; 4];
+            }
+        }
+        total + ((acc[0] + acc[1]) + (acc[2] + acc[3])).as_dvec4()
     }
 }

@@ -4,7 +4,7 @@
 //! into an ellipse on the texture; [`crate::validation::reference`] integrates it exactly by
 //! supersampling through the projection.
 
-use std::sync::OnceLock;
+use glam::Vec4;
 
 /// `exp(-2)`: the kernel's value at the disc's rim, which it subtracts.
 pub const KERNEL_FLOOR: f64 = 0.135_335_283_236_612_7;
@@ -41,27 +41,46 @@ pub fn level_semi2(semi2: f64, scale: f64, correction: f64) -> f64 {
     (semi2 * scale * scale - correction).max(1.0)
 }
 
-/// [`pixel_weight`] tabulated over r^2 in [0, 1) at 256 points (texel weights of EWA): entry
-/// `i` holds the weight at the middle of `[i, i + 1) / 256`.
-pub fn table() -> &'static [f32; 256] {
-    static T: OnceLock<[f32; 256]> = OnceLock::new();
-    T.get_or_init(|| std::array::from_fn(|i| pixel_weight((i as f64 + 0.5) / 256.0) as f32))
+/// [`pixel_weight`] as EWA weighs texels: a polynomial of degree 6 in r^2, fitted on [0, 1]
+/// (least squares at Chebyshev nodes), within 1.5e-6 of the kernel there in f32 (its peak is 0.86;
+/// `tests` checks the bound), held at zero at and beyond the rim. Four at a time in vector
+/// lanes ([`weights`]) or one ([`weight`]), by the same operations, so both give the same
+/// bits.
+const WEIGHT_POLY: [f32; 7] = [
+    0.864_663_5,
+    -1.999_874_6,
+    1.997_939_1,
+    -1.320_488_9,
+    0.627_797_9,
+    -0.203_922_54,
+    0.033_886_684,
+];
+
+/// [`WEIGHT_POLY`] at four squared distances.
+#[inline]
+pub fn weights(r2: Vec4) -> Vec4 {
+    // Estrin's scheme: pairs of terms at once, so that the chain of dependent operations is
+    // four deep rather than Horner's twelve.
+    let c = WEIGHT_POLY.map(Vec4::splat);
+    let (x, x2) = (r2, r2 * r2);
+    let x4 = x2 * x2;
+    let low = (c[0] + c[1] * x) + (c[2] + c[3] * x) * x2;
+    let high = (c[4] + c[5] * x) + c[6] * x2;
+    let p = low + high * x4;
+    Vec4::select(r2.cmplt(Vec4::ONE), p.max(Vec4::ZERO), Vec4::ZERO)
 }
 
-/// The tabulated kernel at `r2` (clamped to the last entry at and beyond the rim, where
-/// callers do not ask).
+/// [`WEIGHT_POLY`] at one squared distance.
 #[inline]
-pub fn tabulated(r2: f64) -> f32 {
-    // `as u8` saturates, so r^2 beyond the rim reads the last entry.
-    table()[(r2 * 256.0) as u8 as usize]
+pub fn weight(r2: f32) -> f32 {
+    weights(Vec4::splat(r2)).x
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// KERNEL_VARIANCE is the kernel's marginal variance over the unit disc, by quadrature;
-    /// and the table reproduces the kernel.
+    /// KERNEL_VARIANCE is the kernel's marginal variance over the unit disc, by quadrature.
     #[test]
     fn kernel_variance_by_quadrature() {
         let n = 1500;
@@ -77,11 +96,31 @@ mod tests {
         }
         assert!((num / den - KERNEL_VARIANCE).abs() < 2e-4, "{}", num / den);
         assert_eq!(KERNEL_FLOOR, (-2.0f64).exp());
-        for r2 in [0.0f64, 0.3, 0.77, 0.999] {
-            let exact = (-2.0 * r2).exp() - (-2.0f64).exp();
-            assert!((tabulated(r2) as f64 - exact).abs() < 0.01, "{r2}");
-        }
         assert_eq!(pixel_weight(1.0), 0.0);
         assert!((pixel_weight(0.0) - (1.0 - (-2.0f64).exp())).abs() < 1e-15);
+    }
+
+    /// EWA's polynomial weights follow the kernel within 1.5e-6 on a fine grid of r^2 in
+    /// [0, 1), never go negative, are zero at and beyond the rim (and for NaN), and agree
+    /// lane for lane with the one-at-a-time form.
+    #[test]
+    fn polynomial_weights_follow_the_kernel() {
+        let n = 100_000;
+        let mut worst = 0.0f64;
+        for i in 0..n {
+            let r2 = i as f64 / n as f64;
+            let w = weight(r2 as f32) as f64;
+            assert!(w >= 0.0, "{r2}: {w}");
+            worst = worst.max((w - pixel_weight(r2)).abs());
+        }
+        assert!(worst < 1.5e-6, "worst {worst}");
+        for r2 in [1.0f32, 1.0 + f32::EPSILON, 7.5, f32::INFINITY, f32::NAN] {
+            assert_eq!(weight(r2), 0.0, "{r2}");
+        }
+        let r2 = Vec4::new(0.0, 0.31, 0.999, 2.0);
+        let w = weights(r2);
+        for k in 0..4 {
+            assert_eq!(w[k], weight(r2[k]), "lane {k}");
+        }
     }
 }

@@ -158,6 +158,14 @@ pub struct Footprint {
 }
 
 impl Footprint {
+    /// The footprint of a pixel that sees nothing (outside a fisheye's circle): it reads
+    /// black.
+    pub const NOWHERE: Footprint = Footprint {
+        dir: DVec3::NAN,
+        dx: DVec3::ZERO,
+        dy: DVec3::ZERO,
+    };
+
     /// The footprint of a pixel of `sx x sy` in image coordinates (1 / width, 1 / height),
     /// from the projection's Jacobian at its centre.
     #[inline]

@@ -53,11 +53,11 @@ pub fn render_flat_with(
 ) -> Result<Image> {
     let mut img = Image::new(width, height);
     let (sx, sy) = (1.0 / width as f64, 1.0 / height as f64);
-    let refused = fill_rows(&mut img, |x, y| {
+    let refused = fill_rows_sampled(&mut img, sampler, |x, y| {
         let uv = DVec2::new((x as f64 + 0.5) * sx, (y as f64 + 0.5) * sy);
         match view.dir_jacobian(uv) {
-            None => Some(Vec3::ZERO),
-            Some(j) => sampler.sample(&Footprint::of_pixel(&j, sx, sy)),
+            None => Footprint::NOWHERE,
+            Some(j) => Footprint::of_pixel(&j, sx, sy),
         }
     });
     check_refused(refused)?;
@@ -138,12 +138,11 @@ pub fn render_flat_cached(
     let mut img = Image::new(w, h);
     // The point filters read only the direction.
     let point = !sampler.filter().needs_pyramid();
-    let refused = fill_rows(&mut img, |x, y| {
+    let refused = fill_rows_sampled(&mut img, sampler, |x, y| {
         let j = &table.table[y * w + x];
         if j.dir.x.is_nan() {
-            return Some(Vec3::ZERO);
-        }
-        let fp = if point {
+            Footprint::NOWHERE
+        } else if point {
             Footprint {
                 dir: world_from_view * j.dir,
                 dx: DVec3::ZERO,
@@ -151,8 +150,7 @@ pub fn render_flat_cached(
             }
         } else {
             Footprint::of_pixel(&j.rotated(world_from_view), sx, sy)
-        };
-        sampler.sample(&fp)
+        }
     });
     check_refused(refused)?;
     Ok(img)
@@ -170,8 +168,8 @@ pub fn render_cube_with(
     let mut refused = 0;
     for face in CubeFace::ALL {
         let img = &mut cube.faces[face.index()];
-        refused += fill_rows(img, |x, y| {
-            sampler.sample(&cube_texel_footprint(face, x, y, size, world_from_cube))
+        refused += fill_rows_sampled(img, sampler, |x, y| {
+            cube_texel_footprint(face, x, y, size, world_from_cube)
         });
     }
     check_refused(refused)?;
@@ -238,6 +236,34 @@ fn fill_rows(img: &mut Image, f: impl Fn(usize, usize) -> Option<Vec3> + Sync) -
             let mut refused = 0;
             for (x, px) in row.iter_mut().enumerate() {
                 match f(x, y) {
+                    Some(c) => *px = c,
+                    None => refused += 1,
+                }
+            }
+            refused
+        })
+        .sum()
+}
+
+/// Fills an image row by row in parallel with `sampler`'s values at the footprints `fp(x, y)`
+/// (a row's footprints made first, then looked up); returns how many it refused.
+fn fill_rows_sampled(
+    img: &mut Image,
+    sampler: &Sampler,
+    fp: impl Fn(usize, usize) -> Footprint + Sync,
+) -> usize {
+    let w = img.width;
+    if w == 0 {
+        return 0;
+    }
+    img.pixels
+        .par_chunks_mut(w)
+        .enumerate()
+        .map(|(y, row)| {
+            let fps: Vec<Footprint> = (0..w).map(|x| fp(x, y)).collect();
+            let mut refused = 0;
+            for (px, fp) in row.iter_mut().zip(&fps) {
+                match sampler.sample(fp) {
                     Some(c) => *px = c,
                     None => refused += 1,
                 }

@@ -6,7 +6,7 @@
 use glam::{DVec2, DVec3, Vec3};
 
 use super::axes::Axes;
-use super::kernel::tabulated;
+use super::kernel::weight;
 use super::texels::{Level, Pyramid};
 use super::Footprint;
 use crate::math::geom::{CubeFace, FaceUv};
@@ -88,7 +88,7 @@ impl SphereTables {
             };
             let r2 = off.dot(e1).powi(2) / m2 + off.dot(e2).powi(2) / n2;
             if r2 < 1.0 {
-                let w = tabulated(r2) as f64 * t.omega;
+                let w = weight(r2 as f32) as f64 * t.omega;
                 sum += level.get(t.face, t.x, t.y) * w as f32;
                 wsum += w;
             }

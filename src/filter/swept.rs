@@ -16,7 +16,7 @@
 
 use std::sync::OnceLock;
 
-use glam::{DVec2, DVec3, Vec3};
+use glam::{DVec2, DVec3, Vec3, Vec4};
 
 use super::axes::{texel_axes, Axes};
 use super::ewa::{ewa_on_level, MAX_TAPS};
@@ -228,17 +228,17 @@ struct Run {
 impl Run {
     /// [`Run::sum`] of a straight path over texels in memory.
     #[inline]
-    fn sum_straight(&self, interior: &[f32; 1024], texels: &[Vec3]) -> (Vec3, f32) {
+    fn sum_straight(&self, interior: &[f32; 1024], texels: &[Vec4]) -> (Vec3, f32) {
         let (mut e, mut a) = (self.e, self.a);
-        let (mut sum, mut wsum) = (Vec3::ZERO, 0.0f32);
+        // Texels are (r, g, b, 1): the fourth lane sums the weights.
+        let mut sum = Vec4::ZERO;
         for t in texels {
             let w = interior[((e * e * 1024.0) as u32).min(1023) as usize] * (1.0 + self.gamma * a);
             sum += *t * w;
-            wsum += w;
             e += self.de;
             a += self.da;
         }
-        (sum, wsum)
+        (sum.truncate(), sum.w)
     }
 
     /// The weighted sum and the weight of texels `lo..=hi`, read through `fetch`.
@@ -589,7 +589,7 @@ impl<'a> Sweep<'a> {
                     &row[(i_lo + BORDER as i64) as usize..=(i_hi + BORDER as i64) as usize],
                 ),
                 Some(row) => run.sum(&tables.interior, curved, i_lo, i_hi, |i| {
-                    row[(i + BORDER as i64) as usize]
+                    row[(i + BORDER as i64) as usize].truncate()
                 }),
                 None => run.sum(&tables.interior, curved, i_lo, i_hi, |i| self.fetch(o, i)),
             };
@@ -607,7 +607,7 @@ impl<'a> Sweep<'a> {
             );
             if w > 0.0 {
                 let t = match row {
-                    Some(row) => row[(i + BORDER as i64) as usize],
+                    Some(row) => row[(i + BORDER as i64) as usize].truncate(),
                     None => self.fetch(o, i),
                 };
                 rsum += t * w;

@@ -6,7 +6,7 @@
 //! A border texel holds exactly what [`seamless_texel`] reads there (the neighbouring face at
 //! the direction of the texel's centre), so padding changes no value, only the cost.
 
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 
 use crate::math::geom::{CubeFace, FaceSet, FaceUv};
 use crate::world::cubemap::{face_dims, nearest_texel, seamless_texel, FaceTexels};
@@ -20,11 +20,14 @@ pub const BORDER: usize = 4;
 
 /// One face with its border: `(width + 2 BORDER) x (rows + 2 BORDER)` texels, row-major;
 /// no texels at all for a face that was not built (it reads as black, as in [`CubeMap`]).
+/// A texel is stored as (r, g, b, 1), a vector register's four lanes, so that a filter's
+/// weighted sum `sum += texel * weight` is one vector multiply and add and carries the sum of
+/// the weights in its fourth lane (lane by lane the same sums as four scalar ones).
 #[derive(Clone, Debug, Default)]
 struct Padded {
     rows: usize,
     stride: usize,
-    pixels: Vec<Vec3>,
+    pixels: Vec<Vec4>,
 }
 
 /// One mip level of a cube or half-cube, its faces padded.
@@ -50,8 +53,7 @@ impl FaceTexels for Level {
         let p = &self.faces[f.index()];
         p.pixels
             .get((y + BORDER) * p.stride + x + BORDER)
-            .copied()
-            .unwrap_or(Vec3::ZERO)
+            .map_or(Vec3::ZERO, |t| t.truncate())
     }
 }
 
@@ -72,7 +74,7 @@ impl Level {
             let mut pixels = Vec::with_capacity(stride * (h + 2 * BORDER));
             for y in -b..h as isize + b {
                 for x in -b..w as isize + b {
-                    pixels.push(seamless_texel(cube, f, x, y));
+                    pixels.push(seamless_texel(cube, f, x, y).extend(1.0));
                 }
             }
             Padded {
@@ -97,8 +99,7 @@ impl Level {
         if px >= 0 && py >= 0 && (px as usize) < p.stride && (py as usize) < p.rows + 2 * BORDER {
             p.pixels
                 .get(py as usize * p.stride + px as usize)
-                .copied()
-                .unwrap_or(Vec3::ZERO)
+                .map_or(Vec3::ZERO, |t| t.truncate())
         } else {
             seamless_texel(self, face, x, y)
         }
@@ -118,9 +119,9 @@ impl Level {
     }
 
     /// Row `y` of `face` with its border, and the offset of column 0 in it: texel (x, y) is
-    /// `row[x + offset]` for x within the border.
+    /// `row[x + offset]` for x within the border, as (r, g, b, 1).
     #[inline]
-    pub fn row(&self, face: CubeFace, y: i64) -> (&[Vec3], i64) {
+    pub fn row(&self, face: CubeFace, y: i64) -> (&[Vec4], i64) {
         let p = &self.faces[face.index()];
         let start = (y + BORDER as i64) as usize * p.stride;
         (&p.pixels[start..start + p.stride], BORDER as i64)

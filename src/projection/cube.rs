@@ -7,10 +7,22 @@ use super::{dir_jacobian_of, DirJacobian, UvGradient};
 use crate::math::dual::{Dual3, Real, V3};
 use crate::math::geom::{CubeFace, FaceUv};
 
-/// The face and face coordinates showing direction `d` (any non-zero length).
+/// The face and face coordinates showing direction `d` (any non-zero length): the gnomonic
+/// coordinates of [`CubeFace::ab_from_dir`], written out per face (its normal, right and down
+/// are signed axes, so the dot products are signed components; `tests` checks the two agree),
+/// as every lookup and every splatted quarter pixel needs them.
+#[inline]
 pub fn face_uv_from_dir(d: DVec3) -> FaceUv {
     let face = CubeFace::of_dir(d);
-    let (a, b): (f64, f64) = face.ab_from_dir(V3::from_dvec(d));
+    let (m, r, dn) = match face {
+        CubeFace::PosX => (d.x, d.z, -d.y),
+        CubeFace::NegX => (-d.x, -d.z, -d.y),
+        CubeFace::PosY => (d.y, d.x, -d.z),
+        CubeFace::NegY => (-d.y, d.x, d.z),
+        CubeFace::PosZ => (d.z, -d.x, -d.y),
+        CubeFace::NegZ => (-d.z, d.x, -d.y),
+    };
+    let (a, b) = (r / m, dn / m);
     FaceUv {
         face,
         uv: DVec2::new((a + 1.0) * 0.5, (b + 1.0) * 0.5),
@@ -51,4 +63,38 @@ pub fn uv_gradient_on(face: CubeFace, d: DVec3) -> Option<UvGradient> {
         grad_u: DVec3::from_array(u.d),
         grad_v: DVec3::from_array(v.d),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::Rng;
+
+    /// The written-out face coordinates are the gnomonic ones of `CubeFace::ab_from_dir` from
+    /// the face's axes, to the bit, on random directions of every length and on the axes,
+    /// edges and corners, where the face changes.
+    #[test]
+    fn face_coordinates_follow_the_face_axes() {
+        let mut rng = Rng(11);
+        let mut dirs: Vec<DVec3> = (0..100_000)
+            .map(|_| {
+                DVec3::new(rng.normal(), rng.normal(), rng.normal()) * rng.log_range(1e-3, 1e3)
+            })
+            .collect();
+        for x in [-1.0, 0.0, 1.0] {
+            for y in [-1.0, 0.0, 1.0] {
+                for z in [-1.0, 0.0, 1.0] {
+                    if (x, y, z) != (0.0, 0.0, 0.0) {
+                        dirs.push(DVec3::new(x, y, z));
+                    }
+                }
+            }
+        }
+        for d in dirs {
+            let p = face_uv_from_dir(d);
+            let (a, b): (f64, f64) = p.face.ab_from_dir(V3::from_dvec(d));
+            assert_eq!(p.face, CubeFace::of_dir(d));
+            assert_eq!(p.uv, DVec2::new((a + 1.0) * 0.5, (b + 1.0) * 0.5), "{d}");
+        }
+    }
 }

@@ -8,7 +8,7 @@
 //! holding them, weighted by their solid angle ([`splat`]). [`pyramid`] uses each where it
 //! serves, and builds no level finer than a render reads.
 
-use glam::{DMat3, DVec2, DVec3, Vec3};
+use glam::{DMat3, DVec2, DVec3, Vec3, Vec4};
 use rayon::prelude::*;
 
 use super::image::Image;
@@ -97,6 +97,10 @@ fn splat_level(world: &World, sizes: &[usize]) -> Option<usize> {
     sizes.iter().position(|&m| 2.0 / m as f64 >= 2.0 * pixel)
 }
 
+/// Bytes the partial sums of one [`splat`] may take together (each band of source rows keeps
+/// a set of sums for every texel).
+const SPLAT_SUM_BYTES: usize = 256 << 20;
+
 /// A lat-long `world` pushed into a cube of face edge `n` (the faces in `faces`): each texel
 /// the solid-angle-weighted mean of the source pixels' quarters whose directions fall in it,
 /// each quarter carrying its pixel's value. For texels of two source pixels or more; a texel
@@ -127,41 +131,45 @@ pub fn splat(world: &World, n: usize, faces: FaceSet) -> CubeMap {
         .collect();
     let dlon = std::f64::consts::TAU / (2 * w) as f64;
     let m: DMat3 = view.world_from_view;
-    // Per-thread sums of (r, g, b, weight) over the faces built (f32: a texel holds at most a
-    // few thousand quarters, near the poles), then added up.
-    let threads = rayon::current_num_threads().max(1);
-    let chunk = (2 * h).div_ceil(threads);
+    // Sums of (r, g, b, weight) per texel of the faces built (f32: a texel holds at most a few
+    // thousand quarters, near the poles), one set per band of source rows, added up band by
+    // band. The bands are set by the sizes alone, not by the machine's threads, so that every
+    // machine adds in the same order and makes the same texels: up to four, fewer where their
+    // sets would pass [`SPLAT_SUM_BYTES`].
     let texels = 6 * n * n;
-    let sums = (0..threads)
+    let set_bytes = texels * std::mem::size_of::<Vec4>();
+    let bands = (SPLAT_SUM_BYTES / set_bytes.max(1)).clamp(1, 4);
+    let band_rows = (2 * h).div_ceil(bands);
+    let sums = (0..bands)
         .into_par_iter()
         .map(|t| {
-            let mut acc = vec![[0.0f32; 4]; texels];
-            for (j, &(cl, sl, band)) in sub_rows.iter().enumerate().skip(t * chunk).take(chunk) {
+            let mut acc = vec![Vec4::ZERO; texels];
+            let rows = sub_rows
+                .iter()
+                .enumerate()
+                .skip(t * band_rows)
+                .take(band_rows);
+            for (j, &(cl, sl, band)) in rows {
                 let weight = (band * dlon) as f32;
                 let row = &image.pixels[(j / 2) * w..][..w];
+                // The row's directions are m (cl sin, sl, -cl cos) of each column's longitude.
+                let (along, up, across) = (m.x_axis * cl, m.y_axis * sl, m.z_axis * -cl);
                 for (i, &(so, co)) in sub_cols.iter().enumerate() {
-                    let d: DVec3 = m * DVec3::new(cl * so, sl, -cl * co);
+                    let d: DVec3 = along * so + up + across * co;
                     let p = face_uv_from_dir(d);
                     if !faces.contains(p.face) {
                         continue;
                     }
                     let x = ((p.uv.x * n as f64) as usize).min(n - 1);
                     let y = ((p.uv.y * n as f64) as usize).min(n - 1);
-                    let c = row[i / 2];
-                    let a = &mut acc[(p.face.index() * n + y) * n + x];
-                    a[0] += c.x * weight;
-                    a[1] += c.y * weight;
-                    a[2] += c.z * weight;
-                    a[3] += weight;
+                    acc[(p.face.index() * n + y) * n + x] += row[i / 2].extend(1.0) * weight;
                 }
             }
             acc
         })
         .reduce_with(|mut a, b| {
             for (x, y) in a.iter_mut().zip(&b) {
-                for k in 0..4 {
-                    x[k] += y[k];
-                }
+                *x += *y;
             }
             a
         })
@@ -175,8 +183,8 @@ pub fn splat(world: &World, n: usize, faces: FaceSet) -> CubeMap {
             .for_each(|(y, row)| {
                 for (x, px) in row.iter_mut().enumerate() {
                     let a = sums[(face.index() * n + y) * n + x];
-                    *px = if a[3] > 0.0 {
-                        Vec3::new(a[0], a[1], a[2]) / a[3]
+                    *px = if a.w > 0.0 {
+                        a.truncate() / a.w
                     } else {
                         pulled_texel(world, face, x, y, n)
                     };
@@ -236,5 +244,34 @@ mod tests {
         // The function changes by about 0.05 across a texel: a source pixel's worth of
         // boundary error is a fraction of that.
         assert!(worst < 4e-3, "worst {worst}");
+    }
+
+    /// The splat adds its quarters in an order set by the sizes alone: one thread and three
+    /// make the same texels, to the bit (the sums of each band of rows, added band by band).
+    #[test]
+    fn splat_is_the_same_on_any_number_of_threads() {
+        let (w, h) = (256, 128);
+        let image = Image::from_fn(w, h, |x, y| {
+            Vec3::new(
+                (x * 7 % 13) as f32 * 0.3,
+                (y % 5) as f32,
+                1e3 * ((x + y) % 2) as f32,
+            )
+        });
+        let world = World::Flat {
+            image,
+            view: View::new(Flat::Equirect, DMat3::IDENTITY),
+        };
+        let on = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("a thread pool");
+            pool.install(|| splat(&world, 16, FaceSet::ALL))
+        };
+        let (one, three) = (on(1), on(3));
+        for face in CubeFace::ALL {
+            assert_eq!(one.face(face).pixels, three.face(face).pixels, "{face:?}");
+        }
     }
 }

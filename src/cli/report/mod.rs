@@ -139,9 +139,12 @@ fn timed<T>(
     Ok((fastest, last.expect("f ran")))
 }
 
-/// [`timed`] for `n` methods at once, `f(k)` running method `k`: the runs are interleaved
-/// (each round runs every method once), so that what slows the machine for a while slows all
-/// of them alike. The fastest time of each, and each one's last result.
+/// [`timed`] for `n` methods at once, `f(k)` running method `k`. Each round runs every
+/// method in turn, so that what slows the machine for a while slows all of them alike; and
+/// each method runs twice in a row, only the second run timed, so that it finds the caches
+/// as a shot's frame finds them after the frame before (timing each method straight after
+/// another one's run charged the cheapest filters with the others' cache misses).
+/// The fastest timed run of each, and each one's last result.
 fn timed_together<T>(
     reps: usize,
     n: usize,
@@ -151,6 +154,7 @@ fn timed_together<T>(
     let mut last: Vec<T> = (0..n).map(&f).collect::<worldproj::error::Result<_>>()?;
     for _ in 0..reps.max(1) {
         for (k, out) in last.iter_mut().enumerate() {
+            f(k)?;
             let t0 = Instant::now();
             *out = f(k)?;
             fastest[k] = fastest[k].min(t0.elapsed().as_secs_f64() * 1e3);

@@ -227,7 +227,8 @@ fn run_case(case: &Case, ref_n: usize, reps: usize, rows: &mut Vec<Row>) -> Resu
         }
         samplers.push(sampler);
     }
-    // The four filters' frames interleaved, so that the machine's moods fall on all of them.
+    // The four filters' frames interleaved, so that the machine's moods fall on all of them,
+    // each timed after a warm-up frame of its own.
     let timings = timed_together(reps, samplers.len(), |k| frame(&samplers[k]))?;
     for ((filter, ms), img) in filters.iter().zip(timings.0).zip(timings.1) {
         add(filter.name().to_string(), ms, &img)?;
@@ -516,7 +517,8 @@ fn markdown(rows: &[Row], x: &Extras, opts: &ReportOptions) -> String {
         "Measured by `worldproj report{}` on {} threads. Errors are against the reference (the \
          pixel filter integrated exactly by stratified supersampling), on Reinhard tone-mapped values; \
          time is the fastest of repeated runs per frame, rendered as a shot's frames are (the pyramid and \
-         the lens's Jacobians made once beforehand), the filters' runs interleaved.\n",
+         the lens's Jacobians made once beforehand), the filters' runs interleaved and each timed run \
+         straight after an untimed one of the same filter (as a shot's frame follows the frame before).\n",
         if opts.quick { " --quick" } else { "" },
         rayon::current_num_threads()
     );
