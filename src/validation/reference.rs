@@ -2,7 +2,8 @@
 //!
 //! Every method claims to approximate one pixel filter ([`crate::filter::kernel`]): a
 //! Gaussian over a disc of one output pixel radius around the pixel centre,
-//! `w(x) = exp(-2 |x|^2) - exp(-2)` (x in output pixels; the same weights EWA tabulates).
+//! `w(x) = exp(-2 |x|^2) - exp(-2)` (x in output pixels; EWA evaluates these weights as a
+//! polynomial).
 //! [`render_supersampled`] integrates exactly that, by stratified jittered sampling of the
 //! output pixel through the *exact* projection (no linearised footprint); with many samples it
 //! is the reference, with 4, 16 or 64 it is the brute-force alternative the report compares
