@@ -13,6 +13,19 @@ use crate::math::geom::{CubeFace, FaceUv};
 /// as every lookup and every splatted quarter pixel needs them.
 #[inline]
 pub fn face_uv_from_dir(d: DVec3) -> FaceUv {
+    let (face, m, r, dn) = face_components(d);
+    let (a, b) = (r / m, dn / m);
+    FaceUv {
+        face,
+        uv: DVec2::new((a + 1.0) * 0.5, (b + 1.0) * 0.5),
+    }
+}
+
+/// The face showing `d`, and `d`'s components along that face's normal, right and down
+/// (signed axes, so the dot products are signed components): the face coordinates are
+/// `(right / normal, down / normal)`.
+#[inline]
+pub fn face_components(d: DVec3) -> (CubeFace, f64, f64, f64) {
     let face = CubeFace::of_dir(d);
     let (m, r, dn) = match face {
         CubeFace::PosX => (d.x, d.z, -d.y),
@@ -22,11 +35,7 @@ pub fn face_uv_from_dir(d: DVec3) -> FaceUv {
         CubeFace::PosZ => (d.z, -d.x, -d.y),
         CubeFace::NegZ => (-d.z, d.x, -d.y),
     };
-    let (a, b) = (r / m, dn / m);
-    FaceUv {
-        face,
-        uv: DVec2::new((a + 1.0) * 0.5, (b + 1.0) * 0.5),
-    }
+    (face, m, r, dn)
 }
 
 /// The unit direction through a point of a face. `uv` outside [0, 1] continues the face's

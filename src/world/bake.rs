@@ -15,7 +15,7 @@ use super::image::Image;
 use super::mip::{halvings, level_sizes, MipCube};
 use super::{CubeMap, Interp, World};
 use crate::math::geom::{CubeFace, FaceSet, FaceUv};
-use crate::projection::cube::{dir_from_face_uv, face_uv_from_dir};
+use crate::projection::cube::{dir_from_face_uv, face_components};
 use crate::projection::{equirect_dir, Flat};
 
 /// Bakes `world` into a cube of face edge `n` (only the faces in `faces`; the others stay
@@ -131,6 +131,7 @@ pub fn splat(world: &World, n: usize, faces: FaceSet) -> CubeMap {
         .collect();
     let dlon = std::f64::consts::TAU / (2 * w) as f64;
     let m: DMat3 = view.world_from_view;
+    let half_n = 0.5 * n as f64;
     // Sums of (r, g, b, weight) per texel of the faces built (f32: a texel holds at most a few
     // thousand quarters, near the poles), one set per band of source rows, added up band by
     // band. The bands are set by the sizes alone, not by the machine's threads, so that every
@@ -156,13 +157,15 @@ pub fn splat(world: &World, n: usize, faces: FaceSet) -> CubeMap {
                 let (along, up, across) = (m.x_axis * cl, m.y_axis * sl, m.z_axis * -cl);
                 for (i, &(so, co)) in sub_cols.iter().enumerate() {
                     let d: DVec3 = along * so + up + across * co;
-                    let p = face_uv_from_dir(d);
-                    if !faces.contains(p.face) {
+                    let (face, m, r, dn) = face_components(d);
+                    if !faces.contains(face) {
                         continue;
                     }
-                    let x = ((p.uv.x * n as f64) as usize).min(n - 1);
-                    let y = ((p.uv.y * n as f64) as usize).min(n - 1);
-                    acc[(p.face.index() * n + y) * n + x] += row[i / 2].extend(1.0) * weight;
+                    // Texel (x, y) holds face coordinates ((x, y) + [0, 1)) * 2 / n - 1.
+                    let s = half_n / m;
+                    let x = ((r * s + half_n) as usize).min(n - 1);
+                    let y = ((dn * s + half_n) as usize).min(n - 1);
+                    acc[(face.index() * n + y) * n + x] += row[i / 2].extend(1.0) * weight;
                 }
             }
             acc
