@@ -31,6 +31,12 @@ use worldproj::validation::worlds;
 use worldproj::world::bake::bake;
 use worldproj::world::{BelowHorizon, Image, Interp, World};
 
+/// Rounds of the filters' side-by-side timings per repetition of the slow methods: a frame or
+/// a small conversion takes milliseconds, and the fastest of many rounds is what stays put
+/// while the machine's speed drifts (on a shared 2-core machine, two runs of `report` with
+/// nine rounds gave ratios further apart than the goals' margins).
+const FRAME_ROUNDS: usize = 3;
+
 /// One point of the resolution curve: face edge, then ns / pixel and relative RMSE of EWA,
 /// then of bilinear.
 pub(super) type CurvePoint = (usize, f64, f64, f64, f64);
@@ -228,8 +234,9 @@ fn run_case(case: &Case, ref_n: usize, reps: usize, rows: &mut Vec<Row>) -> Resu
         samplers.push(sampler);
     }
     // The four filters' frames interleaved, so that the machine's moods fall on all of them,
-    // each timed after a warm-up frame of its own.
-    let timings = timed_together(reps, samplers.len(), |k| frame(&samplers[k]))?;
+    // each timed after a warm-up frame of its own; frames take milliseconds, so they get
+    // [`FRAME_ROUNDS`] times the rounds.
+    let timings = timed_together(reps * FRAME_ROUNDS, samplers.len(), |k| frame(&samplers[k]))?;
     for ((filter, ms), img) in filters.iter().zip(timings.0).zip(timings.1) {
         add(filter.name().to_string(), ms, &img)?;
         if *filter == Filter::Ewa {
@@ -398,7 +405,7 @@ fn resolution_curve(opts: &ReportOptions, reps: usize) -> Result<Vec<CurvePoint>
         let samplers = [Filter::Ewa, Filter::Bilinear]
             .map(|f| Sampler::with_build(world.clone(), f, FilterOptions::default(), &build));
         let samplers = samplers.into_iter().collect::<Result<Vec<_>>>()?;
-        let (times, imgs) = timed_together(reps, 2, |k| {
+        let (times, imgs) = timed_together(reps * FRAME_ROUNDS, 2, |k| {
             render_flat_cached(&samplers[k], &lens, view.world_from_view)
         })?;
         let mut figures = vec![];
@@ -457,7 +464,7 @@ fn conversion(opts: &ReportOptions, reps: usize) -> Result<Vec<Row>> {
     let out = std::env::temp_dir().join(format!("worldproj-report-{}.exr", std::process::id()));
     let filters = [Filter::Bilinear, Filter::Ewa];
     let o = FilterOptions::default();
-    let (times, cubes) = timed_together(reps.max(3), 2, |k| {
+    let (times, cubes) = timed_together(reps * FRAME_ROUNDS, 2, |k| {
         let filter = filters[k];
         let world = World::Flat {
             image: read_image(&opts.hdri)?,
