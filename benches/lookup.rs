@@ -1,7 +1,7 @@
 //! Lookup kernels and whole conversions, on seeded inputs at awkward sizes.
 //!
 //! `cargo bench --bench lookup`. The figures are throughputs of single-threaded kernels
-//! (lookups per second) and of the parallel conversion loop.
+//! (lookups per second), of the parallel conversion loop and of still frames.
 
 use std::hint::black_box;
 
@@ -262,12 +262,72 @@ fn minified_conversion(c: &mut Criterion) {
     g.finish();
 }
 
+/// Still frames as a shot renders them: a 60-degree 320x180 view of a 1024^2 noise cube,
+/// looking ahead and into a cube corner, its sampler (planned faces and levels) and the
+/// lens's Jacobians made once, then one frame per iteration, for bilinear, trilinear and EWA.
+fn frames(c: &mut Criterion) {
+    use glam::DVec2;
+    use worldproj::filter::{
+        pyramid_edge, render_flat_cached, BuildOptions, FilterOptions, LensFootprints, Sampler,
+    };
+    use worldproj::math::geom::{mat, world_from_camera_ypr};
+    use worldproj::pipeline::plan::{faces_read, finest_level, Probe};
+    use worldproj::projection::Lens;
+    let world = noise_cube(1024, 300);
+    let (w, h) = (320, 180);
+    let lens = Flat::Lens(Lens::perspective(
+        60f64.to_radians(),
+        16.0 / 9.0,
+        DVec2::ZERO,
+    ));
+    let corner_pitch = (1.0f64 / 3.0f64.sqrt()).asin();
+    let mut g = c.benchmark_group("frames");
+    g.sample_size(30);
+    g.throughput(Throughput::Elements((w * h) as u64));
+    for (label, yaw, pitch) in [
+        ("forward", 10f64.to_radians(), 5f64.to_radians()),
+        ("corner", 135f64.to_radians(), corner_pitch),
+    ] {
+        let view = View::new(lens, mat(world_from_camera_ypr(yaw, pitch, 0.0)));
+        let Some(table) = LensFootprints::new(lens, w, h) else {
+            panic!("a small frame's table fits");
+        };
+        for filter in [Filter::Bilinear, Filter::Trilinear, Filter::Ewa] {
+            let o = FilterOptions::default();
+            let probe = Probe {
+                views: std::slice::from_ref(&view),
+                width: w,
+                height: h,
+                stride: 1,
+            };
+            let first_level = match pyramid_edge(&world, None) {
+                Some(n) if filter.needs_pyramid() => finest_level(probe, n, filter, &o),
+                _ => 0,
+            };
+            let build = BuildOptions {
+                faces: faces_read(&[view], w, h),
+                bake_size: None,
+                first_level,
+            };
+            let s = match Sampler::with_build(world.clone(), filter, o, &build) {
+                Ok(s) => s,
+                Err(e) => panic!("{e}"),
+            };
+            g.bench_function(format!("{label}/{filter:?}"), |b| {
+                b.iter(|| black_box(render_flat_cached(&s, &table, view.world_from_view)))
+            });
+        }
+    }
+    g.finish();
+}
+
 criterion_group!(
     benches,
     kernels,
     conversions,
     filtered,
     swept,
-    minified_conversion
+    minified_conversion,
+    frames
 );
 criterion_main!(benches);
