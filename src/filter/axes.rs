@@ -2,8 +2,6 @@
 //! filters) or in radians on the sphere (for whole-sphere filtering), and the rule that picks
 //! the mip level each filter reads, shared by the sampler and by planning.
 
-use glam::DVec3;
-
 use super::kernel::level_semi2;
 use super::{Filter, FilterOptions, Footprint};
 use crate::math::geom::FaceUv;
@@ -24,8 +22,23 @@ pub(crate) struct Spread {
 impl Spread {
     /// The image of the unit disc under the 2x2 matrix [[a, b], [c, d]] (columns: the images of
     /// the screen x and y steps), widened to at most `max_aniso`. `None` for NaN input.
+    #[cfg(test)]
     pub fn of_matrix(a: f64, b: f64, c: f64, d: f64, max_aniso: f64) -> Option<Spread> {
-        if !(a.is_finite() && b.is_finite() && c.is_finite() && d.is_finite()) {
+        Spread::of_scaled_matrix(a, b, c, d, 1.0, max_aniso)
+    }
+
+    /// [`Spread::of_matrix`] of the matrix times a factor whose square is `s2`: the axis
+    /// directions of the matrix itself, the squared semi-axes times `s2`.
+    #[inline]
+    pub fn of_scaled_matrix(
+        a: f64,
+        b: f64,
+        c: f64,
+        d: f64,
+        s2: f64,
+        max_aniso: f64,
+    ) -> Option<Spread> {
+        if !(a.is_finite() && b.is_finite() && c.is_finite() && d.is_finite() && s2.is_finite()) {
             return None;
         }
         // S = M M^T, symmetric: [[p, q], [q, r]], eigenvalues l1 >= l2. For the eigenvector
@@ -41,12 +54,13 @@ impl Spread {
         } else {
             (1.0, 0.0, 0.0)
         };
+        let (major2, minor2) = (l1 * s2, l2 * s2);
         Some(Spread {
             cc,
             ss,
             cs,
-            major2: l1,
-            minor2: l2.max(l1 / (max_aniso * max_aniso)),
+            major2,
+            minor2: minor2.max(major2 / (max_aniso * max_aniso)),
         })
     }
 
@@ -138,33 +152,35 @@ pub(crate) struct Quadratic {
 }
 
 /// The footprint's ellipse in texels of a cube of face edge `n`, on the face holding `p`.
+///
+/// With (m, r, d) the face's components of the direction (normal, right, down) and u =
+/// (r / m + 1) / 2, a step `dx` moves u by (r' m - r m') / (2 m^2), primes the step's
+/// components; likewise v with d. The four numerators make the Jacobian up to the one factor
+/// n / (2 m^2), which scales the ellipse's squared axes by its square and leaves its axis
+/// directions alone, so the division that makes it runs beside the eigen-decomposition rather
+/// than before it (the chain of dependent divisions and roots is a pixel's slowest part).
+#[inline]
 pub(crate) fn texel_spread(p: FaceUv, fp: &Footprint, n: usize, max_aniso: f64) -> Option<Spread> {
-    let n = n as f64;
-    let (gu, gv) = face_uv_gradient(p, fp.dir)?;
-    let (ux, uy) = (gu.dot(fp.dx) * n, gu.dot(fp.dy) * n);
-    let (vx, vy) = (gv.dot(fp.dx) * n, gv.dot(fp.dy) * n);
-    Spread::of_matrix(ux, uy, vx, vy, max_aniso)
+    let (m, r, d) = p.face.components(fp.dir);
+    if m <= 0.0 || !m.is_finite() {
+        return None;
+    }
+    let (mx, rx, dx) = p.face.components(fp.dx);
+    let (my, ry, dy) = p.face.components(fp.dy);
+    let scale = 0.5 * n as f64 / (m * m);
+    Spread::of_scaled_matrix(
+        rx * m - r * mx,
+        ry * m - r * my,
+        dx * m - d * mx,
+        dy * m - d * my,
+        scale * scale,
+        max_aniso,
+    )
 }
 
 /// [`texel_spread`] by its axes.
 pub(crate) fn texel_axes(p: FaceUv, fp: &Footprint, n: usize, max_aniso: f64) -> Option<Axes> {
     Some(texel_spread(p, fp, n, max_aniso)?.axes())
-}
-
-/// Gradients of face coordinates (u, v) with respect to the direction `d` (any length, in the
-/// face's half-space): u = (a + 1) / 2 with a = (d . right) / (d . normal), so
-/// grad u = (right - a normal) / (2 d . normal); likewise v with `down`. The same derivative
-/// as [`crate::projection::cube::uv_gradient_on`] (which the tests compare), written out for
-/// the per-pixel path.
-pub(crate) fn face_uv_gradient(p: FaceUv, d: DVec3) -> Option<(DVec3, DVec3)> {
-    let (n, r, dn) = (p.face.normal(), p.face.right(), p.face.down());
-    let m = d.dot(n);
-    if m <= 0.0 || !m.is_finite() {
-        return None;
-    }
-    let (a, b) = (d.dot(r) / m, d.dot(dn) / m);
-    let k = 0.5 / m;
-    Some(((r - n * a) * k, (dn - n * b) * k))
 }
 
 /// The footprint's ellipse in radians, in the tangent plane at its centre (basis from
@@ -259,5 +275,60 @@ mod tests {
             }
         }
         assert_eq!(Spread::of_matrix(f64::NAN, 0.0, 0.0, 1.0, 4.0), None);
+    }
+
+    /// The texel-space ellipse is the one of the Jacobian that dual numbers give through the
+    /// face's gnomonic projection (`uv_gradient_on`), on random footprints of every face, of
+    /// round to 100:1 shape and a millionth to a tenth of a radian.
+    #[test]
+    fn texel_spread_is_the_ellipse_of_the_face_jacobian() {
+        use crate::projection::cube::{face_uv_from_dir, uv_gradient_on};
+        use glam::DVec3;
+        let mut rng = Rng(41);
+        let n = 512;
+        for k in 0..20_000 {
+            let dir = DVec3::new(rng.normal(), rng.normal(), rng.normal());
+            let (ea, eb) = dir.normalize().any_orthonormal_pair();
+            let size = rng.log_range(1e-6, 0.1);
+            let fp = Footprint {
+                dir,
+                dx: (ea * rng.normal() + eb * rng.normal() * rng.log_range(0.01, 1.0)) * size,
+                dy: (ea * rng.normal() + eb * rng.normal()) * size,
+            };
+            let p = face_uv_from_dir(dir);
+            let Some(g) = uv_gradient_on(p.face, dir) else {
+                panic!("{k}: the face holding a direction faces it");
+            };
+            let nf = n as f64;
+            let want = Spread::of_matrix(
+                g.grad_u.dot(fp.dx) * nf,
+                g.grad_u.dot(fp.dy) * nf,
+                g.grad_v.dot(fp.dx) * nf,
+                g.grad_v.dot(fp.dy) * nf,
+                16.0,
+            );
+            let (Some(got), Some(want)) = (texel_spread(p, &fp, n, 16.0), want) else {
+                panic!("{k}: finite footprints have ellipses");
+            };
+            let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs()) + 1e-300;
+            assert!(close(got.major2, want.major2), "{k}: {got:?} {want:?}");
+            assert!(close(got.minor2, want.minor2), "{k}: {got:?} {want:?}");
+            // The axis: the same up to rounding where the ellipse is not round.
+            if want.major2 > want.minor2 * 1.01 {
+                for (a, b) in [(got.cc, want.cc), (got.ss, want.ss), (got.cs, want.cs)] {
+                    assert!((a - b).abs() < 1e-6, "{k}: {got:?} {want:?}");
+                }
+            }
+        }
+        let behind = Footprint {
+            dir: DVec3::new(0.0, 0.0, -1.0),
+            dx: DVec3::X,
+            dy: DVec3::Y,
+        };
+        let on_pos_z = FaceUv {
+            face: crate::math::geom::CubeFace::PosZ,
+            uv: glam::DVec2::splat(0.5),
+        };
+        assert_eq!(texel_spread(on_pos_z, &behind, n, 16.0), None);
     }
 }

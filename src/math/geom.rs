@@ -76,6 +76,21 @@ impl CubeFace {
         }
     }
 
+    /// `v`'s components along the face's normal, right and down: the dot products with them,
+    /// which are signed axes, so each is a signed component of `v` (`tests` checks them
+    /// against the dot products).
+    #[inline]
+    pub fn components(self, v: DVec3) -> (f64, f64, f64) {
+        match self {
+            CubeFace::PosX => (v.x, v.z, -v.y),
+            CubeFace::NegX => (-v.x, -v.z, -v.y),
+            CubeFace::PosY => (v.y, v.x, -v.z),
+            CubeFace::NegY => (-v.y, v.x, v.z),
+            CubeFace::PosZ => (v.z, -v.x, -v.y),
+            CubeFace::NegZ => (-v.z, v.x, -v.y),
+        }
+    }
+
     /// Unnormalised direction through face coordinates `a, b` in [-1, 1] (a right, b down).
     pub fn dir_from_ab<T: Real>(self, a: T, b: T) -> V3<T> {
         let (n, r, d) = (self.normal(), self.right(), self.down());
@@ -186,6 +201,24 @@ pub fn mat(q: DQuat) -> DMat3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A face's components of a vector are its dot products with the face's normal, right
+    /// and down, on every face and on vectors of every sign and size.
+    #[test]
+    fn components_are_the_dot_products_with_the_face_axes() {
+        let mut rng = crate::math::Rng(29);
+        for _ in 0..10_000 {
+            let v = DVec3::new(rng.normal(), rng.normal(), rng.normal()) * rng.log_range(1e-6, 1e6);
+            for f in CubeFace::ALL {
+                let (m, r, d) = f.components(v);
+                assert_eq!(
+                    (m, r, d),
+                    (v.dot(f.normal()), v.dot(f.right()), v.dot(f.down())),
+                    "{f:?} {v}"
+                );
+            }
+        }
+    }
 
     /// The conventions table of the README, as a test: each face's right and down axes.
     #[test]

@@ -8,9 +8,8 @@ use crate::math::dual::{Dual3, Real, V3};
 use crate::math::geom::{CubeFace, FaceUv};
 
 /// The face and face coordinates showing direction `d` (any non-zero length): the gnomonic
-/// coordinates of [`CubeFace::ab_from_dir`], written out per face (its normal, right and down
-/// are signed axes, so the dot products are signed components; `tests` checks the two agree),
-/// as every lookup and every splatted quarter pixel needs them.
+/// coordinates of [`CubeFace::ab_from_dir`] from the face's components of `d` (`tests` checks
+/// the two agree), as every lookup and every splatted quarter pixel needs them.
 #[inline]
 pub fn face_uv_from_dir(d: DVec3) -> FaceUv {
     let (face, m, r, dn) = face_components(d);
@@ -22,19 +21,11 @@ pub fn face_uv_from_dir(d: DVec3) -> FaceUv {
 }
 
 /// The face showing `d`, and `d`'s components along that face's normal, right and down
-/// (signed axes, so the dot products are signed components): the face coordinates are
-/// `(right / normal, down / normal)`.
+/// ([`CubeFace::components`]): the face coordinates are `(right / normal, down / normal)`.
 #[inline]
 pub fn face_components(d: DVec3) -> (CubeFace, f64, f64, f64) {
     let face = CubeFace::of_dir(d);
-    let (m, r, dn) = match face {
-        CubeFace::PosX => (d.x, d.z, -d.y),
-        CubeFace::NegX => (-d.x, -d.z, -d.y),
-        CubeFace::PosY => (d.y, d.x, -d.z),
-        CubeFace::NegY => (-d.y, d.x, d.z),
-        CubeFace::PosZ => (d.z, -d.x, -d.y),
-        CubeFace::NegZ => (-d.z, d.x, -d.y),
-    };
+    let (m, r, dn) = face.components(d);
     (face, m, r, dn)
 }
 
