@@ -225,24 +225,10 @@ pub fn render_cube(
 
 /// Fills an image row by row in parallel; returns how many pixels `f` refused.
 fn fill_rows(img: &mut Image, f: impl Fn(usize, usize) -> Option<Vec3> + Sync) -> usize {
-    let w = img.width;
-    if w == 0 {
-        return 0;
-    }
-    img.pixels
-        .par_chunks_mut(w)
-        .enumerate()
-        .map(|(y, row)| {
-            let mut refused = 0;
-            for (x, px) in row.iter_mut().enumerate() {
-                match f(x, y) {
-                    Some(c) => *px = c,
-                    None => refused += 1,
-                }
-            }
-            refused
-        })
-        .sum()
+    par_rows(img, |y, row| {
+        let w = row.len();
+        store(row, (0..w).map(|x| f(x, y)))
+    })
 }
 
 /// Fills an image row by row in parallel with `sampler`'s values at the footprints `fp(x, y)`
@@ -252,6 +238,14 @@ fn fill_rows_sampled(
     sampler: &Sampler,
     fp: impl Fn(usize, usize) -> Footprint + Sync,
 ) -> usize {
+    par_rows(img, |y, row| {
+        let fps: Vec<Footprint> = (0..row.len()).map(|x| fp(x, y)).collect();
+        store(row, fps.iter().map(|fp| sampler.sample(fp)))
+    })
+}
+
+/// Runs `fill(y, row)` on every row of `img` in parallel; the sum of what it returns.
+fn par_rows(img: &mut Image, fill: impl Fn(usize, &mut [Vec3]) -> usize + Sync) -> usize {
     let w = img.width;
     if w == 0 {
         return 0;
@@ -259,18 +253,21 @@ fn fill_rows_sampled(
     img.pixels
         .par_chunks_mut(w)
         .enumerate()
-        .map(|(y, row)| {
-            let fps: Vec<Footprint> = (0..w).map(|x| fp(x, y)).collect();
-            let mut refused = 0;
-            for (px, fp) in row.iter_mut().zip(&fps) {
-                match sampler.sample(fp) {
-                    Some(c) => *px = c,
-                    None => refused += 1,
-                }
-            }
-            refused
-        })
+        .map(|(y, row)| fill(y, row))
         .sum()
+}
+
+/// Writes `values` into `row`, leaving refused pixels (`None`) as they are; how many it
+/// refused.
+fn store(row: &mut [Vec3], values: impl Iterator<Item = Option<Vec3>>) -> usize {
+    let mut refused = 0;
+    for (px, v) in row.iter_mut().zip(values) {
+        match v {
+            Some(c) => *px = c,
+            None => refused += 1,
+        }
+    }
+    refused
 }
 
 fn check_refused(n: usize) -> Result<()> {
