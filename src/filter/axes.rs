@@ -21,7 +21,8 @@ pub(crate) struct Spread {
 
 impl Spread {
     /// The image of the unit disc under the 2x2 matrix [[a, b], [c, d]] (columns: the images of
-    /// the screen x and y steps), widened to at most `max_aniso`. `None` for NaN input.
+    /// the screen x and y steps), widened to at most `max_aniso`. `None` for NaN or
+    /// infinite input, or an ellipse too large for f64.
     #[cfg(test)]
     pub fn of_matrix(a: f64, b: f64, c: f64, d: f64, max_aniso: f64) -> Option<Spread> {
         Spread::of_scaled_matrix(a, b, c, d, 1.0, max_aniso)
@@ -38,9 +39,6 @@ impl Spread {
         s2: f64,
         max_aniso: f64,
     ) -> Option<Spread> {
-        if !(a.is_finite() && b.is_finite() && c.is_finite() && d.is_finite() && s2.is_finite()) {
-            return None;
-        }
         // S = M M^T, symmetric: [[p, q], [q, r]], eigenvalues l1 >= l2. For the eigenvector
         // (l1 - r, q) of l1, |v|^2 = (l1 - r)(l1 - l2), which gives c^2, s^2 and c s without
         // normalising it.
@@ -55,6 +53,11 @@ impl Spread {
             (1.0, 0.0, 0.0)
         };
         let (major2, minor2) = (l1 * s2, l2 * s2);
+        // A NaN or infinity anywhere in the input reaches the major axis (l1 is the sum of
+        // non-negative squares and roots of them): one test instead of one per input.
+        if !major2.is_finite() {
+            return None;
+        }
         Some(Spread {
             cc,
             ss,
@@ -161,12 +164,10 @@ pub(crate) struct Quadratic {
 /// than before it (the chain of dependent divisions and roots is a pixel's slowest part).
 #[inline]
 pub(crate) fn texel_spread(p: FaceUv, fp: &Footprint, n: usize, max_aniso: f64) -> Option<Spread> {
-    let (m, r, d) = p.face.components(fp.dir);
-    if m <= 0.0 || !m.is_finite() {
+    let [(m, r, d), (mx, rx, dx), (my, ry, dy)] = p.face.components_of([fp.dir, fp.dx, fp.dy]);
+    if !(m > 0.0 && m < f64::INFINITY) {
         return None;
     }
-    let (mx, rx, dx) = p.face.components(fp.dx);
-    let (my, ry, dy) = p.face.components(fp.dy);
     let scale = 0.5 * n as f64 / (m * m);
     Spread::of_scaled_matrix(
         rx * m - r * mx,

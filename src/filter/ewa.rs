@@ -34,7 +34,7 @@ pub(crate) fn ewa_on_level(
     scale: f64,
     correction: f64,
 ) -> Vec3 {
-    let n = level.size as f64;
+    let n = level.edge;
     let (xc, yc) = (p.uv.x * n, p.uv.y * n);
     // The ellipse's quadratic form and its bounding box.
     let q = ax.quadratic(scale, correction);
@@ -129,10 +129,13 @@ impl Ellipse {
         }
         let lanes = Vec4::new(0.0, 1.0, 2.0, 3.0);
         let a = Vec4::splat(self.a as f32);
-        let mut acc = [Vec4::ZERO; 4];
         let mut total = DVec4::ZERO;
-        for y in self.y0..=self.y1 {
-            if let Some((lo, hi, py)) = self.span(y) {
+        for rows in self.row_chunks() {
+            let mut acc = [Vec4::ZERO; 4];
+            for y in rows.0..rows.1 {
+                let Some((lo, hi, py)) = self.span(y) else {
+                    continue;
+                };
                 // r^2 = (a px + b py) px + c py^2, px from the row's first texel (a few
                 // texels from the centre, so f32 holds it well).
                 let (bb, cc) = (
@@ -155,12 +158,9 @@ impl Ellipse {
                     x += 4;
                 }
             }
-            if (y - self.y0) % ROWS_PER_FLUSH == ROWS_PER_FLUSH - 1 {
-                total += ((acc[0] + acc[1]) + (acc[2] + acc[3])).as_dvec4();
-                acc = [Vec4::ZERO; 4];
-            }
+            total += ((acc[0] + acc[1]) + (acc[2] + acc[3])).as_dvec4();
         }
-        total + ((acc[0] + acc[1]) + (acc[2] + acc[3])).as_dvec4()
+        total
     }
 
     /// [`Ellipse::sum`] of a box at most four texels wide: one group a row.
@@ -171,26 +171,39 @@ impl Ellipse {
         let px = lanes + Vec4::splat((self.x0 as f64 + 0.5 - self.xc) as f32);
         let inside = lanes.cmplt(Vec4::splat((self.x1 - self.x0 + 1) as f32));
         let apx = a * px;
-        let mut acc = [Vec4::ZERO; 4];
         let mut total = DVec4::ZERO;
-        for y in self.y0..=self.y1 {
-            let py = y as f64 + 0.5 - self.yc;
-            let (bb, cc) = (
-                Vec4::splat((self.b * py) as f32),
-                Vec4::splat((self.c * py * py) as f32),
-            );
-            let r2 = (apx + bb) * px + cc;
-            let k = Vec4::select(inside, weights(r2), Vec4::ZERO);
-            let t = group(y, self.x0);
-            acc[0] += t[0] * k.x;
-            acc[1] += t[1] * k.y;
-            acc[2] += t[2] * k.z;
-            acc[3] += t[3] * k.w;
-            if (y - self.y0) % ROWS_PER_FLUSH == ROWS_PER_FLUSH - 1 {
-                total += ((acc[0] + acc[1]) + (acc[2] + acc[3])).as_dvec4();
-                acc = [Vec4::ZERO; 4];
+        for rows in self.row_chunks() {
+            let mut acc = [Vec4::ZERO; 4];
+            for y in rows.0..rows.1 {
+                let py = y as f64 + 0.5 - self.yc;
+                let (bb, cc) = (
+                    Vec4::splat((self.b * py) as f32),
+                    Vec4::splat((self.c * py * py) as f32),
+                );
+                let r2 = (apx + bb) * px + cc;
+                let k = Vec4::select(inside, weights(r2), Vec4::ZERO);
+                let t = group(y, self.x0);
+                acc[0] += t[0] * k.x;
+                acc[1] += t[1] * k.y;
+                acc[2] += t[2] * k.z;
+                acc[3] += t[3] * k.w;
             }
+            total += ((acc[0] + acc[1]) + (acc[2] + acc[3])).as_dvec4();
         }
-        total + ((acc[0] + acc[1]) + (acc[2] + acc[3])).as_dvec4()
+        total
+    }
+
+    /// The box's rows in runs of [`ROWS_PER_FLUSH`] (`start..end`), each summed in f32 on its
+    /// own.
+    #[inline]
+    fn row_chunks(&self) -> impl Iterator<Item = (i64, i64)> {
+        let (mut y, end) = (self.y0, self.y1 + 1);
+        std::iter::from_fn(move || {
+            (y < end).then(|| {
+                let start = y;
+                y = (y + ROWS_PER_FLUSH).min(end);
+                (start, y)
+            })
+        })
     }
 }

@@ -219,7 +219,7 @@ impl Sampler {
         let ewa = || {
             let zone = self.opts.level_blend;
             blend_levels(mip, lod(Filter::Ewa, &ax, &self.opts), zone, |l| {
-                ewa_on_level(l, p, &ax, l.size as f64 / n0, correction)
+                ewa_on_level(l, p, &ax, l.edge / n0, correction)
             })
         };
         if !magnified(&ax) {
@@ -245,7 +245,8 @@ impl Sampler {
 /// trilinear lookup does).
 fn blend_levels(mip: &Pyramid, lod: f64, zone: f64, f: impl Fn(&Level) -> Vec3) -> Vec3 {
     let last = mip.last();
-    let l0 = (lod.floor() as usize).min(last);
+    // `lod` is at least 0 (the rule's `max`), where truncation is the floor.
+    let l0 = (lod as usize).min(last);
     if l0 >= last {
         return f(mip.level(last));
     }

@@ -119,7 +119,7 @@ impl Sampler {
             (lod.clamp(mip.first, last)..=last)
                 .find_map(|k| {
                     let l = mip.level(k);
-                    let scale = l.size as f64 / n0;
+                    let scale = l.edge / n0;
                     capsule_on_level(l, centre_uv, &still, motion, bow, scale, correction)
                 })
                 .unwrap_or_else(|| mip.level(last).bilinear(centre_uv)),
@@ -444,7 +444,7 @@ impl<'a> Sweep<'a> {
         scale: f64,
         correction: f64,
     ) -> Setup<'a> {
-        let n = level.size as f64;
+        let n = level.edge;
         // The still ellipse on this level, corrected for the texel box as EWA's is.
         let semi_major = level_semi2(ax.major * ax.major, scale, correction).sqrt();
         let semi_minor = level_semi2(ax.minor * ax.minor, scale, correction).sqrt();

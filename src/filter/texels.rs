@@ -34,6 +34,8 @@ struct Padded {
 #[derive(Clone, Debug)]
 pub struct Level {
     pub size: usize,
+    /// `size` as a float, what the filters scale face coordinates by.
+    pub edge: f64,
     pub half: bool,
     faces: [Padded; 6],
 }
@@ -85,6 +87,7 @@ impl Level {
         };
         Level {
             size: cube.size,
+            edge: cube.size as f64,
             half: cube.half,
             faces: CubeFace::ALL.map(pad),
         }
@@ -140,7 +143,7 @@ impl Level {
 
     /// Bilinear interpolation of the four texels around `p`, across edges as [`Level::texel`].
     pub fn bilinear(&self, p: FaceUv) -> Vec3 {
-        let n = self.size as f64;
+        let n = self.edge;
         bilinear(p.uv.x * n, p.uv.y * n, |x, y| self.texel(p.face, x, y))
     }
 

@@ -81,13 +81,19 @@ impl CubeFace {
     /// against the dot products).
     #[inline]
     pub fn components(self, v: DVec3) -> (f64, f64, f64) {
+        self.components_of([v])[0]
+    }
+
+    /// [`CubeFace::components`] of several vectors, choosing the face's axes once.
+    #[inline]
+    pub fn components_of<const N: usize>(self, vs: [DVec3; N]) -> [(f64, f64, f64); N] {
         match self {
-            CubeFace::PosX => (v.x, v.z, -v.y),
-            CubeFace::NegX => (-v.x, -v.z, -v.y),
-            CubeFace::PosY => (v.y, v.x, -v.z),
-            CubeFace::NegY => (-v.y, v.x, v.z),
-            CubeFace::PosZ => (v.z, -v.x, -v.y),
-            CubeFace::NegZ => (-v.z, v.x, -v.y),
+            CubeFace::PosX => vs.map(|v| (v.x, v.z, -v.y)),
+            CubeFace::NegX => vs.map(|v| (-v.x, -v.z, -v.y)),
+            CubeFace::PosY => vs.map(|v| (v.y, v.x, -v.z)),
+            CubeFace::NegY => vs.map(|v| (-v.y, v.x, v.z)),
+            CubeFace::PosZ => vs.map(|v| (v.z, -v.x, -v.y)),
+            CubeFace::NegZ => vs.map(|v| (-v.z, v.x, -v.y)),
         }
     }
 
