@@ -7,8 +7,13 @@ use std::process::ExitCode;
 fn main() -> ExitCode {
     match cli::run() {
         Ok(()) => ExitCode::SUCCESS,
+        // The reader of the output went away (`| head`): stop quietly, with the exit code
+        // shells give a program that SIGPIPE ends (128 + 13), as coreutils' tools end.
+        Err(e) if cli::is_broken_pipe(&e) => ExitCode::from(141),
         Err(e) => {
-            eprintln!("error: {e:#}");
+            use std::io::Write as _;
+            // Standard error may be closed too; there is no one left to tell.
+            let _ = writeln!(std::io::stderr(), "error: {e:#}");
             ExitCode::FAILURE
         }
     }

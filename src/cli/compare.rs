@@ -24,9 +24,12 @@ pub fn run(a: CompareArgs) -> Result<()> {
     let reference = read_image(&a.reference)?;
     let e = compare(&img, &reference, a.tonemap)
         .with_context(|| format!("{} against {}", a.image.display(), a.reference.display()))?;
-    println!(
+    say!(
         "rel_rmse: {:.6} psnr: {:.2} mean_abs: {:.6} max_abs: {:.6}",
-        e.rel_rmse, e.psnr, e.mean_abs, e.max_abs
-    );
+        e.rel_rmse,
+        e.psnr,
+        e.mean_abs,
+        e.max_abs
+    )?;
     Ok(())
 }

@@ -6,7 +6,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use glam::DVec2;
 
-use super::{check_output_folder, choice, nan_check, parse_below};
+use super::{check_output_folder, choice, finite_f32, finite_f64, nan_check, parse_below};
 use worldproj::filter::{
     pyramid_edge, render_cube_with, render_flat_with, BuildOptions, Filter, FilterOptions,
     Footprint, Sampler,
@@ -53,38 +53,38 @@ pub struct ConvertArgs {
     #[arg(long, value_parser = choice::<Filter>(), default_value = Filter::default().name())]
     filter: Filter,
     /// EWA: largest ratio of the footprint ellipse's axes.
-    #[arg(long, default_value_t = FilterOptions::default().max_anisotropy)]
+    #[arg(long, value_parser = finite_f64, default_value_t = FilterOptions::default().max_anisotropy)]
     max_anisotropy: f64,
     /// Trilinear / EWA on a non-cube input: face edge of the cube it is baked into first
     /// [default: matched to the input].
     #[arg(long)]
     bake_size: Option<usize>,
     /// View yaw in degrees (positive turns left, towards -X).
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(long, value_parser = finite_f64, default_value_t = 0.0, allow_negative_numbers = true)]
     yaw: f64,
     /// View pitch in degrees (positive looks up).
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(long, value_parser = finite_f64, default_value_t = 0.0, allow_negative_numbers = true)]
     pitch: f64,
     /// View roll in degrees (positive turns the picture clockwise).
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(long, value_parser = finite_f64, default_value_t = 0.0, allow_negative_numbers = true)]
     roll: f64,
     /// Output field of view in degrees (perspective: horizontal; fisheye: across the circle).
-    #[arg(long)]
+    #[arg(long, value_parser = finite_f64)]
     fov: Option<f64>,
     /// Output fisheye lens model.
     #[arg(long, value_parser = choice::<LensModel>(), default_value = LensModel::Equidistant.name())]
     lens: LensModel,
     /// Output Mercator cut-off latitude in degrees [default: 85.0511, a square map].
-    #[arg(long)]
+    #[arg(long, value_parser = finite_f64)]
     max_lat: Option<f64>,
     /// Perspective lens shift, fraction of the frame width (positive moves the frame right).
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(long, value_parser = finite_f64, default_value_t = 0.0, allow_negative_numbers = true)]
     shift_x: f64,
     /// Perspective lens shift, fraction of the frame height (positive moves the frame up).
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(long, value_parser = finite_f64, default_value_t = 0.0, allow_negative_numbers = true)]
     shift_y: f64,
     /// Omnimax dome tilt in degrees.
-    #[arg(long)]
+    #[arg(long, value_parser = finite_f64)]
     tilt: Option<f64>,
     /// Input projection [default: detected from the image shape].
     #[arg(long, value_parser = choice::<ProjectionKind>())]
@@ -96,19 +96,19 @@ pub struct ConvertArgs {
     #[arg(long, value_parser = choice::<FaceConvention>(), default_value = FaceConvention::Natural.name())]
     from_faces: FaceConvention,
     /// Input field of view in degrees (fisheye / perspective inputs).
-    #[arg(long)]
+    #[arg(long, value_parser = finite_f64)]
     from_fov: Option<f64>,
     /// Input fisheye lens model.
     #[arg(long, value_parser = choice::<LensModel>(), default_value = LensModel::Equidistant.name())]
     from_lens: LensModel,
     /// Yaw of a flat input's view in the world, degrees (e.g. where a fisheye photo looked).
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(long, value_parser = finite_f64, default_value_t = 0.0, allow_negative_numbers = true)]
     from_yaw: f64,
     /// Pitch of a flat input's view in the world, degrees (90: a fisheye pointed at the zenith).
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(long, value_parser = finite_f64, default_value_t = 0.0, allow_negative_numbers = true)]
     from_pitch: f64,
     /// Roll of a flat input's view in the world, degrees.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(long, value_parser = finite_f64, default_value_t = 0.0, allow_negative_numbers = true)]
     from_roll: f64,
     /// Below the horizon of a half-cube input: `error`, `extend`, or a linear colour `R,G,B`.
     #[arg(long, default_value = "error")]
@@ -120,7 +120,7 @@ pub struct ConvertArgs {
     #[arg(long, value_parser = choice::<Tonemap>(), default_value = Tonemap::default().name())]
     tonemap: Tonemap,
     /// Exposure in stops for PNG / JPEG output.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(long, value_parser = finite_f32, default_value_t = 0.0, allow_negative_numbers = true)]
     exposure: f32,
 }
 

@@ -57,43 +57,43 @@ pub fn run(a: InfoArgs) -> Result<()> {
                 Ok(d) if d.projection.name() == named => layout.unwrap_or_default(),
                 _ => String::new(),
             };
-            println!("projection: {named}{layout} (from the file's worldproj:projection attribute)")
+            say!("projection: {named}{layout} (from the file's worldproj:projection attribute)")?
         }
-        (None, Ok(d)) => println!(
+        (None, Ok(d)) => say!(
             "projection: {}{}",
             d.projection.name(),
             layout.unwrap_or_default()
-        ),
-        (None, Err(e)) => println!("projection: unknown ({e})"),
+        )?,
+        (None, Err(e)) => say!("projection: unknown ({e})")?,
     }
     for (i, p) in paths.iter().enumerate() {
         let (img, ch) = (&images[i], &channels[i]);
         let s = img.stats();
-        println!("file: {}", p.display());
-        println!("  size: {}x{}", img.width, img.height);
-        println!("  channels: {}", ch.join(","));
+        say!("file: {}", p.display())?;
+        say!("  size: {}x{}", img.width, img.height)?;
+        say!("  channels: {}", ch.join(","))?;
         if let Some(h) = &headers[i] {
-            print_exr(h);
+            print_exr(h)?;
         }
-        println!("  min: {}  max: {}  mean: {:.6}", s.min, s.max, s.mean);
-        println!("  nan: {}  inf: {}  negative: {}", s.nan, s.inf, s.negative);
+        say!("  min: {}  max: {}  mean: {:.6}", s.min, s.max, s.mean)?;
+        say!("  nan: {}  inf: {}  negative: {}", s.nan, s.inf, s.negative)?;
     }
     Ok(())
 }
 
 /// The OpenEXR header lines of one file.
-fn print_exr(h: &ExrHeader) {
+fn print_exr(h: &ExrHeader) -> std::io::Result<()> {
     if h.parts > 1 {
-        println!("  parts: {} (the lines below describe the first)", h.parts);
+        say!("  parts: {} (the lines below describe the first)", h.parts)?;
     }
     match h.compression_level {
-        Some(level) => println!("  compression: {} (level {level})", h.compression),
-        None => println!("  compression: {}", h.compression),
+        Some(level) => say!("  compression: {} (level {level})", h.compression)?,
+        None => say!("  compression: {}", h.compression)?,
     }
     let (x0, y0, x1, y1) = h.data_window;
-    println!("  data window: ({x0}, {y0}) - ({x1}, {y1})");
+    say!("  data window: ({x0}, {y0}) - ({x1}, {y1})")?;
     match h.blocks {
-        ExrBlocks::ScanLines => println!("  tiles: none (scan lines)"),
+        ExrBlocks::ScanLines => say!("  tiles: none (scan lines)")?,
         ExrBlocks::Tiles {
             width,
             height,
@@ -102,19 +102,20 @@ fn print_exr(h: &ExrHeader) {
         } => {
             let round = if round_up { "up" } else { "down" };
             match levels {
-                ExrLevels::One => println!("  tiles: {width}x{height}, one level"),
-                ExrLevels::Mip(n) => println!(
-                    "  tiles: {width}x{height}, mip levels {n} (level sizes rounded {round})"
-                ),
-                ExrLevels::Rip(nx, ny) => println!(
+                ExrLevels::One => say!("  tiles: {width}x{height}, one level")?,
+                ExrLevels::Mip(n) => {
+                    say!("  tiles: {width}x{height}, mip levels {n} (level sizes rounded {round})")?
+                }
+                ExrLevels::Rip(nx, ny) => say!(
                     "  tiles: {width}x{height}, rip levels {nx}x{ny} (level sizes rounded {round})"
-                ),
+                )?,
             }
         }
     }
     let types: Vec<String> = h.channels.iter().map(|(n, t)| format!("{n} {t}")).collect();
-    println!("  channel types: {}", types.join(", "));
+    say!("  channel types: {}", types.join(", "))?;
     if let Some(e) = h.envmap {
-        println!("  envmap: {}", e.name());
+        say!("  envmap: {}", e.name())?;
     }
+    Ok(())
 }

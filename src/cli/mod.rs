@@ -2,6 +2,25 @@
 //! plain data here, validated into library types, and handed to the library; nothing here
 //! computes. The only place with `anyhow`, clap and the progress bar.
 
+/// Writes a line of a command's result to standard output. A failed write (a closed pipe, as
+/// in `worldproj info FILE | head -n 1`) is returned to the caller, so the command ends there;
+/// `main` ends a broken pipe quietly with the shells' exit code for it.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout(), $($arg)*)
+    }};
+}
+
+/// Writes a line for the user to standard error: progress, warnings, summaries. A closed or
+/// full standard error is ignored: a message must never stop a render.
+macro_rules! note {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
+}
+
 mod compare;
 mod convert;
 mod info;
@@ -48,6 +67,7 @@ enum Command {
     Prepare(prepare::PrepareArgs),
 }
 
+/// Runs the command line.
 pub fn run() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
@@ -68,6 +88,25 @@ fn choice<T: Named + Send + Sync>() -> impl TypedValueParser<Value = T> {
             .map(|c| PossibleValue::new(c.name).help(c.help)),
     )
     .map(|name| T::from_name(&name).expect("clap accepts only the listed names"))
+}
+
+/// A number option that must be finite (`--yaw nan` would render NaN frames).
+fn finite_f64(s: &str) -> std::result::Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(v) => Err(format!("expected a finite number, got {v}")),
+        Err(e) => Err(format!("{s:?} is not a number ({e})")),
+    }
+}
+
+/// [`finite_f64`] for an f32 option.
+fn finite_f32(s: &str) -> std::result::Result<f32, String> {
+    let v = finite_f64(s)?;
+    if (v as f32).is_finite() {
+        Ok(v as f32)
+    } else {
+        Err(format!("{v} is too large"))
+    }
 }
 
 /// `--below-horizon`: `error`, `extend` or a linear colour `R,G,B`.
@@ -96,7 +135,7 @@ fn nan_check(policy: NanPolicy) -> impl Fn(&Path, &mut Image) -> worldproj::erro
     move |path, img| {
         let s = policy.apply(path, img)?;
         if s.nan + s.inf > 0 {
-            eprintln!(
+            note!(
                 "warning: {}: replaced {} non-finite values ({} NaN -> 0, {} Inf -> +-65504)",
                 path.display(),
                 s.nan + s.inf,
@@ -116,4 +155,12 @@ fn check_output_folder(path: &Path) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// Whether `e` is a write to a closed pipe, somewhere in its chain of causes.
+pub fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
 }

@@ -72,7 +72,7 @@ pub fn run(a: PrepareArgs) -> Result<()> {
     };
     let mip = MipCube::build(cube);
     let written = write_prepared(&mip, &a.output)?;
-    eprintln!(
+    note!(
         "prepared {} faces of {}^2, {} mip levels, {:.1} MiB: {}",
         written.len(),
         mip.base().size,

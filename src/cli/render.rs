@@ -25,6 +25,9 @@ pub struct RenderArgs {
     /// Skip frames whose output files already exist.
     #[arg(long)]
     skip_existing: bool,
+    /// Render frames outside the shot's range too, holding the camera's first or last key.
+    #[arg(long)]
+    hold: bool,
     /// Plain one-line-per-frame progress even on a terminal.
     #[arg(long)]
     no_progress_bar: bool,
@@ -44,6 +47,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
         frames: a.frames,
         out: a.out,
         skip_existing: a.skip_existing,
+        hold: a.hold,
         filter: a.filter,
         no_plan: a.no_plan,
         no_motion_blur: a.no_motion_blur,
@@ -54,7 +58,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
     } else {
         scheduler::run(&a.shot, &opts, &Lines::default())?
     };
-    eprintln!(
+    note!(
         "rendered {} frames ({} skipped) in {:.2} s, {:.1} megapixels/s; world {:.1} MiB{}",
         summary.rendered,
         summary.skipped,
@@ -105,7 +109,7 @@ struct Lines(Mutex<()>);
 impl Progress for Lines {
     fn frame_done(&self, d: &FrameDone) {
         let _guard = self.0.lock();
-        eprintln!(
+        note!(
             "frame {} ({}/{}) {:.2} s -> {}",
             d.frame,
             d.done,

@@ -26,7 +26,7 @@ use crate::world::sky::Sky;
 use crate::world::BelowHorizon;
 
 /// A finite number.
-#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Deserialize)]
 #[serde(try_from = "f64")]
 pub struct Finite(pub f64);
 
@@ -198,7 +198,7 @@ pub mod raw {
         #[serde(default)]
         pub tonemap: Tonemap,
         #[serde(default)]
-        pub exposure: f32,
+        pub exposure: Finite,
     }
 
     #[derive(Debug, Deserialize)]
@@ -518,6 +518,8 @@ impl Resolver<'_> {
             return Err(self.err("keys", "[", "a camera needs at least one key".into()));
         }
         let mut keys: Vec<Keyframe> = Vec::with_capacity(raw_keys.len());
+        // The previous key's written angles (yaw and pitch only without look_at).
+        let mut written: Option<[Option<f64>; 3]> = None;
         for (i, k) in raw_keys.iter().enumerate() {
             let key_err = |msg: String| {
                 let (line, col) = nth_key_place(self.text, i);
@@ -554,6 +556,17 @@ impl Resolver<'_> {
                     )));
                 }
             }
+            let angles = [
+                k.look_at.is_none().then(|| k.yaw.map_or(0.0, |v| v.0)),
+                k.look_at.is_none().then(|| k.pitch.map_or(0.0, |v| v.0)),
+                Some(k.roll.map_or(0.0, |v| v.0)),
+            ];
+            if let Some(prev) = written {
+                if let Some(msg) = short_way_turn(prev, angles) {
+                    return Err(key_err(msg));
+                }
+            }
+            written = Some(angles);
             if let Some(prev) = keys.last() {
                 if k.frame.0 <= prev.frame {
                     return Err(key_err(format!(
@@ -622,7 +635,7 @@ impl Resolver<'_> {
             p.output,
             Display {
                 tonemap: p.tonemap,
-                exposure: p.exposure,
+                exposure: p.exposure.0 as f32,
             },
         )))
     }
@@ -696,4 +709,31 @@ pub fn expand_pattern(p: &str, shot: &str, frame: i64) -> String {
     }
     out.push_str(rest);
     out
+}
+/// Why a turn between two keys' written angles (yaw, pitch, roll in degrees; `None` where a
+/// key looks at a point) cannot be rendered as written: rotations between keys take the
+/// shorter way, so a change of 180 degrees or more in one angle would turn the other way
+/// (yaw 0 to -200 would pan +160). `None` when every change is less than 180 degrees.
+fn short_way_turn(prev: [Option<f64>; 3], next: [Option<f64>; 3]) -> Option<String> {
+    for (name, (a, b)) in ["yaw", "pitch", "roll"]
+        .iter()
+        .zip(prev.into_iter().zip(next))
+    {
+        let (Some(a), Some(b)) = (a, b) else {
+            continue;
+        };
+        let change = b - a;
+        if change.abs() >= 180.0 {
+            let short = (change + 180.0).rem_euclid(360.0) - 180.0;
+            return Some(format!(
+                "{name} goes from {a} to {b} degrees since the previous key, a turn of {} \
+                 degrees; a rotation between two keys takes the shorter way ({short:+} \
+                 degrees), so keys must be less than 180 degrees apart: add a key between \
+                 them (at {name} {})",
+                change.abs(),
+                a + change / 2.0
+            ));
+        }
+    }
+    None
 }

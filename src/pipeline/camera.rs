@@ -3,8 +3,9 @@
 //!
 //! Keys may be unevenly spaced in time: the Catmull-Rom tangents are divided by the time
 //! between the neighbouring keys, so speed is continuous through a key. Rotation keys are
-//! quaternions; between two keys a rotation takes the shorter way, so keys should be less
-//! than 180 degrees apart (a full pan needs at least three keys).
+//! quaternions; between two keys a rotation takes the shorter way, so keys must be less than
+//! 180 degrees apart (the shot file refuses keys whose written angles turn further; a full pan
+//! needs at least four keys).
 
 use glam::{DQuat, DVec3};
 

@@ -25,6 +25,9 @@ pub struct RenderOptions {
     /// Replaces the folder part of the output patterns.
     pub out: Option<PathBuf>,
     pub skip_existing: bool,
+    /// Renders frames outside the shot's range too (the camera holds its first or last key
+    /// there); without it they are refused.
+    pub hold: bool,
     /// Replaces the shot's filter.
     pub filter: Option<Filter>,
     /// Builds every cube face instead of only those the frames read.
@@ -99,6 +102,20 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
         Some(s) => parse_frames(s)?,
         None => (shot.first..=shot.last).collect(),
     };
+    if !opts.hold {
+        if let Some(f) = frames
+            .iter()
+            .find(|f| !(shot.first..=shot.last).contains(*f))
+        {
+            return Err(Error::invalid(format!(
+                "{}: frame {f} is outside the shot's frames {}-{}; give --hold to render \
+                 frames outside the range (the camera holds its first or last key there)",
+                shot_path.display(),
+                shot.first,
+                shot.last
+            )));
+        }
+    }
     if frames.len() > 1 && !shot.output.contains("{frame") {
         return Err(Error::invalid(format!(
             "{}: several frames requested but the output pattern has no {{frame}}",

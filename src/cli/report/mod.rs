@@ -103,17 +103,17 @@ pub fn run(a: ReportArgs) -> Result<()> {
         write_text(&opts.out.join("filters.md"), &md)?;
         charts::plot_filters(&opts.out.join("filters.png"), &rows)?;
         charts::plot_curve(&opts.out.join("resolution.png"), &curve)?;
-        println!("{md}");
+        say!("{md}")?;
         written.extend(["filters.md", "filters.png", "resolution.png"]);
     }
     if opts.only != Some(Section::Still) {
         let (md, rows) = motion::section(&opts, reps)?;
         write_text(&opts.out.join("motion.md"), &md)?;
         charts::plot_motion(&opts.out.join("motion.png"), &rows)?;
-        println!("{md}");
+        say!("{md}")?;
         written.extend(["motion.md", "motion.png"]);
     }
-    eprintln!(
+    note!(
         "wrote the report under {}: {}",
         opts.out.display(),
         written.join(", ")

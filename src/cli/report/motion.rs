@@ -242,7 +242,7 @@ pub(super) fn section(opts: &ReportOptions, reps: usize) -> Result<(String, Vec<
             );
         }
         let _ = writeln!(goals, "{}", against_supersampling(name, &rows));
-        eprintln!("report: motion {name} done");
+        note!("report: motion {name} done");
     }
     let _ = writeln!(
         md,

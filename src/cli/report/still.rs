@@ -62,7 +62,7 @@ pub(super) fn section(
             seam_line = s;
         }
         bake_rows.extend(out.bake_rows);
-        eprintln!("report: {} done", case.name);
+        note!("report: {} done", case.name);
     }
     let curve = resolution_curve(opts, reps)?;
     let conversion = conversion(opts, reps)?;
@@ -414,7 +414,7 @@ fn resolution_curve(opts: &ReportOptions, reps: usize) -> Result<Vec<CurvePoint>
             figures.push((ms * 1e6 / (w * h) as f64, e.rel_rmse));
         }
         out.push((n, figures[0].0, figures[0].1, figures[1].0, figures[1].1));
-        eprintln!("report: resolution {n} done");
+        note!("report: resolution {n} done");
     }
     Ok(out)
 }
@@ -512,7 +512,7 @@ fn conversion(opts: &ReportOptions, reps: usize) -> Result<Vec<Row>> {
         });
     }
     let _ = std::fs::remove_file(&out);
-    eprintln!("report: conversion done");
+    note!("report: conversion done");
     Ok(rows)
 }
 

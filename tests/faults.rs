@@ -1,0 +1,222 @@
+//! Faults a long unattended render meets, and mistakes that used to render without a word
+//! (step 5): a closed or full standard error, a closed standard output, frames outside the
+//! shot, and keys whose written angles a rotation between two keys cannot follow.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+use common::*;
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("temporary paths are UTF-8")
+}
+
+/// A small shot over the procedural sky: frames 1-4, `keys` as written, frames into `out`.
+fn shot(dir: &Path, keys: &str) -> PathBuf {
+    let out = dir.join("out").to_string_lossy().replace('\\', "/");
+    let text = format!(
+        "(\n    name: \"faults\",\n    world: Sky(()),\n    camera: (\n        lens: \
+         Perspective(fov: 60),\n        keys: [\n{keys}\n        ],\n    ),\n    resolution: \
+         (24, 16),\n    frames: (1, 4),\n    output: \"{out}/f_{{frame:04}}.exr\",\n)\n"
+    );
+    let path = dir.join("shot.ron");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+const PAN: &str = "            (frame: 1, yaw: 0),\n            (frame: 4, yaw: -90),";
+
+fn frames_in(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .map(|r| {
+            r.map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                .collect()
+        })
+        .unwrap_or_default();
+    v.sort();
+    v
+}
+
+const ALL: [&str; 4] = ["f_0001.exr", "f_0002.exr", "f_0003.exr", "f_0004.exr"];
+
+/// Progress lines to a pipe whose reader has gone (`2>&1 | head -n 1`) must not stop the
+/// render: every frame is written and the exit is clean.
+#[test]
+fn closed_stderr_does_not_stop_a_render() {
+    let dir = tempfile::tempdir().unwrap();
+    let shot = shot(dir.path(), PAN);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_worldproj"))
+        .args(["render", s(&shot), "--no-progress-bar"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Close the only reader before anything is written: every progress line meets EPIPE.
+    drop(child.stderr.take());
+    let status = child.wait().unwrap();
+    assert!(status.success(), "render with a closed stderr: {status}");
+    assert_eq!(frames_in(&dir.path().join("out")), ALL);
+}
+
+/// A full standard error (`2>/dev/full`) is ignored as well.
+#[test]
+fn full_stderr_does_not_stop_a_render() {
+    let full = Path::new("/dev/full");
+    if !full.exists() {
+        eprintln!("skipped: no /dev/full here");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let shot = shot(dir.path(), PAN);
+    let status = Command::new(env!("CARGO_BIN_EXE_worldproj"))
+        .args(["render", s(&shot), "--no-progress-bar"])
+        .stdout(Stdio::null())
+        .stderr(std::fs::OpenOptions::new().write(true).open(full).unwrap())
+        .status()
+        .unwrap();
+    assert!(status.success(), "render with a full stderr: {status}");
+    assert_eq!(frames_in(&dir.path().join("out")), ALL);
+}
+
+/// `info FILE | head`: the result's reader went away, so the command stops quietly with the
+/// shells' broken-pipe code (141), not a panic.
+#[test]
+fn closed_stdout_ends_info_quietly() {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_worldproj"))
+        .args(["info", s(&courtyard())])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "info panicked:\n{err}");
+    assert_eq!(out.status.code(), Some(141), "stderr:\n{err}");
+    assert!(
+        err.is_empty(),
+        "a broken pipe is not an error to report:\n{err}"
+    );
+}
+
+/// Frames outside the shot's range are refused with the range, and nothing is written;
+/// `--hold` renders them with the camera held.
+#[test]
+fn frames_outside_the_shot_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let shot = shot(dir.path(), PAN);
+    for frames in ["0", "100", "3-5", "99999999999"] {
+        let o = worldproj(&["render", s(&shot), "--frames", frames]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "--frames {frames} rendered");
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(
+            err.contains("outside the shot's frames 1-4") && err.contains(s(&shot)),
+            "--frames {frames}: {err}"
+        );
+        assert!(frames_in(&dir.path().join("out")).is_empty(), "{frames}");
+    }
+    worldproj_ok(&["render", s(&shot), "--frames", "5", "--hold"]);
+    let held = worldproj::io::image_file::read_image(&dir.path().join("out/f_0005.exr"));
+    worldproj_ok(&["render", s(&shot), "--frames", "4"]);
+    let last = worldproj::io::image_file::read_image(&dir.path().join("out/f_0004.exr"));
+    assert_eq!(
+        held.unwrap(),
+        last.unwrap(),
+        "a held frame is the last key's"
+    );
+}
+
+/// Keys whose written yaw, pitch or roll differ by 180 degrees or more would turn the short
+/// way (yaw 0 to -200 rendered as 0 to +160): refused at the key, with the short way named;
+/// the same pan with a key between renders.
+#[test]
+fn turns_of_half_a_circle_between_keys_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    for (angle, keys) in [
+        (
+            "yaw",
+            "            (frame: 1, yaw: 0),\n            (frame: 4, yaw: -200),",
+        ),
+        (
+            "pitch",
+            "            (frame: 1, pitch: -90),\n            (frame: 4, pitch: 90),",
+        ),
+        (
+            "roll",
+            "            (frame: 1),\n            (frame: 4, roll: 270),",
+        ),
+    ] {
+        let shot = shot(dir.path(), keys);
+        let o = worldproj(&["render", s(&shot)]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{angle}: rendered");
+        assert!(!err.contains("panicked"), "{err}");
+        // The second key is on line 8 of the shot.
+        assert!(err.contains(&format!("{}:8:", s(&shot))), "{angle}: {err}");
+        assert!(
+            err.contains(&format!("key 2: {angle} goes from")) && err.contains("shorter way"),
+            "{angle}: {err}"
+        );
+        assert!(frames_in(&dir.path().join("out")).is_empty());
+    }
+    let o = worldproj(&[
+        "render",
+        s(&shot(
+            dir.path(),
+            "            (frame: 1, yaw: 0),\n            (frame: 4, yaw: -200),",
+        )),
+    ]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("(+160 degrees)"));
+    let three = "            (frame: 1, yaw: 0),\n            (frame: 3, yaw: -100),\n            \
+                 (frame: 4, yaw: -200),";
+    worldproj_ok(&["render", s(&shot(dir.path(), three))]);
+    assert_eq!(frames_in(&dir.path().join("out")), ALL);
+}
+
+/// Non-finite numbers on the command line are refused by name before anything is read (they
+/// used to write NaN or black frames with exit 0); so is a shot's preview exposure of inf.
+#[test]
+fn non_finite_numbers_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.png");
+    let input = courtyard();
+    for (opt, v) in [
+        ("--yaw", "nan"),
+        ("--pitch", "inf"),
+        ("--exposure", "nan"),
+        ("--exposure=-inf", ""),
+        ("--fov", "NaN"),
+        ("--from-yaw", "inf"),
+    ] {
+        let mut args = vec!["convert", s(&input), s(&out), "--to", "equirect", opt];
+        if !v.is_empty() {
+            args.push(v);
+        }
+        let o = worldproj(&args);
+        let opt = opt.split('=').next().unwrap_or(opt);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{opt} {v}: accepted");
+        assert!(
+            err.contains(opt) && err.contains("expected a finite number"),
+            "{opt} {v}: {err}"
+        );
+        assert!(!out.exists(), "{opt} {v}: wrote an output");
+    }
+    let shot = shot(dir.path(), PAN);
+    let text = std::fs::read_to_string(&shot).unwrap().replace(
+        "    frames: (1, 4),",
+        "    frames: (1, 4),\n    preview: (output: \"p_{frame:04}.png\", exposure: inf),",
+    );
+    std::fs::write(&shot, text).unwrap();
+    let o = worldproj(&["render", s(&shot)]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "exposure: inf rendered");
+    assert!(
+        err.contains(&format!("{}:13:", s(&shot))) && err.contains("expected a finite number"),
+        "{err}"
+    );
+    assert!(frames_in(&dir.path().join("out")).is_empty());
+}
