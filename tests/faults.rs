@@ -220,3 +220,128 @@ fn non_finite_numbers_are_refused() {
     );
     assert!(frames_in(&dir.path().join("out")).is_empty());
 }
+
+/// A long render of the shipped HDRI (frames 1-400 at 640x360), frames into `dir/out`.
+fn long_shot(dir: &Path) -> PathBuf {
+    let out = dir.join("out").to_string_lossy().replace('\\', "/");
+    let world = courtyard().to_string_lossy().replace('\\', "/");
+    let text = format!(
+        "(\n    name: \"long\",\n    world: File(path: \"{world}\"),\n    camera: (\n        \
+         lens: Perspective(fov: 60),\n        keys: [(frame: 1, yaw: 0), (frame: 400, yaw: \
+         -90)],\n    ),\n    resolution: (640, 360),\n    frames: (1, 400),\n    output: \
+         \"{out}/f_{{frame:04}}.exr\",\n)\n"
+    );
+    let path = dir.join("long.ron");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// Waits (up to a minute) until `dir` holds a finished frame.
+fn wait_for_a_frame(dir: &Path) {
+    for _ in 0..600 {
+        if frames_in(dir).iter().any(|f| f.starts_with("f_")) {
+            return;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    panic!("no frame was written within a minute");
+}
+
+/// SIGINT and SIGTERM stop a render: no new frame starts, those in flight are written, no
+/// temporary is left, the message names the frames written (which are complete images), and
+/// the exit code is 128 + the signal's number.
+#[test]
+fn interrupted_renders_leave_complete_frames_and_no_temporary() {
+    use worldproj::pipeline::frames::parse_frames;
+    for (signal, code) in [("INT", 130), ("TERM", 143)] {
+        let dir = tempfile::tempdir().unwrap();
+        let shot = long_shot(dir.path());
+        let child = Command::new(env!("CARGO_BIN_EXE_worldproj"))
+            .args(["render", s(&shot), "--no-progress-bar"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let out = dir.path().join("out");
+        wait_for_a_frame(&out);
+        let killed = Command::new("kill")
+            .args([&format!("-{signal}"), &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(killed.success());
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(code), "SIG{signal}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+        let prefix = format!("stopped by SIG{signal}: frames ");
+        let range = err
+            .lines()
+            .find_map(|l| l.strip_prefix(&prefix))
+            .and_then(|rest| rest.split(' ').next())
+            .unwrap_or_else(|| panic!("SIG{signal}: no stop message:\n{err}"));
+        let listed = parse_frames(range).unwrap();
+        let files = frames_in(&out);
+        assert!(
+            files
+                .iter()
+                .all(|f| f.starts_with("f_") && f.ends_with(".exr")),
+            "SIG{signal}: a temporary or stray file was left: {files:?}"
+        );
+        let want: Vec<String> = listed.iter().map(|f| format!("f_{f:04}.exr")).collect();
+        assert_eq!(
+            files, want,
+            "SIG{signal}: the message lists the frames written"
+        );
+        assert!(
+            listed.len() < 400,
+            "SIG{signal}: the render was not stopped"
+        );
+        for f in &files {
+            let img = worldproj::io::image_file::read_image(&out.join(f)).unwrap();
+            assert_eq!((img.width, img.height), (640, 360), "{f}");
+        }
+    }
+}
+
+/// After a SIGKILL, the next render of the same outputs removes the temporaries the dead
+/// process left (its PID is not alive and it has not been written for a while), and only
+/// those: a live process's, a fresh one's and another file's stay.
+#[test]
+fn temporaries_of_killed_renders_are_removed() {
+    if !Path::new("/proc/self").exists() {
+        eprintln!("skipped: no /proc here, so no process can be known dead");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let shot = shot(dir.path(), PAN);
+    let out = dir.path().join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    // A PID above Linux's largest (2^22) belongs to no process.
+    let dead = 4_194_400;
+    let old = std::time::SystemTime::now() - std::time::Duration::from_secs(3600);
+    let make = |name: &str, aged: bool| {
+        let p = out.join(name);
+        let f = std::fs::File::create(&p).unwrap();
+        std::io::Write::write_all(&mut &f, b"half a frame").unwrap();
+        if aged {
+            f.set_modified(old).unwrap();
+        }
+        p
+    };
+    let stale = make(&format!(".f_0002.exr.partial-{dead}"), true);
+    let fresh = make(&format!(".f_0003.exr.partial-{dead}"), false);
+    let live = make(&format!(".f_0003.exr.partial-{}", std::process::id()), true);
+    let other = make(&format!(".notes.txt.partial-{dead}"), true);
+    let o = worldproj_ok(&["render", s(&shot), "--no-progress-bar"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !stale.exists(),
+        "the dead render's temporary is still there"
+    );
+    assert!(fresh.exists() && live.exists() && other.exists());
+    assert!(
+        err.contains("removed 1 temporary file that killed renders"),
+        "{err}"
+    );
+    assert!(err.contains("rendered 4 frames (0 skipped)"), "{err}");
+}

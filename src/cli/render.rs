@@ -3,14 +3,18 @@
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
-use std::sync::Mutex;
+use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, Mutex};
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::Args;
+use signal_hook::consts::{SIGINT, SIGTERM};
+use signal_hook::flag;
 
-use super::choice;
+use super::{choice, Exit};
 use worldproj::filter::Filter;
-use worldproj::scheduler::{self, FrameDone, Progress, RenderOptions};
+use worldproj::pipeline::frames::format_frames;
+use worldproj::scheduler::{self, FrameDone, Progress, RenderOptions, Stop};
 
 #[derive(Args)]
 pub struct RenderArgs {
@@ -51,16 +55,33 @@ pub fn run(a: RenderArgs) -> Result<()> {
         filter: a.filter,
         no_plan: a.no_plan,
         no_motion_blur: a.no_motion_blur,
+        stop: Stop::new(),
     };
+    // SIGINT and SIGTERM ask the scheduler to stop (it finishes the frames in flight); a
+    // second one ends the process at once, as a user pressing Ctrl-C twice expects.
+    // (The shutdown is registered first, so the first signal only arms it.)
+    let armed = Arc::new(AtomicBool::new(false));
+    for signal in [SIGINT, SIGTERM] {
+        flag::register_conditional_shutdown(signal, 128 + signal, armed.clone())
+            .and_then(|_| flag::register(signal, armed.clone()))
+            .and_then(|_| flag::register_usize(signal, opts.stop.cell(), signal as usize))
+            .context("installing the signal handlers")?;
+    }
     let bar = !a.no_progress_bar && std::io::stderr().is_terminal();
     let summary = if bar {
         scheduler::run(&a.shot, &opts, &Bar::default())?
     } else {
         scheduler::run(&a.shot, &opts, &Lines::default())?
     };
+    if summary.stale_removed > 0 {
+        note!(
+            "removed {} that killed renders of these frames left behind",
+            count(summary.stale_removed, "temporary file")
+        );
+    }
     note!(
-        "rendered {} frames ({} skipped) in {:.2} s, {:.1} megapixels/s; world {:.1} MiB{}",
-        summary.rendered,
+        "rendered {} ({} skipped) in {:.2} s, {:.1} megapixels/s; world {:.1} MiB{}",
+        count(summary.rendered, "frame"),
         summary.skipped,
         summary.seconds,
         summary.megapixels_per_second,
@@ -70,7 +91,35 @@ pub fn run(a: RenderArgs) -> Result<()> {
             None => String::new(),
         }
     );
+    if let Some((signal, left)) = summary.stopped {
+        let name = if signal == SIGTERM as usize {
+            "SIGTERM"
+        } else {
+            "SIGINT"
+        };
+        let done = match summary.frames_done.as_slice() {
+            [] => "no frame was written".to_string(),
+            f => format!("frames {} are written", format_frames(f)),
+        };
+        return Err(Exit {
+            code: 128 + signal as u8,
+            message: format!(
+                "stopped by {name}: {done}, {left} not rendered (no partial file is left; \
+                 render again with --skip-existing to go on)"
+            ),
+        }
+        .into());
+    }
     Ok(())
+}
+
+/// `n` and a noun, plural unless `n` is 1: "1 frame", "2 frames".
+fn count(n: usize, noun: &str) -> String {
+    if n == 1 {
+        format!("1 {noun}")
+    } else {
+        format!("{n} {noun}s")
+    }
 }
 
 /// An indicatif bar with the frame count and ETA.

@@ -80,6 +80,72 @@ pub fn write_text(dest: &Path, text: &str) -> Result<()> {
     })
 }
 
+/// How long a temporary must have gone unwritten before [`remove_stale_temporaries`] may
+/// take it for a killed process's: a live writer writes its temporary in one go, so even a
+/// writer on another host sharing the folder (whose PID means nothing here) is past this.
+pub const STALE_AFTER: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// Removes the temporaries of `dests` that killed processes left (`.NAME.partial-PID` of one
+/// of their names, a PID that is not this process and not alive here, unwritten for
+/// [`STALE_AFTER`]); returns how many it removed. Only where the system says which processes
+/// are alive (Linux's /proc); elsewhere nothing is removed. Unreadable folders are skipped:
+/// the render that follows reports them.
+pub fn remove_stale_temporaries(dests: &[PathBuf]) -> usize {
+    let proc = Path::new("/proc");
+    if !proc.join("self").exists() {
+        return 0;
+    }
+    let mut by_folder: std::collections::BTreeMap<PathBuf, std::collections::BTreeSet<String>> =
+        Default::default();
+    for d in dests {
+        if let Some(name) = d.file_name() {
+            let dir = d.parent().map(Path::to_path_buf).unwrap_or_default();
+            by_folder
+                .entry(dir)
+                .or_default()
+                .insert(name.to_string_lossy().into_owned());
+        }
+    }
+    let mut removed = 0;
+    for (dir, names) in by_folder {
+        let folder = if dir.as_os_str().is_empty() {
+            Path::new(".")
+        } else {
+            &dir
+        };
+        let Ok(entries) = std::fs::read_dir(folder) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            let file = e.file_name().to_string_lossy().into_owned();
+            let Some((name, pid)) = file
+                .strip_prefix('.')
+                .and_then(|f| f.rsplit_once(".partial-"))
+            else {
+                continue;
+            };
+            let Ok(pid) = pid.parse::<u32>() else {
+                continue;
+            };
+            let unwritten = e
+                .metadata()
+                .and_then(|m| m.modified())
+                .ok()
+                .and_then(|t| t.elapsed().ok())
+                .is_some_and(|age| age >= STALE_AFTER);
+            if names.contains(name)
+                && pid != std::process::id()
+                && !proc.join(pid.to_string()).exists()
+                && unwritten
+                && std::fs::remove_file(e.path()).is_ok()
+            {
+                removed += 1;
+            }
+        }
+    }
+    removed
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

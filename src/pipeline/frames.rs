@@ -58,9 +58,47 @@ pub fn parse_frames(s: &str) -> Result<Vec<i64>> {
     Ok(frames)
 }
 
+/// Sorted frames as the shortest range expression [`parse_frames`] reads back: runs of
+/// consecutive frames as `a-b`, single frames alone (`1-12,14,20-21`).
+pub fn format_frames(frames: &[i64]) -> String {
+    let mut parts: Vec<String> = vec![];
+    let mut i = 0;
+    while i < frames.len() {
+        let mut j = i;
+        while j + 1 < frames.len() && frames[j + 1] == frames[j] + 1 {
+            j += 1;
+        }
+        parts.push(if j == i {
+            frames[i].to_string()
+        } else {
+            format!("{}-{}", frames[i], frames[j])
+        });
+        i = j + 1;
+    }
+    parts.join(",")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Formatting is the inverse of parsing, on random sets with runs, gaps and negative
+    /// frames; runs are written as ranges.
+    #[test]
+    fn formatted_frames_parse_back() {
+        let mut rng = crate::math::Rng(3);
+        for _ in 0..500 {
+            let mut frames: Vec<i64> = (0..rng.next_f64().mul_add(40.0, 1.0) as usize)
+                .map(|_| (rng.next_f64() * 60.0) as i64 - 20)
+                .collect();
+            frames.sort_unstable();
+            frames.dedup();
+            let text = format_frames(&frames);
+            assert_eq!(parse_frames(&text).unwrap(), frames, "{text}");
+        }
+        assert_eq!(format_frames(&[1, 2, 3, 5, 7, 8]), "1-3,5,7-8");
+        assert_eq!(format_frames(&[-2, -1, 0]), "-2-0");
+    }
 
     #[test]
     fn ranges() {

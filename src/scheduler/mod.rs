@@ -5,6 +5,8 @@
 mod job;
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -13,9 +15,38 @@ pub use job::{below_horizon_pixel, Job};
 
 use crate::error::{Error, Result};
 use crate::filter::Filter;
+use crate::io::atomic::remove_stale_temporaries;
 use crate::io::image_file::{write_image_tagged, Display};
 use crate::io::shot::Shot;
 use crate::pipeline::frames::parse_frames;
+
+/// A request to stop a render early, made from outside it (the command line makes it on
+/// SIGINT or SIGTERM): frames not yet started are not started, frames in flight are finished
+/// and written, and [`run`] returns a [`Summary`] that says so. It carries a non-zero reason
+/// (the command line's is the signal's number).
+#[derive(Clone, Debug, Default)]
+pub struct Stop(Arc<AtomicUsize>);
+
+impl Stop {
+    pub fn new() -> Stop {
+        Stop::default()
+    }
+
+    /// Asks the render to stop, for `reason` (non-zero).
+    pub fn request(&self, reason: usize) {
+        self.0.store(reason, Ordering::SeqCst);
+    }
+
+    /// The reason given, once a stop was asked.
+    pub fn requested(&self) -> Option<usize> {
+        Some(self.0.load(Ordering::SeqCst)).filter(|&r| r != 0)
+    }
+
+    /// The shared cell, for a signal handler to store a reason into.
+    pub fn cell(&self) -> Arc<AtomicUsize> {
+        self.0.clone()
+    }
+}
 
 /// Options from the command line.
 #[derive(Clone, Debug, Default)]
@@ -34,6 +65,8 @@ pub struct RenderOptions {
     pub no_plan: bool,
     /// Renders still frames even when the shot has a shutter.
     pub no_motion_blur: bool,
+    /// Stops the render early when requested.
+    pub stop: Stop,
 }
 
 /// What a render did.
@@ -47,6 +80,12 @@ pub struct Summary {
     pub world_mib: f64,
     /// Of a prepared world: tiles read, and tiles in the faces read.
     pub tiles: Option<(usize, usize)>,
+    /// The frames written, sorted.
+    pub frames_done: Vec<i64>,
+    /// Frames asked for and neither skipped nor written: a stop was requested (its reason).
+    pub stopped: Option<(usize, usize)>,
+    /// Temporaries of killed renders of these outputs that were removed first.
+    pub stale_removed: usize,
 }
 
 /// One frame written.
@@ -140,6 +179,13 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
             }
         }
     }
+    // Temporaries that killed renders of these outputs left behind (skipped ones included).
+    let stale_removed = remove_stale_temporaries(
+        &outputs
+            .iter()
+            .flat_map(|o| std::iter::once(o.main.clone()).chain(o.preview.clone()))
+            .collect::<Vec<_>>(),
+    );
     let todo: Vec<Output> = outputs
         .into_iter()
         .filter(|o| {
@@ -155,8 +201,12 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
 
     progress.start(todo.len());
     let render_start = Instant::now();
-    let done = std::sync::atomic::AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let frames_done = Mutex::new(vec![]);
     todo.par_iter().try_for_each(|o| -> Result<()> {
+        if opts.stop.requested().is_some() {
+            return Ok(());
+        }
         let t0 = Instant::now();
         let img = job.render_frame(o.frame, !opts.no_motion_blur)?;
         let tags = job.shot.lens.kind.tags();
@@ -164,9 +214,13 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
         if let (Some(p), Some((_, display))) = (&o.preview, &job.shot.preview) {
             write_image_tagged(p, &img, display, &tags)?;
         }
+        frames_done
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push(o.frame);
         progress.frame_done(&FrameDone {
             frame: o.frame,
-            done: done.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1,
+            done: done.fetch_add(1, Ordering::SeqCst) + 1,
             total: todo.len(),
             path: &o.main,
             seconds: t0.elapsed().as_secs_f64(),
@@ -175,9 +229,20 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
     })?;
     progress.finish();
     let render_seconds = render_start.elapsed().as_secs_f64();
-    let pixels = (todo.len() * job.shot.width * job.shot.height) as f64;
+    let mut frames_done = frames_done.into_inner().unwrap_or_else(|e| e.into_inner());
+    frames_done.sort_unstable();
+    let rendered = frames_done.len();
+    let stopped = opts
+        .stop
+        .requested()
+        .filter(|_| rendered < todo.len())
+        .map(|reason| (reason, todo.len() - rendered));
+    let pixels = (rendered * job.shot.width * job.shot.height) as f64;
     Ok(Summary {
-        rendered: todo.len(),
+        rendered,
+        frames_done,
+        stopped,
+        stale_removed,
         skipped,
         seconds: start.elapsed().as_secs_f64(),
         world_mib: job.world_bytes() as f64 / (1 << 20) as f64,
