@@ -478,16 +478,21 @@ fn valid_shot_renders_and_skips_existing() {
         assert!(img.stats().max > 0.0, "{f} is black");
     }
 
-    // A skipped frame is not touched: replace one with a marker and check it survives.
-    let marker = out_dir.join("f_0001.exr");
-    std::fs::write(&marker, b"not rendered again").unwrap();
+    // A skipped frame is not touched: a complete frame of this shot keeps its bytes and its
+    // modification time (tests/faults.rs checks the files it renders again).
+    let kept = out_dir.join("f_0001.exr");
+    let (bytes, time) = (
+        std::fs::read(&kept).unwrap(),
+        std::fs::metadata(&kept).unwrap().modified().unwrap(),
+    );
     let o = worldproj_ok(&["render", s(&shot), "--skip-existing", "--no-progress-bar"]);
     let err = stderr(&o);
     assert!(
         err.contains("rendered 0 frames (2 skipped)"),
         "summary:\n{err}"
     );
-    assert_eq!(std::fs::read(&marker).unwrap(), b"not rendered again");
+    assert_eq!(std::fs::read(&kept).unwrap(), bytes);
+    assert_eq!(std::fs::metadata(&kept).unwrap().modified().unwrap(), time);
     assert_only(
         "render --skip-existing",
         &out_dir,

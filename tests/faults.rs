@@ -345,3 +345,107 @@ fn temporaries_of_killed_renders_are_removed() {
     );
     assert!(err.contains("rendered 4 frames (0 skipped)"), "{err}");
 }
+
+/// `--skip-existing` skips only complete frames of this shot: a zero-byte file, a truncated
+/// one, another shot's frame, a frame rendered with other settings and a foreign EXR are
+/// rendered again (each named with why), and a valid frame whose PNG preview is missing
+/// gets the preview alone, its EXR untouched.
+#[test]
+fn skip_existing_trusts_only_this_shots_complete_frames() {
+    use worldproj::io::image_file::{read_exr_header, read_image, write_image, Display};
+    let dir = tempfile::tempdir().unwrap();
+    let keys = PAN;
+    let path = shot(dir.path(), keys);
+    let with_preview = std::fs::read_to_string(&path).unwrap().replace(
+        "    frames: (1, 4),",
+        "    frames: (1, 4),\n    preview: (output: \"OUT/p_{frame:04}.png\"),",
+    );
+    let out = dir.path().join("out");
+    let with_preview = with_preview.replace("OUT", &out.to_string_lossy().replace('\\', "/"));
+    std::fs::write(&path, &with_preview).unwrap();
+    worldproj_ok(&["render", s(&path), "--no-progress-bar"]);
+    let stamp = read_exr_header(&out.join("f_0004.exr"))
+        .unwrap()
+        .stamp
+        .unwrap();
+    assert_eq!((stamp.shot.as_str(), stamp.frame), ("faults", 4));
+    let info = worldproj_ok(&["info", s(&out.join("f_0004.exr"))]);
+    assert!(
+        String::from_utf8_lossy(&info.stdout).contains("rendered: frame 4 of shot \"faults\""),
+        "info names the frame's shot"
+    );
+
+    // Frame 1: zero bytes; 2: truncated; 3: frame 3 of another shot; 4 stays valid but its
+    // preview goes.
+    std::fs::write(out.join("f_0001.exr"), b"").unwrap();
+    let whole = std::fs::read(out.join("f_0002.exr")).unwrap();
+    std::fs::write(out.join("f_0002.exr"), &whole[..whole.len() / 2]).unwrap();
+    let other_dir = tempfile::tempdir().unwrap();
+    let other = with_preview.replace("name: \"faults\"", "name: \"other\"");
+    let other_path = other_dir.path().join("other.ron");
+    std::fs::write(&other_path, other).unwrap();
+    worldproj_ok(&[
+        "render",
+        s(&other_path),
+        "--frames",
+        "3",
+        "--no-progress-bar",
+    ]);
+    assert_eq!(
+        read_exr_header(&out.join("f_0003.exr"))
+            .unwrap()
+            .stamp
+            .unwrap()
+            .shot,
+        "other"
+    );
+    std::fs::remove_file(out.join("p_0004.png")).unwrap();
+    let kept = std::fs::read(out.join("f_0004.exr")).unwrap();
+
+    let o = worldproj_ok(&["render", s(&path), "--skip-existing", "--no-progress-bar"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    for (frame, why) in [
+        (1, "f_0001.exr"),
+        (2, "f_0002.exr"),
+        (3, "is a frame of shot \"other\""),
+    ] {
+        assert!(
+            err.lines().any(
+                |l| l.starts_with(&format!("frame {frame} rendered again: ")) && l.contains(why)
+            ),
+            "frame {frame}: {err}"
+        );
+    }
+    assert!(
+        err.contains("wrote 1 missing preview from existing frames"),
+        "{err}"
+    );
+    assert!(err.contains("rendered 3 frames (1 skipped)"), "{err}");
+    assert_eq!(std::fs::read(out.join("f_0004.exr")).unwrap(), kept);
+    for f in 1..=4 {
+        let stamp = read_exr_header(&out.join(format!("f_{f:04}.exr")))
+            .unwrap()
+            .stamp
+            .unwrap();
+        assert_eq!((stamp.shot.as_str(), stamp.frame), ("faults", f));
+        let png = read_image(&out.join(format!("p_{f:04}.png"))).unwrap();
+        assert_eq!((png.width, png.height), (24, 16));
+    }
+
+    // Other settings (a wider lens), and an EXR with no stamp: rendered again.
+    let wider = with_preview.replace("fov: 60", "fov: 70");
+    std::fs::write(&path, wider).unwrap();
+    let foreign = read_image(&out.join("f_0002.exr")).unwrap();
+    write_image(&out.join("f_0002.exr"), &foreign, &Display::default()).unwrap();
+    let o = worldproj_ok(&["render", s(&path), "--skip-existing", "--no-progress-bar"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("rendered 4 frames (0 skipped)"), "{err}");
+    assert!(
+        err.contains("f_0001.exr was rendered with other settings"),
+        "{err}"
+    );
+    assert!(
+        err.contains("f_0002.exr has no worldproj:shot stamp"),
+        "{err}"
+    );
+}

@@ -117,5 +117,13 @@ fn print_exr(h: &ExrHeader) -> std::io::Result<()> {
     if let Some(e) = h.envmap {
         say!("  envmap: {}", e.name())?;
     }
+    if let Some(st) = &h.stamp {
+        say!(
+            "  rendered: frame {} of shot {:?} (settings {})",
+            st.frame,
+            st.shot,
+            st.settings
+        )?;
+    }
     Ok(())
 }

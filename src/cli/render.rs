@@ -26,7 +26,8 @@ pub struct RenderArgs {
     /// Output folder, replacing the folder part of the shot's output pattern.
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Skip frames whose output files already exist.
+    /// Skip frames already rendered: files that are complete frames of this shot (its name,
+    /// frame and settings in the EXR header, the right size); others are rendered again.
     #[arg(long)]
     skip_existing: bool,
     /// Render frames outside the shot's range too, holding the camera's first or last key.
@@ -73,6 +74,15 @@ pub fn run(a: RenderArgs) -> Result<()> {
     } else {
         scheduler::run(&a.shot, &opts, &Lines::default())?
     };
+    for (frame, why) in &summary.redone {
+        note!("frame {frame} rendered again: {why}");
+    }
+    if summary.previews_only > 0 {
+        note!(
+            "wrote {} from existing frames",
+            count(summary.previews_only, "missing preview")
+        );
+    }
     if summary.stale_removed > 0 {
         note!(
             "removed {} that killed renders of these frames left behind",

@@ -247,13 +247,30 @@ impl Envmap {
 }
 
 /// Header attributes written into OpenEXR outputs; other formats ignore them.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Tags {
     /// Written as the [`PROJECTION_ATTRIBUTE`] string attribute.
     pub projection: Option<&'static str>,
     /// Written as OpenEXR's `envmap` attribute.
     pub envmap: Option<Envmap>,
+    /// Which shot's frame this is, for a render's frames.
+    pub stamp: Option<Stamp>,
 }
+
+/// A rendered frame's identity, written as the string attributes `worldproj:shot` and
+/// `worldproj:settings` and the integer attribute `worldproj:frame`.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Stamp {
+    /// The shot's name.
+    pub shot: String,
+    pub frame: i64,
+    /// The shot's settings fingerprint ([`crate::io::shot::Shot::fingerprint`]).
+    pub settings: String,
+}
+
+const SHOT_ATTRIBUTE: &str = "worldproj:shot";
+const FRAME_ATTRIBUTE: &str = "worldproj:frame";
+const SETTINGS_ATTRIBUTE: &str = "worldproj:settings";
 
 /// Writes an image atomically; the format comes from the extension. EXR is written as 32-bit
 /// float RGB with RLE compression; PNG and JPEG go through `display`.
@@ -350,6 +367,22 @@ fn write_exr(tmp: &Path, img: &Image, tags: &Tags) -> std::result::Result<(), St
             .other
             .insert(Text::from(PROJECTION_ATTRIBUTE), AttributeValue::Text(text));
     }
+    if let Some(st) = &tags.stamp {
+        let text =
+            |v: &str| Text::new_or_none(v).ok_or_else(|| format!("{v:?} is not an OpenEXR string"));
+        let frame = i32::try_from(st.frame)
+            .map_err(|_| format!("frame {} does not fit OpenEXR's integer", st.frame))?;
+        for (name, value) in [
+            (SHOT_ATTRIBUTE, AttributeValue::Text(text(&st.shot)?)),
+            (FRAME_ATTRIBUTE, AttributeValue::I32(frame)),
+            (
+                SETTINGS_ATTRIBUTE,
+                AttributeValue::Text(text(&st.settings)?),
+            ),
+        ] {
+            attributes.other.insert(Text::from(name), value);
+        }
+    }
     attributes.environment_map = tags.envmap.map(|e| match e {
         Envmap::LatLong => EnvironmentMap::LatitudeLongitude,
         Envmap::Cube => EnvironmentMap::Cube,
@@ -414,6 +447,8 @@ pub struct ExrHeader {
     pub projection: Option<String>,
     /// OpenEXR's `envmap` attribute, if present.
     pub envmap: Option<Envmap>,
+    /// A rendered frame's identity, if the file has all three of its attributes.
+    pub stamp: Option<Stamp>,
 }
 
 /// OpenEXR's name for a compression method (as `exrheader` prints it).
@@ -483,12 +518,28 @@ pub fn read_exr_header(path: &Path) -> Result<ExrHeader> {
             (c.name.to_string(), ty)
         })
         .collect();
-    let projection = [&h.own_attributes.other, &h.shared_attributes.other]
-        .into_iter()
-        .find_map(|attrs| match attrs.get(PROJECTION_ATTRIBUTE.as_bytes()) {
-            Some(AttributeValue::Text(t)) => Some(t.to_string()),
-            _ => None,
-        });
+    let attr = |name: &str| {
+        [&h.own_attributes.other, &h.shared_attributes.other]
+            .into_iter()
+            .find_map(|attrs| attrs.get(name.as_bytes()))
+    };
+    let text = |name: &str| match attr(name) {
+        Some(AttributeValue::Text(t)) => Some(t.to_string()),
+        _ => None,
+    };
+    let projection = text(PROJECTION_ATTRIBUTE);
+    let stamp = match (
+        text(SHOT_ATTRIBUTE),
+        attr(FRAME_ATTRIBUTE),
+        text(SETTINGS_ATTRIBUTE),
+    ) {
+        (Some(shot), Some(AttributeValue::I32(frame)), Some(settings)) => Some(Stamp {
+            shot,
+            frame: *frame as i64,
+            settings,
+        }),
+        _ => None,
+    };
     let envmap = h.own_attributes.environment_map.map(|e| match e {
         EnvironmentMap::LatitudeLongitude => Envmap::LatLong,
         EnvironmentMap::Cube => Envmap::Cube,
@@ -502,6 +553,7 @@ pub fn read_exr_header(path: &Path) -> Result<ExrHeader> {
         channels,
         projection,
         envmap,
+        stamp,
     })
 }
 

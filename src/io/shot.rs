@@ -263,6 +263,29 @@ pub struct Shot {
     pub swept_anisotropy: Option<f64>,
 }
 
+impl Shot {
+    /// A fingerprint of everything that decides a frame's pixels (the world, lens, camera,
+    /// resolution, filter, bake, shutter and preview settings, and whether motion blur is
+    /// on), not of where the shot file lies, its frame range or its output names: 16 hex
+    /// digits of FNV-1a over the validated settings. Written into every EXR frame, so that
+    /// `--skip-existing` knows a frame of this shot from one of another. A world file edited
+    /// in place keeps its fingerprint (its path is what the shot names).
+    pub fn fingerprint(&self, motion_blur: bool) -> String {
+        let mut s = self.clone();
+        s.path = PathBuf::new();
+        (s.first, s.last) = (0, 0);
+        s.output = String::new();
+        if let Some((pattern, _)) = &mut s.preview {
+            pattern.clear();
+        }
+        let text = format!("{s:?} motion_blur={motion_blur}");
+        let hash = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+            (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
+        });
+        format!("{hash:016x}")
+    }
+}
+
 /// The 1-based line and column of byte `offset` in `text`.
 fn line_col(text: &str, offset: usize) -> (usize, usize) {
     let before = &text[..offset.min(text.len())];

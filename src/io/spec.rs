@@ -57,6 +57,7 @@ impl ProjectionKind {
         Tags {
             projection: Some(self.name()),
             envmap: (self == ProjectionKind::Equirect).then_some(Envmap::LatLong),
+            stamp: None,
         }
     }
 

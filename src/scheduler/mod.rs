@@ -16,9 +16,12 @@ pub use job::{below_horizon_pixel, Job};
 use crate::error::{Error, Result};
 use crate::filter::Filter;
 use crate::io::atomic::remove_stale_temporaries;
-use crate::io::image_file::{write_image_tagged, Display};
+use crate::io::image_file::{
+    read_dimensions, read_exr_header, read_image, write_image_tagged, Display, Format, Stamp, Tags,
+};
 use crate::io::shot::Shot;
 use crate::pipeline::frames::parse_frames;
+use crate::world::Image;
 
 /// A request to stop a render early, made from outside it (the command line makes it on
 /// SIGINT or SIGTERM): frames not yet started are not started, frames in flight are finished
@@ -86,6 +89,11 @@ pub struct Summary {
     pub stopped: Option<(usize, usize)>,
     /// Temporaries of killed renders of these outputs that were removed first.
     pub stale_removed: usize,
+    /// With `skip_existing`: frames whose existing file was not a complete frame of this
+    /// shot, rendered again, and why.
+    pub redone: Vec<(i64, String)>,
+    /// With `skip_existing`: valid frames whose preview alone was written.
+    pub previews_only: usize,
 }
 
 /// One frame written.
@@ -127,6 +135,67 @@ struct Output {
     frame: i64,
     main: PathBuf,
     preview: Option<PathBuf>,
+}
+
+/// What `--skip-existing` finds at a frame's outputs.
+enum Existing {
+    /// A complete frame of this shot, and its preview: nothing to do.
+    Done,
+    /// A complete frame of this shot whose preview is missing or unreadable: its pixels.
+    PreviewMissing(Image),
+    /// Nothing (`None`), or a file that is not a complete frame of this shot (why).
+    Redo(Option<String>),
+}
+
+/// Checks `o`'s files for `--skip-existing`: an EXR frame must carry this shot's stamp
+/// (name, frame, settings fingerprint) and RGB channels, and any frame must decode whole at
+/// the shot's size; a preview must be an image of that size.
+fn existing(o: &Output, shot: &Shot, fingerprint: &str) -> Existing {
+    if !o.main.exists() {
+        return Existing::Redo(None);
+    }
+    let check = || -> std::result::Result<Image, String> {
+        let shown = o.main.display();
+        if Format::of_path(&o.main).ok() == Some(Format::Exr) {
+            let h = read_exr_header(&o.main).map_err(|e| e.to_string())?;
+            match &h.stamp {
+                None => return Err(format!("{shown} has no worldproj:shot stamp")),
+                Some(st) if st.shot != shot.name => {
+                    return Err(format!("{shown} is a frame of shot {:?}", st.shot))
+                }
+                Some(st) if st.frame != o.frame => {
+                    return Err(format!("{shown} is frame {}", st.frame))
+                }
+                Some(st) if st.settings != fingerprint => {
+                    return Err(format!("{shown} was rendered with other settings"))
+                }
+                Some(_) => {}
+            }
+            if !["R", "G", "B"]
+                .iter()
+                .all(|c| h.channels.iter().any(|(n, _)| n == c))
+            {
+                return Err(format!("{shown} lacks an R, G or B channel"));
+            }
+        }
+        let img = read_image(&o.main).map_err(|e| e.to_string())?;
+        if (img.width, img.height) != (shot.width, shot.height) {
+            return Err(format!(
+                "{shown} is {}x{}, not the shot's {}x{}",
+                img.width, img.height, shot.width, shot.height
+            ));
+        }
+        Ok(img)
+    };
+    match check() {
+        Err(why) => Existing::Redo(Some(why)),
+        Ok(img) => match &o.preview {
+            Some(p) if read_dimensions(p).ok() != Some((shot.width, shot.height)) => {
+                Existing::PreviewMissing(img)
+            }
+            _ => Existing::Done,
+        },
+    }
 }
 
 /// Validates, then renders. Nothing is written unless the shot, the frame range and the world
@@ -186,14 +255,32 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
             .flat_map(|o| std::iter::once(o.main.clone()).chain(o.preview.clone()))
             .collect::<Vec<_>>(),
     );
-    let todo: Vec<Output> = outputs
-        .into_iter()
-        .filter(|o| {
-            !(opts.skip_existing
-                && o.main.exists()
-                && o.preview.as_ref().is_none_or(|p| p.exists()))
-        })
-        .collect();
+    // With --skip-existing, a frame is skipped only when its file is a complete frame of
+    // this shot (and its preview is there); a valid frame missing its preview gets the
+    // preview alone, from the frame's pixels.
+    let fingerprint = shot.fingerprint(!opts.no_motion_blur);
+    let (mut todo, mut previews_only, mut redone) = (vec![], vec![], vec![]);
+    for o in outputs {
+        if !opts.skip_existing {
+            todo.push(o);
+            continue;
+        }
+        match existing(&o, &shot, &fingerprint) {
+            Existing::Done => {}
+            Existing::PreviewMissing(img) => previews_only.push((o, img)),
+            Existing::Redo(why) => {
+                redone.extend(why.map(|w| (o.frame, w)));
+                todo.push(o);
+            }
+        }
+    }
+    if let Some((_, display)) = &shot.preview {
+        for (o, img) in &previews_only {
+            if let Some(p) = &o.preview {
+                write_image_tagged(p, img, display, &Tags::default())?;
+            }
+        }
+    }
     let skipped = frames.len() - todo.len();
     let todo_frames: Vec<i64> = todo.iter().map(|o| o.frame).collect();
     let job = Job::new(shot, &todo_frames, !opts.no_plan)?;
@@ -209,7 +296,14 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
         }
         let t0 = Instant::now();
         let img = job.render_frame(o.frame, !opts.no_motion_blur)?;
-        let tags = job.shot.lens.kind.tags();
+        let tags = Tags {
+            stamp: Some(Stamp {
+                shot: job.shot.name.clone(),
+                frame: o.frame,
+                settings: fingerprint.clone(),
+            }),
+            ..job.shot.lens.kind.tags()
+        };
         write_image_tagged(&o.main, &img, &Display::default(), &tags)?;
         if let (Some(p), Some((_, display))) = (&o.preview, &job.shot.preview) {
             write_image_tagged(p, &img, display, &tags)?;
@@ -243,6 +337,8 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
         frames_done,
         stopped,
         stale_removed,
+        redone,
+        previews_only: previews_only.len(),
         skipped,
         seconds: start.elapsed().as_secs_f64(),
         world_mib: job.world_bytes() as f64 / (1 << 20) as f64,
