@@ -449,3 +449,99 @@ fn skip_existing_trusts_only_this_shots_complete_frames() {
         "{err}"
     );
 }
+
+/// A shot whose frames and previews would name the same file is refused before anything is
+/// computed: the same pattern for both, or `--out` merging their two folders into one.
+#[test]
+fn colliding_outputs_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out").to_string_lossy().replace('\\', "/");
+    let base = std::fs::read_to_string(shot(dir.path(), PAN)).unwrap();
+    let same = base
+        .replace("f_{frame:04}.exr", "f_{frame:04}.png")
+        .replace(
+            "    frames: (1, 4),",
+            &format!("    frames: (1, 4),\n    preview: (output: \"{out}/f_{{frame:04}}.png\"),"),
+        );
+    let path = dir.path().join("same.ron");
+    std::fs::write(&path, same).unwrap();
+    let o = worldproj(&["render", s(&path)]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "same pattern rendered");
+    assert!(
+        err.contains("frame 1's frame and frame 1's preview are both") && err.contains(s(&path)),
+        "{err}"
+    );
+    // Two folders, one file name: fine as written, refused when --out merges them.
+    let split = base
+        .replace("/out/f_{frame:04}.exr", "/out/frames/f_{frame:04}.png")
+        .replace(
+            "    frames: (1, 4),",
+            &format!("    frames: (1, 4),\n    preview: (output: \"{out}/previews/f_{{frame:04}}.png\"),"),
+        );
+    std::fs::write(&path, split).unwrap();
+    let merged = dir.path().join("merged");
+    let o = worldproj(&["render", s(&path), "--out", s(&merged)]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "--out merging rendered");
+    assert!(err.contains("are both"), "{err}");
+    assert!(!merged.exists(), "a folder was made for a refused render");
+    worldproj_ok(&["render", s(&path)]);
+    assert_eq!(frames_in(&dir.path().join("out/frames")).len(), 4);
+    assert_eq!(frames_in(&dir.path().join("out/previews")).len(), 4);
+}
+
+/// Checks come before work: a world that fails to load leaves no output folder; a render
+/// whose frames are all done does not load the world at all (here it is broken); a read-only
+/// output folder is reported before a frame is computed.
+#[test]
+fn checks_come_before_work() {
+    let dir = tempfile::tempdir().unwrap();
+    // A world file that is not an image.
+    let bad = dir.path().join("bad.exr");
+    std::fs::write(&bad, b"not an image").unwrap();
+    let text = std::fs::read_to_string(shot(dir.path(), PAN))
+        .unwrap()
+        .replace(
+            "world: Sky(())",
+            &format!(
+                "world: File(path: \"{}\")",
+                bad.to_string_lossy().replace('\\', "/")
+            ),
+        );
+    let path = dir.path().join("bad.ron");
+    std::fs::write(&path, &text).unwrap();
+    let o = worldproj(&["render", s(&path)]);
+    assert!(!o.status.success());
+    assert!(
+        !dir.path().join("out").exists(),
+        "an output folder was made before the world loaded"
+    );
+
+    // All frames done: the world is not read, so its being broken does not matter.
+    let world = dir.path().join("world.exr");
+    std::fs::copy(courtyard(), &world).unwrap();
+    std::fs::write(&path, text.replace(s(&bad), s(&world))).unwrap();
+    worldproj_ok(&["render", s(&path)]);
+    std::fs::write(&world, b"broken since").unwrap();
+    let o = worldproj_ok(&["render", s(&path), "--skip-existing", "--no-progress-bar"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("rendered 0 frames (4 skipped)"));
+
+    // A read-only folder (not testable as root, whom permissions do not stop).
+    use std::os::unix::fs::PermissionsExt;
+    let ro = dir.path().join("ro");
+    std::fs::create_dir(&ro).unwrap();
+    std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o555)).unwrap();
+    if std::fs::write(ro.join("probe"), b"").is_ok() {
+        eprintln!("skipped the read-only case: this user writes into read-only folders");
+        return;
+    }
+    std::fs::copy(courtyard(), &world).unwrap();
+    let o = worldproj(&["render", s(&path), "--out", s(&ro), "--no-progress-bar"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        err.contains("not writable") && !err.contains("frame 1 ("),
+        "{err}"
+    );
+}

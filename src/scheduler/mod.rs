@@ -137,6 +137,53 @@ struct Output {
     preview: Option<PathBuf>,
 }
 
+/// Refuses outputs that would overwrite each other: a frame and its preview, or two frames,
+/// named the same file (the same pattern for both, or `--out` flattening two folders into
+/// one).
+fn check_collisions(shot_path: &Path, outputs: &[Output]) -> Result<()> {
+    let mut seen: std::collections::HashMap<&Path, String> = Default::default();
+    for o in outputs {
+        let files =
+            std::iter::once((&o.main, "frame")).chain(o.preview.iter().map(|p| (p, "preview")));
+        for (path, what) in files {
+            let this = format!("frame {}'s {what}", o.frame);
+            if let Some(before) = seen.insert(path, this.clone()) {
+                return Err(Error::invalid(format!(
+                    "{}: {before} and {this} are both {}: give the frames and the previews \
+                     different names (or folders that --out does not merge)",
+                    shot_path.display(),
+                    path.display()
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Makes the folders `paths` are written into, and checks that each takes a file (a
+/// read-only folder is found before the first frame is computed, not after).
+fn prepare_folders<'a>(paths: impl Iterator<Item = &'a PathBuf>) -> Result<()> {
+    let folders: std::collections::BTreeSet<&Path> = paths
+        .map(|p| {
+            p.parent()
+                .filter(|d| !d.as_os_str().is_empty())
+                .unwrap_or(Path::new("."))
+        })
+        .collect();
+    for dir in folders {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        let probe = dir.join(format!(".worldproj-write-check-{}", std::process::id()));
+        std::fs::write(&probe, b"").map_err(|e| {
+            Error::io(
+                dir,
+                std::io::Error::new(e.kind(), format!("output folder is not writable ({e})")),
+            )
+        })?;
+        let _ = std::fs::remove_file(&probe);
+    }
+    Ok(())
+}
+
 /// What `--skip-existing` finds at a frame's outputs.
 enum Existing {
     /// A complete frame of this shot, and its preview: nothing to do.
@@ -241,13 +288,7 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
                 .map(|(p, _)| relocate(shot.frame_path(p, frame), &opts.out)),
         })
         .collect();
-    for o in &outputs {
-        for p in std::iter::once(&o.main).chain(&o.preview) {
-            if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
-                std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-            }
-        }
-    }
+    check_collisions(shot_path, &outputs)?;
     // Temporaries that killed renders of these outputs left behind (skipped ones included).
     let stale_removed = remove_stale_temporaries(
         &outputs
@@ -274,6 +315,23 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
             }
         }
     }
+    let skipped = frames.len() - todo.len();
+    let todo_frames: Vec<i64> = todo.iter().map(|o| o.frame).collect();
+    // Nothing to render: the world is not loaded.
+    let job = if todo.is_empty() {
+        None
+    } else {
+        let job = Job::new(shot.clone(), &todo_frames, !opts.no_plan)?;
+        job.check_horizon(&todo_frames)?;
+        Some(job)
+    };
+    // Everything is valid: the folders are made (and found writable) before any frame is
+    // computed.
+    prepare_folders(
+        todo.iter()
+            .chain(previews_only.iter().map(|(o, _)| o))
+            .flat_map(|o| std::iter::once(&o.main).chain(&o.preview)),
+    )?;
     if let Some((_, display)) = &shot.preview {
         for (o, img) in &previews_only {
             if let Some(p) = &o.preview {
@@ -281,10 +339,21 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
             }
         }
     }
-    let skipped = frames.len() - todo.len();
-    let todo_frames: Vec<i64> = todo.iter().map(|o| o.frame).collect();
-    let job = Job::new(shot, &todo_frames, !opts.no_plan)?;
-    job.check_horizon(&todo_frames)?;
+    let Some(job) = job else {
+        return Ok(Summary {
+            rendered: 0,
+            frames_done: vec![],
+            stopped: None,
+            stale_removed,
+            redone,
+            previews_only: previews_only.len(),
+            skipped,
+            seconds: start.elapsed().as_secs_f64(),
+            world_mib: 0.0,
+            tiles: None,
+            megapixels_per_second: 0.0,
+        });
+    };
 
     progress.start(todo.len());
     let render_start = Instant::now();
