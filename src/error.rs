@@ -34,12 +34,13 @@ pub enum Error {
     #[error("{0}")]
     Invalid(String),
     /// A requested size would need more memory than the configured limit allows.
-    #[error("{what} of {width}x{height} is too large (limit {limit} pixels)")]
+    #[error("{what} of {width}x{height} is too large ({limit})")]
     TooLarge {
         what: String,
         width: u64,
         height: u64,
-        limit: u64,
+        /// The limit it breaks, in words.
+        limit: String,
     },
 }
 

@@ -545,3 +545,227 @@ fn checks_come_before_work() {
         "{err}"
     );
 }
+
+/// An image that is not 2:1 is refused as an equirect world, by `convert --from equirect` and
+/// by a shot that names the projection; a 2:1 image within a pixel is taken.
+#[test]
+fn equirect_worlds_must_be_two_to_one() {
+    use worldproj::io::image_file::{write_image, Display};
+    use worldproj::world::image::Image;
+    let dir = tempfile::tempdir().unwrap();
+    for (w, h, ok) in [
+        (640, 360, false),
+        (300, 200, false),
+        (201, 100, true),
+        (64, 32, true),
+    ] {
+        let img = Image::from_fn(w, h, |x, y| glam::Vec3::new(x as f32, y as f32, 1.0));
+        let input = dir.path().join(format!("in_{w}x{h}.exr"));
+        write_image(&input, &img, &Display::default()).unwrap();
+        let out = dir.path().join(format!("cube_{w}x{h}.exr"));
+        let o = worldproj(&[
+            "convert",
+            s(&input),
+            s(&out),
+            "--from",
+            "equirect",
+            "--to",
+            "cube",
+            "--size",
+            "8",
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.success(), ok, "{w}x{h}: {err}");
+        if !ok {
+            assert!(
+                err.contains(s(&input))
+                    && err.contains(&format!("a {w}x{h} image is not an equirect")),
+                "{w}x{h}: {err}"
+            );
+            assert!(!out.exists());
+            let text = std::fs::read_to_string(shot(dir.path(), PAN))
+                .unwrap()
+                .replace(
+                    "world: Sky(())",
+                    &format!("world: File(path: \"{}\", projection: equirect)", s(&input)),
+                );
+            let path = dir.path().join("wide.ron");
+            std::fs::write(&path, text).unwrap();
+            let o = worldproj(&["render", s(&path)]);
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert!(
+                !o.status.success() && err.contains("is not an equirect"),
+                "{err}"
+            );
+        }
+    }
+}
+
+/// `convert` refuses output options that the output would ignore, before reading the input,
+/// and names the option; the same options where they apply are taken.
+#[test]
+fn convert_refuses_options_that_do_not_apply() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = courtyard();
+    let cases: &[(&str, &[&str], &str)] = &[
+        (
+            "pano.exr",
+            &["--to", "equirect", "--fov", "90"],
+            "--fov applies to perspective and fisheye outputs",
+        ),
+        (
+            "cube.exr",
+            &["--to", "cube", "--width", "64"],
+            "--width applies to flat outputs",
+        ),
+        (
+            "pano.png",
+            &["--to", "equirect", "--size", "64"],
+            "--size applies to cube outputs",
+        ),
+        (
+            "pano.exr",
+            &["--to", "equirect", "--tonemap", "aces"],
+            "--tonemap applies to PNG and JPEG",
+        ),
+        (
+            "pano.hdr",
+            &["--to", "equirect", "--exposure", "1"],
+            "--exposure applies to PNG and JPEG",
+        ),
+        (
+            "dome.png",
+            &["--to", "dome", "--lens", "equisolid"],
+            "--lens applies to fisheye outputs",
+        ),
+        (
+            "view.png",
+            &["--to", "fisheye", "--shift-x", "0.1"],
+            "--shift-x applies to perspective",
+        ),
+        (
+            "view.png",
+            &["--to", "perspective", "--tilt", "10"],
+            "--tilt applies to omnimax",
+        ),
+        (
+            "map.png",
+            &["--to", "equirect", "--max-lat", "80"],
+            "--max-lat applies to mercator",
+        ),
+    ];
+    for (name, opts, want) in cases {
+        let out = dir.path().join(name);
+        let mut args = vec!["convert", s(&input), s(&out)];
+        args.extend_from_slice(opts);
+        let o = worldproj(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{opts:?} accepted");
+        assert!(err.contains(want), "{opts:?}: {err}");
+        assert!(!out.exists());
+    }
+    let view = dir.path().join("view.png");
+    worldproj_ok(&[
+        "convert",
+        s(&input),
+        s(&view),
+        "--to",
+        "perspective",
+        "--fov",
+        "70",
+        "--width",
+        "32",
+        "--shift-x",
+        "0.1",
+        "--tonemap",
+        "aces",
+        "--exposure",
+        "-1",
+    ]);
+    assert!(view.exists());
+}
+
+/// Messages name the file and the cause: a folder given as an image, a side over the
+/// per-side limit, `--out` naming a file, a half-cube's below-horizon refusal, a lens that
+/// takes no fov (with the article right).
+#[test]
+fn messages_name_the_file_and_the_cause() {
+    use worldproj::io::image_file::{write_image, Display};
+    use worldproj::world::image::Image;
+    let dir = tempfile::tempdir().unwrap();
+    let folder = dir.path().join("folder.exr");
+    std::fs::create_dir(&folder).unwrap();
+    let o = worldproj(&["info", s(&folder)]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success()
+            && err.contains(&format!("{}: is a folder, not an image file", s(&folder))),
+        "{err}"
+    );
+
+    let wide = dir.path().join("wide.exr");
+    write_image(&wide, &Image::new(70000, 10), &Display::default()).unwrap();
+    let o = worldproj(&[
+        "convert",
+        s(&wide),
+        s(&dir.path().join("o.exr")),
+        "--from",
+        "perspective",
+        "--to",
+        "cube",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("at most 65536 pixels a side"),
+        "{err}"
+    );
+
+    let shot = shot(dir.path(), PAN);
+    let file = dir.path().join("a_file");
+    std::fs::write(&file, b"").unwrap();
+    let o = worldproj(&["render", s(&shot), "--out", s(&file)]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success()
+            && err.contains(&format!("--out {}: is a file, not a folder", s(&file))),
+        "{err}"
+    );
+
+    let sky = dir.path().join("sky.exr");
+    worldproj_ok(&[
+        "convert",
+        s(&courtyard()),
+        s(&sky),
+        "--to",
+        "half-cube",
+        "--size",
+        "16",
+    ]);
+    let o = worldproj(&[
+        "convert",
+        s(&sky),
+        s(&dir.path().join("back.exr")),
+        "--to",
+        "equirect",
+        "--width",
+        "64",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert!(
+        err.contains(&format!("{}: ", s(&sky))) && err.contains("below the horizon"),
+        "{err}"
+    );
+
+    let text = std::fs::read_to_string(&shot)
+        .unwrap()
+        .replace("lens: Perspective(fov: 60)", "lens: Dome")
+        .replace("(frame: 1, yaw: 0)", "(frame: 1, yaw: 0, fov: 50)");
+    std::fs::write(&shot, text).unwrap();
+    let o = worldproj(&["render", s(&shot)]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("does not suit the dome lens"),
+        "{err}"
+    );
+}

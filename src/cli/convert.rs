@@ -72,17 +72,18 @@ pub struct ConvertArgs {
     #[arg(long, value_parser = finite_f64)]
     fov: Option<f64>,
     /// Output fisheye lens model.
-    #[arg(long, value_parser = choice::<LensModel>(), default_value = LensModel::Equidistant.name())]
-    lens: LensModel,
+    /// [default: equidistant]
+    #[arg(long, value_parser = choice::<LensModel>())]
+    lens: Option<LensModel>,
     /// Output Mercator cut-off latitude in degrees [default: 85.0511, a square map].
     #[arg(long, value_parser = finite_f64)]
     max_lat: Option<f64>,
     /// Perspective lens shift, fraction of the frame width (positive moves the frame right).
-    #[arg(long, value_parser = finite_f64, default_value_t = 0.0, allow_negative_numbers = true)]
-    shift_x: f64,
+    #[arg(long, value_parser = finite_f64, allow_negative_numbers = true)]
+    shift_x: Option<f64>,
     /// Perspective lens shift, fraction of the frame height (positive moves the frame up).
-    #[arg(long, value_parser = finite_f64, default_value_t = 0.0, allow_negative_numbers = true)]
-    shift_y: f64,
+    #[arg(long, value_parser = finite_f64, allow_negative_numbers = true)]
+    shift_y: Option<f64>,
     /// Omnimax dome tilt in degrees.
     #[arg(long, value_parser = finite_f64)]
     tilt: Option<f64>,
@@ -117,11 +118,12 @@ pub struct ConvertArgs {
     #[arg(long, value_parser = choice::<NanPolicy>(), default_value = NanPolicy::Sanitise.name())]
     nan: NanPolicy,
     /// Tone curve for PNG / JPEG output.
-    #[arg(long, value_parser = choice::<Tonemap>(), default_value = Tonemap::default().name())]
-    tonemap: Tonemap,
+    /// [default: clamp]
+    #[arg(long, value_parser = choice::<Tonemap>())]
+    tonemap: Option<Tonemap>,
     /// Exposure in stops for PNG / JPEG output.
-    #[arg(long, value_parser = finite_f32, default_value_t = 0.0, allow_negative_numbers = true)]
-    exposure: f32,
+    #[arg(long, value_parser = finite_f32, allow_negative_numbers = true)]
+    exposure: Option<f32>,
 }
 
 pub fn run(a: ConvertArgs) -> Result<()> {
@@ -144,7 +146,8 @@ pub fn run(a: ConvertArgs) -> Result<()> {
         ..WorldSource::new(&a.input)
     };
     // Validate the output side before reading anything big.
-    Format::of_path(&a.output)?;
+    let format = Format::of_path(&a.output)?;
+    check_options_apply(&a, format)?;
     check_output_folder(&a.output)?;
     if let Some(n) = a.size {
         layout::check_face_size(n, a.to == ProjectionKind::HalfCube)
@@ -177,8 +180,8 @@ pub fn run(a: ConvertArgs) -> Result<()> {
         a.roll.to_radians(),
     ));
     let display = Display {
-        tonemap: a.tonemap,
-        exposure: a.exposure,
+        tonemap: a.tonemap.unwrap_or_default(),
+        exposure: a.exposure.unwrap_or(0.0),
     };
     // A file's world always has a resolution of its own.
     let native_width = world.native_equirect_width().unwrap_or(2048);
@@ -188,10 +191,10 @@ pub fn run(a: ConvertArgs) -> Result<()> {
         ..FilterOptions::default()
     };
     let opts = LensOptions {
-        model: a.lens,
+        model: a.lens.unwrap_or(LensModel::Equidistant),
         fov: a.fov,
         max_lat: a.max_lat.unwrap_or(LensOptions::default().max_lat),
-        shift: DVec2::new(a.shift_x, a.shift_y),
+        shift: DVec2::new(a.shift_x.unwrap_or(0.0), a.shift_y.unwrap_or(0.0)),
         tilt: a.tilt.unwrap_or(LensOptions::default().tilt),
     };
     // Only the levels the output reads are built (a minified output never bakes level 0). A
@@ -228,7 +231,8 @@ pub fn run(a: ConvertArgs) -> Result<()> {
         }
         let build = plan(&mut cube_footprints(n, half, rot));
         let sampler = Sampler::with_build(world, a.filter, filter_opts, &build)?;
-        let cube = render_cube_with(&sampler, n, half, rot)?;
+        let cube = render_cube_with(&sampler, n, half, rot)
+            .with_context(|| a.input.display().to_string())?;
         if out_layout == CubeLayout::Six {
             layout::write_six(&cube, &a.output, a.faces, |to, dest, img| {
                 let format = Format::of_path(dest)?;
@@ -293,7 +297,8 @@ pub fn run(a: ConvertArgs) -> Result<()> {
         }
     }
     let sampler = Sampler::with_build(world, a.filter, filter_opts, &build)?;
-    let img = render_flat_with(&sampler, &view, w, h)?;
+    let img =
+        render_flat_with(&sampler, &view, w, h).with_context(|| a.input.display().to_string())?;
     write_image_tagged(&a.output, &img, &display, &a.to.tags())?;
     Ok(())
 }
@@ -304,4 +309,60 @@ fn default_aspect(kind: ProjectionKind) -> f64 {
         ProjectionKind::Perspective => 16.0 / 9.0,
         _ => 1.0,
     }
+}
+
+/// Refuses output options that the output would ignore (`--fov` on an equirect, `--width` on a
+/// cube, `--tonemap` on an EXR), so that a mistyped command does not quietly do something else.
+fn check_options_apply(a: &ConvertArgs, format: Format) -> Result<()> {
+    use ProjectionKind as K;
+    let to = a.to;
+    let flat_only = [
+        ("--width", a.width.is_some()),
+        ("--height", a.height.is_some()),
+    ];
+    let lens_options = [
+        ("--fov", a.fov.is_some(), &[K::Perspective, K::Fisheye][..]),
+        ("--lens", a.lens.is_some(), &[K::Fisheye][..]),
+        ("--max-lat", a.max_lat.is_some(), &[K::Mercator][..]),
+        ("--shift-x", a.shift_x.is_some(), &[K::Perspective][..]),
+        ("--shift-y", a.shift_y.is_some(), &[K::Perspective][..]),
+        ("--tilt", a.tilt.is_some(), &[K::Omnimax][..]),
+    ];
+    for (name, given) in flat_only {
+        if given && to.is_cube() {
+            bail!(
+                "{name} applies to flat outputs, not to {} (give its face edge with --size)",
+                to.name()
+            );
+        }
+    }
+    if a.size.is_some() && !to.is_cube() {
+        bail!(
+            "--size applies to cube outputs, not to {} (give --width or --height)",
+            to.name()
+        );
+    }
+    for (name, given, kinds) in lens_options {
+        if given && !kinds.contains(&to) {
+            let names: Vec<&str> = kinds.iter().map(|k| k.name()).collect();
+            bail!(
+                "{name} applies to {} outputs, not to {}",
+                names.join(" and "),
+                to.name()
+            );
+        }
+    }
+    let linear = matches!(format, Format::Exr | Format::Hdr);
+    for (name, given) in [
+        ("--tonemap", a.tonemap.is_some()),
+        ("--exposure", a.exposure.is_some()),
+    ] {
+        if given && linear {
+            bail!(
+                "{name} applies to PNG and JPEG outputs; {} stays linear",
+                a.output.display()
+            );
+        }
+    }
+    Ok(())
 }

@@ -151,6 +151,9 @@ pub fn read_dimensions(path: &Path) -> Result<(usize, usize)> {
             std::io::Error::new(std::io::ErrorKind::NotFound, "no such file"),
         ));
     }
+    if path.is_dir() {
+        return Err(Error::decode(path, "is a folder, not an image file"));
+    }
     match Format::of_path(path)? {
         Format::Exr => {
             let meta = exr::meta::MetaData::read_from_file(path, false)

@@ -17,6 +17,7 @@ use super::spec::{LensOptions, ProjectionKind, WorldSource};
 use crate::error::{Error, Result};
 use crate::filter::Filter;
 use crate::math::geom::{world_from_camera_ypr, yaw_pitch_towards};
+use crate::named::Named;
 use crate::pipeline::camera::{Keyframe, RotationInterp};
 use crate::pipeline::frames::MAX_FRAMES;
 use crate::pipeline::motion::{Shutter, ShutterCurve};
@@ -574,8 +575,9 @@ impl Resolver<'_> {
                 };
                 if !ok {
                     return Err(key_err(format!(
-                        "fov {} does not suit a {:?} lens",
-                        f.0, lens.kind
+                        "fov {} does not suit the {} lens",
+                        f.0,
+                        lens.kind.name()
                     )));
                 }
             }

@@ -233,7 +233,21 @@ pub fn detect_world(
         }),
         (Some(p), _) if p.is_cube() => Err(Error::decode(
             path,
-            format!("a {w}x{h} image matches no cube layout; give --from-layout"),
+            format!(
+                "a {w}x{h} image matches no cube layout; name it (convert's --from-layout, a \
+                 shot world's layout:)"
+            ),
+        )),
+        // Every row of a lat-long map spans 360 degrees and its columns 180: any other shape
+        // is not one (a 16:9 frame read as one is stretched without a word).
+        (Some(ProjectionKind::Equirect), _) if w.abs_diff(2 * h) > 1 => Err(Error::decode(
+            path,
+            format!(
+                "a {w}x{h} image is not an equirect (lat-long) map, which is twice as wide as \
+                 it is high, within a pixel ({}x{h} or {w}x{})",
+                2 * h,
+                w / 2
+            ),
         )),
         (Some(p), _) => Ok(Detected {
             projection: p,
@@ -253,13 +267,16 @@ pub fn detect_world(
         }),
         (None, Shape::Square) => Err(Error::decode(
             path,
-            format!("a square {w}x{h} image is ambiguous (mercator, fisheye or dome); give --from"),
+            format!(
+                "a square {w}x{h} image is ambiguous (mercator, fisheye or dome); name its \
+                 projection (convert's --from, a shot world's projection:)"
+            ),
         )),
         (None, Shape::Unknown) => Err(Error::decode(
             path,
             format!(
-                "cannot tell the projection of a {w}x{h} image from its shape; give --from \
-                 (and --from-layout for cubes)"
+                "cannot tell the projection of a {w}x{h} image from its shape; name it \
+                 (convert's --from and --from-layout, a shot world's projection: and layout:)"
             ),
         )),
     }

@@ -288,6 +288,12 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
                 .map(|(p, _)| relocate(shot.frame_path(p, frame), &opts.out)),
         })
         .collect();
+    if let Some(out) = opts.out.as_ref().filter(|d| d.exists() && !d.is_dir()) {
+        return Err(Error::invalid(format!(
+            "--out {}: is a file, not a folder",
+            out.display()
+        )));
+    }
     check_collisions(shot_path, &outputs)?;
     // Temporaries that killed renders of these outputs left behind (skipped ones included).
     let stale_removed = remove_stale_temporaries(

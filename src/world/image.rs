@@ -16,15 +16,19 @@ pub fn check_size(what: &str, width: u64, height: u64) -> Result<()> {
             "{what} of {width}x{height} has no pixels"
         )));
     }
-    if width > MAX_SIDE || height > MAX_SIDE || width.saturating_mul(height) > MAX_PIXELS {
-        return Err(Error::TooLarge {
-            what: what.to_string(),
-            width,
-            height,
-            limit: MAX_PIXELS,
-        });
-    }
-    Ok(())
+    let limit = if width > MAX_SIDE || height > MAX_SIDE {
+        format!("at most {MAX_SIDE} pixels a side")
+    } else if width.saturating_mul(height) > MAX_PIXELS {
+        format!("at most {MAX_PIXELS} pixels in all")
+    } else {
+        return Ok(());
+    };
+    Err(Error::TooLarge {
+        what: what.to_string(),
+        width,
+        height,
+        limit,
+    })
 }
 
 /// A linear RGB image.
