@@ -613,8 +613,11 @@ fn render_refuses_a_world_with_nan() {
 
 #[test]
 fn help_works_for_every_subcommand() {
-    let cases: [(&[&str], &[&str]); 4] = [
-        (&["--help"], &["convert", "info", "render"]),
+    let cases: [(&[&str], &[&str]); 5] = [
+        (
+            &["--help"],
+            &["convert", "info", "render", "check", "--threads", "--quiet"],
+        ),
         (
             &["convert", "--help"],
             &[
@@ -624,8 +627,9 @@ fn help_works_for_every_subcommand() {
         (&["info", "--help"], &["<FILE>"]),
         (
             &["render", "--help"],
-            &["<SHOT>", "--frames", "--out", "--skip-existing"],
+            &["<SHOT>", "--frames", "--out", "--skip-existing", "--hold"],
         ),
+        (&["check", "--help"], &["<SHOT>", "--frames", "--out"]),
     ];
     for (args, needles) in cases {
         let o = worldproj(args);

@@ -769,3 +769,83 @@ fn messages_name_the_file_and_the_cause() {
         "{err}"
     );
 }
+
+/// What a batch user expects: `--threads N` (over RAYON_NUM_THREADS, which is honoured
+/// otherwise), `--quiet` (errors and warnings only), `check` (validates, renders and writes
+/// nothing, fails on the first error), `compare --max-rel-rmse` (a failing exit) and NaN
+/// inputs to `compare` named as such.
+#[test]
+fn batch_options() {
+    use worldproj::io::image_file::{write_image, Display};
+    use worldproj::world::image::Image;
+    let dir = tempfile::tempdir().unwrap();
+    let shot = shot(dir.path(), PAN);
+    let run = |env: Option<&str>, args: &[&str]| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_worldproj"));
+        c.args(args);
+        if let Some(n) = env {
+            c.env("RAYON_NUM_THREADS", n);
+        }
+        let o = c.output().unwrap();
+        assert!(
+            o.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let frames = ["render", s(&shot), "--frames", "1", "--no-progress-bar"];
+    assert!(run(Some("3"), &frames).contains("on 3 threads"));
+    let one: Vec<&str> = frames.iter().copied().chain(["--threads", "1"]).collect();
+    assert!(run(Some("3"), &one).contains("on 1 thread,"));
+    let quiet: Vec<&str> = frames.iter().copied().chain(["--quiet"]).collect();
+    assert_eq!(run(None, &quiet), "", "--quiet prints nothing on success");
+
+    // check: ok on a good shot (and writes nothing), the shot's error on a bad one.
+    std::fs::remove_dir_all(dir.path().join("out")).unwrap();
+    let o = worldproj_ok(&["check", s(&shot)]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("ok: 4 frames to render"));
+    assert!(
+        !dir.path().join("out").exists(),
+        "check made the output folder"
+    );
+    let o = worldproj(&["check", s(&shot), "--frames", "9"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("outside the shot's frames 1-4"));
+
+    // compare: a limit that holds, one that does not, and a NaN input.
+    let a = dir.path().join("a.exr");
+    let b = dir.path().join("b.exr");
+    write_image(
+        &a,
+        &Image::from_fn(8, 8, |_, _| glam::Vec3::ONE),
+        &Display::default(),
+    )
+    .unwrap();
+    write_image(
+        &b,
+        &Image::from_fn(8, 8, |x, _| glam::Vec3::splat(1.0 + 0.01 * (x % 2) as f32)),
+        &Display::default(),
+    )
+    .unwrap();
+    worldproj_ok(&["compare", s(&a), s(&b), "--max-rel-rmse", "0.01"]);
+    let o = worldproj(&["compare", s(&a), s(&b), "--max-rel-rmse", "0.001"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("is over --max-rel-rmse 0.001"));
+    let nan = dir.path().join("nan.exr");
+    write_image(
+        &nan,
+        &Image::from_fn(8, 8, |x, _| {
+            glam::Vec3::splat(if x == 3 { f32::NAN } else { 1.0 })
+        }),
+        &Display::default(),
+    )
+    .unwrap();
+    let o = worldproj(&["compare", s(&nan), s(&b)]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains(&format!("{}: holds 24 NaN", s(&nan))),
+        "{err}"
+    );
+    assert!(!String::from_utf8_lossy(&o.stdout).contains("psnr: inf"));
+}

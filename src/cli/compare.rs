@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use clap::Args;
 
 use super::choice;
@@ -17,11 +17,26 @@ pub struct CompareArgs {
     /// their brightest pixels).
     #[arg(long, value_parser = choice::<Tonemap>())]
     tonemap: Option<Tonemap>,
+    /// Fail (exit 1) when the relative RMSE exceeds this, for scripts and CI.
+    #[arg(long, value_parser = super::finite_f64)]
+    max_rel_rmse: Option<f64>,
 }
 
 pub fn run(a: CompareArgs) -> Result<()> {
     let img = read_image(&a.image)?;
     let reference = read_image(&a.reference)?;
+    for (path, im) in [(&a.image, &img), (&a.reference, &reference)] {
+        let st = im.stats();
+        if st.non_finite() > 0 {
+            bail!(
+                "{}: holds {} NaN and {} infinite values, which no error figure measures \
+                 (`convert` replaces them)",
+                path.display(),
+                st.nan,
+                st.inf
+            );
+        }
+    }
     let e = compare(&img, &reference, a.tonemap)
         .with_context(|| format!("{} against {}", a.image.display(), a.reference.display()))?;
     say!(
@@ -31,5 +46,15 @@ pub fn run(a: CompareArgs) -> Result<()> {
         e.mean_abs,
         e.max_abs
     )?;
+    if let Some(limit) = a.max_rel_rmse {
+        if e.rel_rmse > limit {
+            bail!(
+                "{} against {}: relative RMSE {:.6} is over --max-rel-rmse {limit}",
+                a.image.display(),
+                a.reference.display(),
+                e.rel_rmse
+            );
+        }
+    }
     Ok(())
 }

@@ -12,14 +12,31 @@ macro_rules! say {
     }};
 }
 
-/// Writes a line for the user to standard error: progress, warnings, summaries. A closed or
-/// full standard error is ignored: a message must never stop a render.
+/// Writes a line for the user to standard error: progress and summaries, which `--quiet`
+/// silences. A closed or full standard error is ignored: a message must never stop a render.
 macro_rules! note {
+    ($($arg:tt)*) => {{
+        if !$crate::cli::quiet() {
+            use std::io::Write as _;
+            let _ = writeln!(std::io::stderr(), $($arg)*);
+        }
+    }};
+}
+
+/// [`note!`] for warnings, which `--quiet` does not silence.
+macro_rules! warn {
     ($($arg:tt)*) => {{
         use std::io::Write as _;
         let _ = writeln!(std::io::stderr(), $($arg)*);
     }};
 }
+
+/// Whether `--quiet` was given.
+pub fn quiet() -> bool {
+    QUIET.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+static QUIET: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
 mod compare;
 mod convert;
@@ -48,6 +65,12 @@ use worldproj::world::{BelowHorizon, Image};
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Worker threads [default: RAYON_NUM_THREADS if set, else one per core].
+    #[arg(long, global = true, value_parser = clap::value_parser!(u16).range(1..=1024))]
+    threads: Option<u16>,
+    /// Print only errors and warnings: no progress, no summary.
+    #[arg(long, global = true)]
+    quiet: bool,
 }
 
 #[derive(Subcommand)]
@@ -58,6 +81,8 @@ enum Command {
     Info(info::InfoArgs),
     /// Render the frames of a shot file.
     Render(render::RenderArgs),
+    /// Validate a shot as `render` would (shot, frames, outputs, world) and render nothing.
+    Check(render::CheckArgs),
     /// Error figures of an image against a reference of the same size.
     Compare(compare::CompareArgs),
     /// The speed-against-error report of every filter and of motion blur: tables and plots.
@@ -70,7 +95,15 @@ enum Command {
 /// Runs the command line.
 pub fn run() -> Result<()> {
     let cli = Cli::parse();
+    QUIET.store(cli.quiet, std::sync::atomic::Ordering::Relaxed);
+    if let Some(n) = cli.threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n as usize)
+            .build_global()
+            .context("--threads")?;
+    }
     match cli.command {
+        Command::Check(a) => render::check(a),
         Command::Convert(a) => convert::run(*a),
         Command::Info(a) => info::run(a),
         Command::Compare(a) => compare::run(a),
@@ -135,7 +168,7 @@ fn nan_check(policy: NanPolicy) -> impl Fn(&Path, &mut Image) -> worldproj::erro
     move |path, img| {
         let s = policy.apply(path, img)?;
         if s.nan + s.inf > 0 {
-            note!(
+            warn!(
                 "warning: {}: replaced {} non-finite values ({} NaN -> 0, {} Inf -> +-65504)",
                 path.display(),
                 s.nan + s.inf,

@@ -47,6 +47,44 @@ pub struct RenderArgs {
     no_motion_blur: bool,
 }
 
+#[derive(Args)]
+pub struct CheckArgs {
+    /// Shot file (RON).
+    shot: PathBuf,
+    /// Frames to check, as `render --frames` [default: the shot's range].
+    #[arg(long)]
+    frames: Option<String>,
+    /// Allow frames outside the shot's range, as `render --hold`.
+    #[arg(long)]
+    hold: bool,
+    /// Output folder, as `render --out`.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Filter, as `render --filter`.
+    #[arg(long, value_parser = choice::<Filter>())]
+    filter: Option<Filter>,
+}
+
+/// `worldproj check`: everything `render` validates, and nothing rendered or written.
+pub fn check(a: CheckArgs) -> Result<()> {
+    let opts = RenderOptions {
+        frames: a.frames,
+        out: a.out,
+        hold: a.hold,
+        filter: a.filter,
+        check_only: true,
+        ..RenderOptions::default()
+    };
+    let summary = scheduler::run(&a.shot, &opts, &scheduler::Silent)?;
+    say!(
+        "{}: ok: {} to render; the world takes {:.1} MiB as the filter reads it",
+        a.shot.display(),
+        count(summary.requested, "frame"),
+        summary.world_mib
+    )?;
+    Ok(())
+}
+
 pub fn run(a: RenderArgs) -> Result<()> {
     let opts = RenderOptions {
         frames: a.frames,
@@ -57,6 +95,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
         no_plan: a.no_plan,
         no_motion_blur: a.no_motion_blur,
         stop: Stop::new(),
+        check_only: false,
     };
     // SIGINT and SIGTERM ask the scheduler to stop (it finishes the frames in flight); a
     // second one ends the process at once, as a user pressing Ctrl-C twice expects.
@@ -90,10 +129,11 @@ pub fn run(a: RenderArgs) -> Result<()> {
         );
     }
     note!(
-        "rendered {} ({} skipped) in {:.2} s, {:.1} megapixels/s; world {:.1} MiB{}",
+        "rendered {} ({} skipped) in {:.2} s on {}, {:.1} megapixels/s; world {:.1} MiB{}",
         count(summary.rendered, "frame"),
         summary.skipped,
         summary.seconds,
+        count(rayon::current_num_threads(), "thread"),
         summary.megapixels_per_second,
         summary.world_mib,
         match summary.tiles {

@@ -70,11 +70,16 @@ pub struct RenderOptions {
     pub no_motion_blur: bool,
     /// Stops the render early when requested.
     pub stop: Stop,
+    /// Validates everything a render would (shot, frames, outputs, the world loaded and
+    /// checked), then stops: no folder is made, no frame computed.
+    pub check_only: bool,
 }
 
 /// What a render did.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Summary {
+    /// Frames asked for (rendered, skipped or left by a stop).
+    pub requested: usize,
     pub rendered: usize,
     pub skipped: usize,
     pub seconds: f64,
@@ -295,13 +300,18 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
         )));
     }
     check_collisions(shot_path, &outputs)?;
-    // Temporaries that killed renders of these outputs left behind (skipped ones included).
-    let stale_removed = remove_stale_temporaries(
-        &outputs
-            .iter()
-            .flat_map(|o| std::iter::once(o.main.clone()).chain(o.preview.clone()))
-            .collect::<Vec<_>>(),
-    );
+    // Temporaries that killed renders of these outputs left behind (skipped ones included);
+    // a check touches nothing.
+    let stale_removed = if opts.check_only {
+        0
+    } else {
+        remove_stale_temporaries(
+            &outputs
+                .iter()
+                .flat_map(|o| std::iter::once(o.main.clone()).chain(o.preview.clone()))
+                .collect::<Vec<_>>(),
+        )
+    };
     // With --skip-existing, a frame is skipped only when its file is a complete frame of
     // this shot (and its preview is there); a valid frame missing its preview gets the
     // preview alone, from the frame's pixels.
@@ -323,14 +333,32 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
     }
     let skipped = frames.len() - todo.len();
     let todo_frames: Vec<i64> = todo.iter().map(|o| o.frame).collect();
-    // Nothing to render: the world is not loaded.
-    let job = if todo.is_empty() {
+    // Nothing to render: the world is not loaded (unless only checking).
+    let job = if todo.is_empty() && !opts.check_only {
         None
     } else {
         let job = Job::new(shot.clone(), &todo_frames, !opts.no_plan)?;
         job.check_horizon(&todo_frames)?;
         Some(job)
     };
+    if opts.check_only {
+        return Ok(Summary {
+            requested: frames.len(),
+            rendered: 0,
+            frames_done: vec![],
+            stopped: None,
+            stale_removed,
+            redone,
+            previews_only: 0,
+            skipped,
+            seconds: start.elapsed().as_secs_f64(),
+            world_mib: job
+                .as_ref()
+                .map_or(0.0, |j| j.world_bytes() as f64 / (1 << 20) as f64),
+            tiles: None,
+            megapixels_per_second: 0.0,
+        });
+    }
     // Everything is valid: the folders are made (and found writable) before any frame is
     // computed.
     prepare_folders(
@@ -347,6 +375,7 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
     }
     let Some(job) = job else {
         return Ok(Summary {
+            requested: frames.len(),
             rendered: 0,
             frames_done: vec![],
             stopped: None,
@@ -408,6 +437,7 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
         .map(|reason| (reason, todo.len() - rendered));
     let pixels = (rendered * job.shot.width * job.shot.height) as f64;
     Ok(Summary {
+        requested: frames.len(),
         rendered,
         frames_done,
         stopped,

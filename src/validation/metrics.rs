@@ -52,8 +52,11 @@ pub fn compare(a: &Image, reference: &Image, tonemap: Option<Tonemap>) -> Result
         },
         psnr: if mse > 0.0 {
             -10.0 * mse.log10()
-        } else {
+        } else if mse == 0.0 {
             f64::INFINITY
+        } else {
+            // A NaN in either image: no figure, not a perfect one.
+            f64::NAN
         },
         mean_abs: abs / n,
         max_abs: max,
