@@ -849,3 +849,77 @@ fn batch_options() {
     );
     assert!(!String::from_utf8_lossy(&o.stdout).contains("psnr: inf"));
 }
+
+/// Writes an OpenEXR file of 8x4 pixels whose channels are `channels` (name, value).
+fn exr_with_channels(path: &Path, channels: &[(&str, f32)]) {
+    use exr::prelude::*;
+    let list: Vec<AnyChannel<FlatSamples>> = channels
+        .iter()
+        .map(|(n, v)| AnyChannel::new(*n, FlatSamples::F32(vec![*v; 32])))
+        .collect();
+    let layer = Layer::new(
+        (8, 4),
+        LayerAttributes::default(),
+        Encoding::FAST_LOSSLESS,
+        AnyChannels::sort(list.into()),
+    );
+    exr::prelude::Image::from_layer(layer)
+        .write()
+        .to_file(path)
+        .unwrap();
+}
+
+/// EXR files without plain R, G, B: a luminance-only file reads as grey, a file with one
+/// named colour layer reads that layer; several layers, or channels that are neither, are
+/// refused with the channels the file has and those wanted.
+#[test]
+fn exr_channels_are_read_or_named() {
+    use worldproj::io::image_file::read_image;
+    let dir = tempfile::tempdir().unwrap();
+    let y = dir.path().join("y.exr");
+    exr_with_channels(&y, &[("Y", 0.25)]);
+    let img = read_image(&y).unwrap();
+    assert!(img.pixels.iter().all(|p| *p == glam::Vec3::splat(0.25)));
+    let layered = dir.path().join("layered.exr");
+    exr_with_channels(
+        &layered,
+        &[
+            ("diffuse.R", 1.0),
+            ("diffuse.G", 2.0),
+            ("diffuse.B", 3.0),
+            ("depth.Z", 9.0),
+        ],
+    );
+    let img = read_image(&layered).unwrap();
+    assert!(img
+        .pixels
+        .iter()
+        .all(|p| *p == glam::Vec3::new(1.0, 2.0, 3.0)));
+    let two = dir.path().join("two.exr");
+    exr_with_channels(
+        &two,
+        &[
+            ("diffuse.R", 1.0),
+            ("diffuse.G", 1.0),
+            ("diffuse.B", 1.0),
+            ("specular.R", 2.0),
+            ("specular.G", 2.0),
+            ("specular.B", 2.0),
+        ],
+    );
+    let e = read_image(&two).unwrap_err().to_string();
+    assert!(
+        e.contains(s(&two)) && e.contains("diffuse, specular") && e.contains("ambiguous"),
+        "{e}"
+    );
+    let xz = dir.path().join("xz.exr");
+    exr_with_channels(&xz, &[("X", 1.0), ("Z", 1.0)]);
+    let e = read_image(&xz).unwrap_err().to_string();
+    assert!(
+        e.contains(s(&xz)) && e.contains("has channels X, Z; wanted R, G, B"),
+        "{e}"
+    );
+    // The command line says the same.
+    let o = worldproj(&["info", s(&xz)]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("has channels X, Z"));
+}

@@ -188,7 +188,88 @@ pub fn read_image(path: &Path) -> Result<Image> {
     }
 }
 
+/// Which channels of an OpenEXR file make the image: plain R, G, B (the first part that has
+/// them), else the one channel group (a layer's `NAME.R`, `NAME.G`, `NAME.B`, in any part)
+/// that has them, else one luminance group (`Y`, read as grey).
+enum ExrPick {
+    Rgb,
+    /// Part index and the full names of the three channels (the same name three times for Y).
+    Group(usize, [String; 3]),
+}
+
+/// Chooses [`ExrPick`] from the header, or says which channels the file has and which it
+/// wanted.
+fn pick_exr_channels(path: &Path) -> Result<ExrPick> {
+    let meta = exr::meta::MetaData::read_from_file(path, false)
+        .map_err(|e| Error::decode(path, format!("not a readable OpenEXR file: {e}")))?;
+    let names: Vec<Vec<String>> = meta
+        .headers
+        .iter()
+        .map(|h| h.channels.list.iter().map(|c| c.name.to_string()).collect())
+        .collect();
+    let has = |part: &[String], n: &str| part.iter().any(|c| c == n);
+    if names
+        .iter()
+        .any(|p| ["R", "G", "B"].iter().all(|c| has(p, c)))
+    {
+        return Ok(ExrPick::Rgb);
+    }
+    // Channel groups: the text before the last '.' ("" for plain names), per part.
+    let mut rgb = vec![];
+    let mut grey = vec![];
+    for (i, part) in names.iter().enumerate() {
+        let mut prefixes: Vec<&str> = part
+            .iter()
+            .map(|c| c.rsplit_once('.').map_or("", |(p, _)| p))
+            .collect();
+        prefixes.sort_unstable();
+        prefixes.dedup();
+        for p in prefixes {
+            let full = |c: &str| {
+                if p.is_empty() {
+                    c.to_string()
+                } else {
+                    format!("{p}.{c}")
+                }
+            };
+            if ["R", "G", "B"].iter().all(|c| has(part, &full(c))) {
+                rgb.push((i, p.to_string(), [full("R"), full("G"), full("B")]));
+            } else if has(part, &full("Y")) {
+                grey.push((i, p.to_string(), [full("Y"), full("Y"), full("Y")]));
+            }
+        }
+    }
+    let all: Vec<String> = names.concat();
+    let listed = all.join(", ");
+    for (found, what) in [(&rgb, "colour layers"), (&grey, "luminance layers")] {
+        match found.as_slice() {
+            [] => {}
+            [(i, _, ch)] => return Ok(ExrPick::Group(*i, ch.clone())),
+            many => {
+                let layers: Vec<&str> = many.iter().map(|(_, p, _)| p.as_str()).collect();
+                return Err(Error::decode(
+                    path,
+                    format!(
+                        "holds several {what} ({}) and no plain R, G, B: which one is the \
+                         world is ambiguous; write the one wanted to a file of its own",
+                        layers.join(", ")
+                    ),
+                ));
+            }
+        }
+    }
+    Err(Error::decode(
+        path,
+        format!(
+            "has channels {listed}; wanted R, G, B (or a layer's NAME.R, NAME.G, NAME.B, or Y)"
+        ),
+    ))
+}
+
 fn read_exr(path: &Path) -> Result<Image> {
+    if let ExrPick::Group(part, channels) = pick_exr_channels(path)? {
+        return read_exr_group(path, part, &channels);
+    }
     let img = exr::prelude::read_first_rgba_layer_from_file(
         path,
         |size, _| Image::new(size.width(), size.height()),
@@ -198,6 +279,60 @@ fn read_exr(path: &Path) -> Result<Image> {
     )
     .map_err(|e| Error::decode(path, format!("cannot decode OpenEXR: {e}")))?;
     Ok(img.layer_data.channel_data.pixels)
+}
+
+/// Reads three channels (by full name) of part `part` as R, G, B.
+fn read_exr_group(path: &Path, part: usize, channels: &[String; 3]) -> Result<Image> {
+    let (w, h, [r, g, b]) = exr_channels(path, part, channels)
+        .map_err(|e| Error::decode(path, format!("cannot decode OpenEXR: {e}")))?;
+    check_size(&path.display().to_string(), w as u64, h as u64)?;
+    let mut img = Image::new(w, h);
+    for (i, p) in img.pixels.iter_mut().enumerate() {
+        *p = Vec3::new(r[i], g[i], b[i]);
+    }
+    Ok(img)
+}
+
+/// The size of part `part` and its channels `names`, as f32.
+fn exr_channels(
+    path: &Path,
+    part: usize,
+    names: &[String; 3],
+) -> std::result::Result<(usize, usize, [Vec<f32>; 3]), String> {
+    use exr::prelude::*;
+    let image = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .all_layers()
+        .all_attributes()
+        .from_file(path)
+        .map_err(|e| e.to_string())?;
+    let layer = image
+        .layer_data
+        .get(part)
+        .ok_or("the part vanished while reading")?;
+    let (w, h) = (layer.size.width(), layer.size.height());
+    let samples = |name: &str| -> std::result::Result<Vec<f32>, String> {
+        let c = layer
+            .channel_data
+            .list
+            .iter()
+            .find(|c| c.name.to_string() == name)
+            .ok_or_else(|| format!("channel {name} vanished while reading"))?;
+        Ok((0..w * h)
+            .map(|i| c.sample_data.value_by_flat_index(i).to_f32())
+            .collect())
+    };
+    Ok((
+        w,
+        h,
+        [
+            samples(&names[0])?,
+            samples(&names[1])?,
+            samples(&names[2])?,
+        ],
+    ))
 }
 
 fn read_with_image_crate(path: &Path) -> Result<Image> {
