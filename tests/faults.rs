@@ -923,3 +923,93 @@ fn exr_channels_are_read_or_named() {
     let o = worldproj(&["info", s(&xz)]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("has channels X, Z"));
 }
+
+/// EXR frames are half float with ZIP unless the shot (`exr:`) or the command line
+/// (`--compression`, `--half`) says otherwise; the default is at least 2x smaller than the
+/// old 32-bit RLE on the shipped shots, within half's rounding of the float frame, and
+/// values beyond half's range are clamped to its largest, not written as infinity.
+#[test]
+fn exr_frames_are_half_zip_by_default() {
+    use worldproj::io::image_file::{
+        read_exr_header, read_image, write_image_tagged, Display, ExrEncoding, Tags,
+    };
+    let dir = tempfile::tempdir().unwrap();
+    for name in ["courtyard_pan", "whip_pan"] {
+        let path = repo().join("shots").join(format!("{name}.ron"));
+        let (new, old) = (
+            dir.path().join(format!("new_{name}")),
+            dir.path().join(format!("old_{name}")),
+        );
+        worldproj_ok(&[
+            "render",
+            s(&path),
+            "--frames",
+            "1",
+            "--out",
+            s(&new),
+            "--quiet",
+        ]);
+        worldproj_ok(&[
+            "render",
+            s(&path),
+            "--frames",
+            "1",
+            "--out",
+            s(&old),
+            "--quiet",
+            "--compression",
+            "rle",
+            "--half",
+            "false",
+        ]);
+        let file = format!("{name}.0001.exr");
+        let (a, b) = (new.join(&file), old.join(&file));
+        let h = read_exr_header(&a).unwrap();
+        assert_eq!(h.compression, "zip");
+        assert!(
+            h.channels.iter().all(|(_, t)| *t == "half"),
+            "{:?}",
+            h.channels
+        );
+        let hb = read_exr_header(&b).unwrap();
+        assert_eq!((hb.compression, hb.channels[0].1), ("rle", "f32"));
+        let (sa, sb) = (
+            std::fs::metadata(&a).unwrap().len(),
+            std::fs::metadata(&b).unwrap().len(),
+        );
+        assert!(
+            sb >= 2 * sa,
+            "{name}: half ZIP {sa} bytes against float RLE {sb}"
+        );
+        let (ia, ib) = (read_image(&a).unwrap(), read_image(&b).unwrap());
+        for (p, q) in ia.pixels.iter().zip(&ib.pixels) {
+            let tol = q.abs() * (1.0 / 2048.0) + glam::Vec3::splat(6e-8);
+            assert!((*p - *q).abs().cmple(tol).all(), "{name}: {p} against {q}");
+        }
+    }
+    // The shot's own choice.
+    let text = std::fs::read_to_string(shot(dir.path(), PAN))
+        .unwrap()
+        .replace(
+            "    frames: (1, 4),",
+            "    frames: (1, 4),\n    exr: (compression: piz, half: false),",
+        );
+    let path = dir.path().join("piz.ron");
+    std::fs::write(&path, text).unwrap();
+    worldproj_ok(&["render", s(&path), "--frames", "1", "--quiet"]);
+    let h = read_exr_header(&dir.path().join("out/f_0001.exr")).unwrap();
+    assert_eq!((h.compression, h.channels[0].1), ("piz", "f32"));
+    // Beyond half's range: clamped.
+    let hot = worldproj::world::image::Image::from_fn(4, 2, |x, _| {
+        glam::Vec3::splat(if x == 0 { 1e6 } else { 1.0 })
+    });
+    let p = dir.path().join("hot.exr");
+    let tags = Tags {
+        encoding: ExrEncoding::HALF_ZIP,
+        ..Tags::default()
+    };
+    write_image_tagged(&p, &hot, &Display::default(), &tags).unwrap();
+    let back = read_image(&p).unwrap();
+    assert_eq!(back.pixels[0], glam::Vec3::splat(65504.0));
+    assert_eq!(back.pixels[1], glam::Vec3::ONE);
+}

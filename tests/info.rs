@@ -256,7 +256,7 @@ fn tags_leave_the_pixels_alone() {
     let tags = Tags {
         projection: Some("equirect"),
         envmap: Some(Envmap::LatLong),
-        stamp: None,
+        ..Tags::default()
     };
     write_image_tagged(&tagged, &img, &Display::default(), &tags).unwrap();
     let (a, b) = (read_image(&plain).unwrap(), read_image(&tagged).unwrap());

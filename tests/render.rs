@@ -40,6 +40,7 @@ fn a_frame_equals_convert_of_the_same_view() {
     resolution: (64, 36),
     frames: (1, 1),
     output: "{}/frame.{{frame:04}}.exr",
+    exr: (half: false),
 )"#,
             hdri.display(),
             dir.path().display()

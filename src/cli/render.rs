@@ -13,6 +13,7 @@ use signal_hook::flag;
 
 use super::{choice, Exit};
 use worldproj::filter::Filter;
+use worldproj::io::image_file::ExrCompression;
 use worldproj::pipeline::frames::format_frames;
 use worldproj::scheduler::{self, FrameDone, Progress, RenderOptions, Stop};
 
@@ -33,6 +34,13 @@ pub struct RenderArgs {
     /// Render frames outside the shot's range too, holding the camera's first or last key.
     #[arg(long)]
     hold: bool,
+    /// EXR compression, replacing the shot's `exr: (compression: ...)` [default: zip].
+    #[arg(long, value_parser = choice::<ExrCompression>())]
+    compression: Option<ExrCompression>,
+    /// Half-float EXR channels (`--half false`: 32-bit float), replacing the shot's
+    /// `exr: (half: ...)` [default: true].
+    #[arg(long, value_name = "BOOL")]
+    half: Option<bool>,
     /// Plain one-line-per-frame progress even on a terminal.
     #[arg(long)]
     no_progress_bar: bool,
@@ -92,6 +100,8 @@ pub fn run(a: RenderArgs) -> Result<()> {
         skip_existing: a.skip_existing,
         hold: a.hold,
         filter: a.filter,
+        compression: a.compression,
+        half: a.half,
         no_plan: a.no_plan,
         no_motion_blur: a.no_motion_blur,
         stop: Stop::new(),

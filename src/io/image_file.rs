@@ -384,9 +384,58 @@ impl Envmap {
     }
 }
 
-/// Header attributes written into OpenEXR outputs; other formats ignore them.
+/// How an OpenEXR output stores its pixels: the compression, and half or 32-bit float
+/// channels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ExrEncoding {
+    pub compression: ExrCompression,
+    /// 16-bit float channels: values beyond the largest half, 65504, are clamped to it.
+    pub half: bool,
+}
+
+impl ExrEncoding {
+    /// 32-bit float with RLE: what `convert` and `prepare` write (worlds keep full precision).
+    pub const FLOAT_RLE: ExrEncoding = ExrEncoding {
+        compression: ExrCompression::Rle,
+        half: false,
+    };
+    /// Half float with ZIP: what compositing pipelines write for beauty, the frames' default.
+    pub const HALF_ZIP: ExrEncoding = ExrEncoding {
+        compression: ExrCompression::Zip,
+        half: true,
+    };
+}
+
+impl Default for ExrEncoding {
+    fn default() -> Self {
+        ExrEncoding::FLOAT_RLE
+    }
+}
+
+/// An OpenEXR compression an output can be written with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ExrCompression {
+    None,
+    Rle,
+    Zip,
+    Piz,
+    Dwaa,
+}
+
+crate::named!(ExrCompression {
+    None => "none": "uncompressed",
+    Rle => "rle": "run-length (lossless, fast; little gain on float noise)",
+    Zip => "zip": "zlib over 16 scan lines (lossless)",
+    Piz => "piz": "wavelet and Huffman (lossless; best on grainy images)",
+    Dwaa => "dwaa": "DCT over 32 scan lines (lossy, smallest)",
+});
+
+/// Header of an OpenEXR output: its attributes and encoding; other formats ignore it.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Tags {
+    /// How the pixels are stored.
+    pub encoding: ExrEncoding,
     /// Written as the [`PROJECTION_ATTRIBUTE`] string attribute.
     pub projection: Option<&'static str>,
     /// Written as OpenEXR's `envmap` attribute.
@@ -493,10 +542,6 @@ pub fn encode_image_tagged(
 fn write_exr(tmp: &Path, img: &Image, tags: &Tags) -> std::result::Result<(), String> {
     use exr::meta::attribute::EnvironmentMap;
     use exr::prelude::*;
-    let channels = SpecificChannels::rgb(|pos: Vec2<usize>| {
-        let p = img.get(pos.x(), pos.y());
-        (p.x, p.y, p.z)
-    });
     let mut attributes = LayerAttributes::default();
     if let Some(name) = tags.projection {
         let text = Text::new_or_none(name)
@@ -525,22 +570,37 @@ fn write_exr(tmp: &Path, img: &Image, tags: &Tags) -> std::result::Result<(), St
         Envmap::LatLong => EnvironmentMap::LatitudeLongitude,
         Envmap::Cube => EnvironmentMap::Cube,
     });
-    let layer = Layer::new(
-        (img.width, img.height),
-        attributes,
-        // 32-bit float renders barely compress with ZIP, so frames use lossless RLE, which
-        // still packs black borders well.
-        Encoding {
-            compression: Compression::RLE,
-            blocks: Blocks::ScanLines,
-            line_order: LineOrder::Increasing,
+    let encoding = Encoding {
+        compression: match tags.encoding.compression {
+            ExrCompression::None => Compression::Uncompressed,
+            ExrCompression::Rle => Compression::RLE,
+            ExrCompression::Zip => Compression::ZIP16,
+            ExrCompression::Piz => Compression::PIZ,
+            ExrCompression::Dwaa => Compression::DWAA(None),
         },
-        channels,
-    );
-    exr::image::Image::from_layer(layer)
-        .write()
-        .to_file(tmp)
-        .map_err(|e| format!("cannot write OpenEXR: {e}"))
+        blocks: Blocks::ScanLines,
+        line_order: LineOrder::Increasing,
+    };
+    let size = (img.width, img.height);
+    let written = if tags.encoding.half {
+        let half = |v: f32| f16::from_f32(v.clamp(-65504.0, 65504.0));
+        let channels = SpecificChannels::rgb(|pos: Vec2<usize>| {
+            let p = img.get(pos.x(), pos.y());
+            (half(p.x), half(p.y), half(p.z))
+        });
+        exr::image::Image::from_layer(Layer::new(size, attributes, encoding, channels))
+            .write()
+            .to_file(tmp)
+    } else {
+        let channels = SpecificChannels::rgb(|pos: Vec2<usize>| {
+            let p = img.get(pos.x(), pos.y());
+            (p.x, p.y, p.z)
+        });
+        exr::image::Image::from_layer(Layer::new(size, attributes, encoding, channels))
+            .write()
+            .to_file(tmp)
+    };
+    written.map_err(|e| format!("cannot write OpenEXR: {e}"))
 }
 
 /// How an OpenEXR file stores its pixels.

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use glam::{DVec2, DVec3};
 use serde::Deserialize;
 
-use super::image_file::{Display, Format, Tonemap};
+use super::image_file::{Display, ExrCompression, ExrEncoding, Format, Tonemap};
 use super::layout::{looks_like_six, six_paths, CubeLayout, FaceConvention};
 use super::spec::{LensOptions, ProjectionKind, WorldSource};
 use crate::error::{Error, Result};
@@ -104,6 +104,9 @@ pub mod raw {
         /// Motion blur: frames are filtered over the shutter.
         #[serde(default)]
         pub shutter: Option<Shutter>,
+        /// How EXR frames are stored.
+        #[serde(default)]
+        pub exr: Option<Exr>,
     }
 
     #[derive(Debug, Deserialize)]
@@ -193,6 +196,15 @@ pub mod raw {
 
     #[derive(Debug, Deserialize)]
     #[serde(deny_unknown_fields)]
+    pub struct Exr {
+        #[serde(default)]
+        pub compression: Option<ExrCompression>,
+        #[serde(default)]
+        pub half: Option<bool>,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
     pub struct Preview {
         /// PNG pattern, like `output`.
         pub output: String,
@@ -262,6 +274,8 @@ pub struct Shot {
     /// The shutter's `max_anisotropy`, when given (see
     /// [`crate::filter::FilterOptions::max_swept_anisotropy`]).
     pub swept_anisotropy: Option<f64>,
+    /// How EXR frames are stored (`exr:`; half float and ZIP unless it says otherwise).
+    pub exr: ExrEncoding,
 }
 
 impl Shot {
@@ -276,6 +290,10 @@ impl Shot {
         s.path = PathBuf::new();
         (s.first, s.last) = (0, 0);
         s.output = String::new();
+        // The compression changes the file, not its pixels (DWAA aside, which is lossy).
+        if s.exr.compression != ExrCompression::Dwaa {
+            s.exr.compression = ExrCompression::Zip;
+        }
         if let Some((pattern, _)) = &mut s.preview {
             pattern.clear();
         }
@@ -377,6 +395,10 @@ impl Shot {
             bake_size,
             shutter,
             swept_anisotropy,
+            exr: raw.exr.map_or(ExrEncoding::HALF_ZIP, |e| ExrEncoding {
+                compression: e.compression.unwrap_or(ExrEncoding::HALF_ZIP.compression),
+                half: e.half.unwrap_or(ExrEncoding::HALF_ZIP.half),
+            }),
         })
     }
 

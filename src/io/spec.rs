@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use glam::{DMat3, DVec2};
 
-use super::image_file::{read_dimensions, read_image, Envmap, Tags};
+use super::image_file::{read_dimensions, read_image, Envmap, ExrEncoding, Tags};
 use super::layout::{self, CubeLayout, FaceConvention, Shape};
 use super::prepared::{prepared_face, read_prepared, read_prepared_tiles, ReadStats};
 use crate::error::{Error, Result};
@@ -58,6 +58,7 @@ impl ProjectionKind {
             projection: Some(self.name()),
             envmap: (self == ProjectionKind::Equirect).then_some(Envmap::LatLong),
             stamp: None,
+            encoding: ExrEncoding::FLOAT_RLE,
         }
     }
 

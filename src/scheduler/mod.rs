@@ -17,7 +17,8 @@ use crate::error::{Error, Result};
 use crate::filter::Filter;
 use crate::io::atomic::remove_stale_temporaries;
 use crate::io::image_file::{
-    read_dimensions, read_exr_header, read_image, write_image_tagged, Display, Format, Stamp, Tags,
+    read_dimensions, read_exr_header, read_image, write_image_tagged, Display, ExrCompression,
+    Format, Stamp, Tags,
 };
 use crate::io::shot::Shot;
 use crate::pipeline::frames::parse_frames;
@@ -64,6 +65,9 @@ pub struct RenderOptions {
     pub hold: bool,
     /// Replaces the shot's filter.
     pub filter: Option<Filter>,
+    /// Replace the shot's EXR compression and half-float choice.
+    pub compression: Option<ExrCompression>,
+    pub half: Option<bool>,
     /// Builds every cube face instead of only those the frames read.
     pub no_plan: bool,
     /// Renders still frames even when the shot has a shutter.
@@ -258,6 +262,12 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
     if let Some(f) = opts.filter {
         shot.filter = f;
     }
+    if let Some(c) = opts.compression {
+        shot.exr.compression = c;
+    }
+    if let Some(h) = opts.half {
+        shot.exr.half = h;
+    }
     let frames = match &opts.frames {
         Some(s) => parse_frames(s)?,
         None => (shot.first..=shot.last).collect(),
@@ -406,6 +416,7 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
                 frame: o.frame,
                 settings: fingerprint.clone(),
             }),
+            encoding: job.shot.exr,
             ..job.shot.lens.kind.tags()
         };
         write_image_tagged(&o.main, &img, &Display::default(), &tags)?;

@@ -6,6 +6,7 @@
 
 mod cases;
 mod charts;
+mod files;
 mod motion;
 mod still;
 
@@ -39,7 +40,8 @@ pub struct ReportArgs {
     /// The real HDRI of the real-world cases [default: the repository's courtyard.exr].
     #[arg(long)]
     hdri: Option<PathBuf>,
-    /// Run one part only: still filters (filters.md) or motion blur (motion.md).
+    /// Run one part only: still filters (filters.md), motion blur (motion.md) or EXR frame
+    /// encodings (files.md).
     #[arg(long, value_enum)]
     only: Option<Section>,
 }
@@ -62,6 +64,8 @@ pub struct ReportOptions {
 pub enum Section {
     Still,
     Motion,
+    /// EXR frame encodings: size, write time, change to the pixels.
+    Files,
 }
 
 /// One method's figures on one case.
@@ -98,7 +102,7 @@ pub fn run(a: ReportArgs) -> Result<()> {
     // moment to the next: the fastest of many runs.
     let reps = if opts.quick { 1 } else { 9 };
     let mut written = vec![];
-    if opts.only != Some(Section::Motion) {
+    if matches!(opts.only, None | Some(Section::Still)) {
         let (md, rows, curve) = still::section(&opts, reps)?;
         write_text(&opts.out.join("filters.md"), &md)?;
         charts::plot_filters(&opts.out.join("filters.png"), &rows)?;
@@ -106,12 +110,18 @@ pub fn run(a: ReportArgs) -> Result<()> {
         say!("{md}")?;
         written.extend(["filters.md", "filters.png", "resolution.png"]);
     }
-    if opts.only != Some(Section::Still) {
+    if matches!(opts.only, None | Some(Section::Motion)) {
         let (md, rows) = motion::section(&opts, reps)?;
         write_text(&opts.out.join("motion.md"), &md)?;
         charts::plot_motion(&opts.out.join("motion.png"), &rows)?;
         say!("{md}")?;
         written.extend(["motion.md", "motion.png"]);
+    }
+    if matches!(opts.only, None | Some(Section::Files)) {
+        let md = files::section(&opts, reps)?;
+        write_text(&opts.out.join("files.md"), &md)?;
+        say!("{md}")?;
+        written.push("files.md");
     }
     note!(
         "wrote the report under {}: {}",
