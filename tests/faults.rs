@@ -757,6 +757,20 @@ fn messages_name_the_file_and_the_cause() {
         "{err}"
     );
 
+    let fps = dir.path().join("fps.ron");
+    let text = std::fs::read_to_string(&shot).unwrap();
+    std::fs::write(
+        &fps,
+        text.replace("    frames: (1, 4),", "    frames: (1, 4),\n    fps: 24,"),
+    )
+    .unwrap();
+    let o = worldproj(&["render", s(&fps)]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("field named `fps` in `Shot`"),
+        "{err}"
+    );
+
     let text = std::fs::read_to_string(&shot)
         .unwrap()
         .replace("lens: Perspective(fov: 60)", "lens: Dome")
@@ -797,7 +811,9 @@ fn batch_options() {
     let frames = ["render", s(&shot), "--frames", "1", "--no-progress-bar"];
     assert!(run(Some("3"), &frames).contains("on 3 threads"));
     let one: Vec<&str> = frames.iter().copied().chain(["--threads", "1"]).collect();
-    assert!(run(Some("3"), &one).contains("on 1 thread,"));
+    let log = run(Some("3"), &one);
+    assert!(log.contains("on 1 thread,"), "{log}");
+    assert!(log.contains("rendered 1 frame (0 skipped)"), "{log}");
     let quiet: Vec<&str> = frames.iter().copied().chain(["--quiet"]).collect();
     assert_eq!(run(None, &quiet), "", "--quiet prints nothing on success");
 
