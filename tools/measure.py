@@ -48,7 +48,7 @@ def timed(cmds):
 
 def render_summary(args):
     r = run([WP, "render"] + args + ["--no-progress-bar"])
-    m = re.search(r"rendered (\d+) frames .* in ([\d.]+) s, ([\d.]+) megapixels/s", r.stderr)
+    m = re.search(r"rendered (\d+) frames? .* in ([\d.]+) s on \d+ threads?, ([\d.]+) megapixels/s", r.stderr)
     return int(m.group(1)), float(m.group(2)), float(m.group(3))
 
 
