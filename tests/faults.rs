@@ -28,17 +28,6 @@ fn shot(dir: &Path, keys: &str) -> PathBuf {
 
 const PAN: &str = "            (frame: 1, yaw: 0),\n            (frame: 4, yaw: -90),";
 
-fn frames_in(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .map(|r| {
-            r.map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-                .collect()
-        })
-        .unwrap_or_default();
-    v.sort();
-    v
-}
-
 const ALL: [&str; 4] = ["f_0001.exr", "f_0002.exr", "f_0003.exr", "f_0004.exr"];
 
 /// Progress lines to a pipe whose reader has gone (`2>&1 | head -n 1`) must not stop the
@@ -57,7 +46,7 @@ fn closed_stderr_does_not_stop_a_render() {
     drop(child.stderr.take());
     let status = child.wait().unwrap();
     assert!(status.success(), "render with a closed stderr: {status}");
-    assert_eq!(frames_in(&dir.path().join("out")), ALL);
+    assert_eq!(files_in(&dir.path().join("out")), ALL);
 }
 
 /// A full standard error (`2>/dev/full`) is ignored as well.
@@ -77,7 +66,7 @@ fn full_stderr_does_not_stop_a_render() {
         .status()
         .unwrap();
     assert!(status.success(), "render with a full stderr: {status}");
-    assert_eq!(frames_in(&dir.path().join("out")), ALL);
+    assert_eq!(files_in(&dir.path().join("out")), ALL);
 }
 
 /// `info FILE | head`: the result's reader went away, so the command stops quietly with the
@@ -116,7 +105,7 @@ fn frames_outside_the_shot_are_refused() {
             err.contains("outside the shot's frames 1-4") && err.contains(s(&shot)),
             "--frames {frames}: {err}"
         );
-        assert!(frames_in(&dir.path().join("out")).is_empty(), "{frames}");
+        assert!(files_in(&dir.path().join("out")).is_empty(), "{frames}");
     }
     worldproj_ok(&["render", s(&shot), "--frames", "5", "--hold"]);
     let held = worldproj::io::image_file::read_image(&dir.path().join("out/f_0005.exr"));
@@ -160,7 +149,7 @@ fn turns_of_half_a_circle_between_keys_are_refused() {
             err.contains(&format!("key 2: {angle} goes from")) && err.contains("shorter way"),
             "{angle}: {err}"
         );
-        assert!(frames_in(&dir.path().join("out")).is_empty());
+        assert!(files_in(&dir.path().join("out")).is_empty());
     }
     let o = worldproj(&[
         "render",
@@ -173,7 +162,7 @@ fn turns_of_half_a_circle_between_keys_are_refused() {
     let three = "            (frame: 1, yaw: 0),\n            (frame: 3, yaw: -100),\n            \
                  (frame: 4, yaw: -200),";
     worldproj_ok(&["render", s(&shot(dir.path(), three))]);
-    assert_eq!(frames_in(&dir.path().join("out")), ALL);
+    assert_eq!(files_in(&dir.path().join("out")), ALL);
 }
 
 /// Non-finite numbers on the command line are refused by name before anything is read (they
@@ -218,7 +207,7 @@ fn non_finite_numbers_are_refused() {
         err.contains(&format!("{}:13:", s(&shot))) && err.contains("expected a finite number"),
         "{err}"
     );
-    assert!(frames_in(&dir.path().join("out")).is_empty());
+    assert!(files_in(&dir.path().join("out")).is_empty());
 }
 
 /// A long render of the shipped HDRI (frames 1-400 at 640x360), frames into `dir/out`.
@@ -239,7 +228,7 @@ fn long_shot(dir: &Path) -> PathBuf {
 /// Waits (up to a minute) until `dir` holds a finished frame.
 fn wait_for_a_frame(dir: &Path) {
     for _ in 0..600 {
-        if frames_in(dir).iter().any(|f| f.starts_with("f_")) {
+        if files_in(dir).iter().any(|f| f.starts_with("f_")) {
             return;
         }
         std::thread::sleep(std::time::Duration::from_millis(100));
@@ -280,7 +269,7 @@ fn interrupted_renders_leave_complete_frames_and_no_temporary() {
             .and_then(|rest| rest.split(' ').next())
             .unwrap_or_else(|| panic!("SIG{signal}: no stop message:\n{err}"));
         let listed = parse_frames(range).unwrap();
-        let files = frames_in(&out);
+        let files = files_in(&out);
         assert!(
             files
                 .iter()
@@ -487,8 +476,8 @@ fn colliding_outputs_are_refused() {
     assert!(err.contains("are both"), "{err}");
     assert!(!merged.exists(), "a folder was made for a refused render");
     worldproj_ok(&["render", s(&path)]);
-    assert_eq!(frames_in(&dir.path().join("out/frames")).len(), 4);
-    assert_eq!(frames_in(&dir.path().join("out/previews")).len(), 4);
+    assert_eq!(files_in(&dir.path().join("out/frames")).len(), 4);
+    assert_eq!(files_in(&dir.path().join("out/previews")).len(), 4);
 }
 
 /// Checks come before work: a world that fails to load leaves no output folder; a render

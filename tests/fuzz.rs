@@ -9,25 +9,13 @@ mod common;
 
 use std::path::Path;
 
-use common::courtyard;
+use common::{courtyard, proptest_config};
 use proptest::prelude::*;
 use worldproj::io::image_file::{read_image, write_image, Display};
 use worldproj::io::layout::{detect, Shape};
 use worldproj::io::shot::Shot;
 use worldproj::pipeline::frames::{parse_frames, MAX_FRAMES};
 use worldproj::world::image::Image;
-
-fn config(cases: u32) -> ProptestConfig {
-    let cases = std::env::var("PROPTEST_CASES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(cases);
-    ProptestConfig {
-        cases,
-        failure_persistence: None,
-        ..ProptestConfig::default()
-    }
-}
 
 /// A valid shot that touches most fields (the world file is the shipped HDRI).
 fn valid_shot() -> String {
@@ -80,7 +68,7 @@ fn apply(text: &str, edits: &[(f64, u8, String)]) -> String {
 }
 
 proptest! {
-    #![proptest_config(config(1024))]
+    #![proptest_config(proptest_config(1024))]
 
     /// A shot with characters inserted, deleted or replaced (numbers at the extremes of f64,
     /// NaN, huge integers, punctuation, non-ASCII): a shot or an error at line:column of this
@@ -139,7 +127,7 @@ fn samples(dir: &Path) -> Vec<(std::path::PathBuf, Vec<u8>)> {
 }
 
 proptest! {
-    #![proptest_config(config(512))]
+    #![proptest_config(proptest_config(512))]
 
     /// Real EXR, PNG and HDR files with bytes flipped, the file cut short, or bytes inserted
     /// (header fields included: sizes, channel counts, offsets): an image no larger than the

@@ -6,6 +6,10 @@
 //! image points come from closed forms re-derived in this file (the equirect formula, the radial
 //! lens formula r = R f(theta) / f(fov / 2), the cube face axes table) or from the inverse map.
 
+mod common;
+
+use common::proptest_config;
+
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
 use glam::{DMat3, DQuat, DVec2, DVec3};
@@ -499,20 +503,6 @@ fn views_round_trip_and_rotate() {
     }
 }
 
-/// `cases` random cases (or `PROPTEST_CASES`); failures are reported, not saved to files
-/// next to the tests.
-fn config(cases: u32) -> ProptestConfig {
-    let cases = std::env::var("PROPTEST_CASES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(cases);
-    ProptestConfig {
-        cases,
-        failure_persistence: None,
-        ..ProptestConfig::default()
-    }
-}
-
 fn unit_dir() -> impl Strategy<Value = DVec3> {
     (-1.0f64..=1.0, 0.0f64..TAU).prop_map(|(z, phi)| {
         let r = (1.0 - z * z).max(0.0).sqrt();
@@ -521,7 +511,7 @@ fn unit_dir() -> impl Strategy<Value = DVec3> {
 }
 
 proptest! {
-    #![proptest_config(config(512))]
+    #![proptest_config(proptest_config(512))]
 
     #[test]
     fn flat_round_trip_random_directions(d in unit_dir(), len in 0.01f64..100.0) {
@@ -1268,7 +1258,7 @@ fn check_cube_derivatives(d: DVec3) -> Result<(), String> {
 }
 
 proptest! {
-    #![proptest_config(config(384))]
+    #![proptest_config(proptest_config(384))]
 
     #[test]
     fn flat_jacobians_random_uv(u in 0.0f64..=1.0, v in 0.0f64..=1.0) {

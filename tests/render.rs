@@ -15,17 +15,6 @@ fn write_shot(dir: &Path, body: &str) -> std::path::PathBuf {
     p
 }
 
-fn files_in(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .map(|r| {
-            r.map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-                .collect()
-        })
-        .unwrap_or_default();
-    v.sort();
-    v
-}
-
 #[test]
 fn a_frame_equals_convert_of_the_same_view() {
     let dir = tempfile::tempdir().unwrap();

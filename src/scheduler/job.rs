@@ -120,6 +120,11 @@ impl Job {
     /// Texel memory held for the world: the tiles read of a prepared world, else what the
     /// sampler holds (the pyramid when the filter uses one, else the world's own image or
     /// cube).
+    /// [`Job::world_bytes`] in MiB.
+    pub fn world_mib(&self) -> f64 {
+        self.world_bytes() as f64 / (1 << 20) as f64
+    }
+
     pub fn world_bytes(&self) -> usize {
         // A prepared world read in part holds only the tiles it read; the rest of its level
         // images are zero pages never written.

@@ -80,7 +80,7 @@ pub struct RenderOptions {
 }
 
 /// What a render did.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Summary {
     /// Frames asked for (rendered, skipped or left by a stop).
     pub requested: usize,
@@ -354,19 +354,12 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
     if opts.check_only {
         return Ok(Summary {
             requested: frames.len(),
-            rendered: 0,
-            frames_done: vec![],
-            stopped: None,
+            skipped,
             stale_removed,
             redone,
-            previews_only: 0,
-            skipped,
             seconds: start.elapsed().as_secs_f64(),
-            world_mib: job
-                .as_ref()
-                .map_or(0.0, |j| j.world_bytes() as f64 / (1 << 20) as f64),
-            tiles: None,
-            megapixels_per_second: 0.0,
+            world_mib: job.as_ref().map_or(0.0, Job::world_mib),
+            ..Summary::default()
         });
     }
     // Everything is valid: the folders are made (and found writable) before any frame is
@@ -386,17 +379,12 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
     let Some(job) = job else {
         return Ok(Summary {
             requested: frames.len(),
-            rendered: 0,
-            frames_done: vec![],
-            stopped: None,
+            skipped,
             stale_removed,
             redone,
             previews_only: previews_only.len(),
-            skipped,
             seconds: start.elapsed().as_secs_f64(),
-            world_mib: 0.0,
-            tiles: None,
-            megapixels_per_second: 0.0,
+            ..Summary::default()
         });
     };
 
@@ -457,7 +445,7 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
         previews_only: previews_only.len(),
         skipped,
         seconds: start.elapsed().as_secs_f64(),
-        world_mib: job.world_bytes() as f64 / (1 << 20) as f64,
+        world_mib: job.world_mib(),
         tiles: job
             .loaded
             .as_ref()

@@ -139,3 +139,29 @@ pub fn fill_cube(n: usize, half: bool, f: impl Fn(DVec3) -> Vec3) -> CubeMap {
     }
     cube
 }
+
+/// The sorted names of the entries of `dir` (none if it does not exist).
+pub fn files_in(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .map(|r| {
+            r.map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                .collect()
+        })
+        .unwrap_or_default();
+    v.sort();
+    v
+}
+
+/// `cases` random cases (or `PROPTEST_CASES`); failures are reported, not saved to files
+/// next to the tests.
+pub fn proptest_config(cases: u32) -> proptest::test_runner::Config {
+    let cases = std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(cases);
+    proptest::test_runner::Config {
+        cases,
+        failure_persistence: None,
+        ..proptest::test_runner::Config::default()
+    }
+}
