@@ -20,6 +20,8 @@ pub mod math;
 pub mod named;
 pub mod pipeline;
 pub mod projection;
+pub mod scene;
 pub mod scheduler;
+pub mod shading;
 pub mod validation;
 pub mod world;

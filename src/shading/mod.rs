@@ -1,0 +1,5 @@
+//! Shading near objects by environment mapping (Greene 1986, sections 5 and 7): the diffuse
+//! illumination map D indexed by the normal, and specular illumination S filtered over each
+//! pixel's reflection cone by the world's [`crate::filter::Sampler`].
+
+pub mod diffuse;
