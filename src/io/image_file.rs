@@ -539,7 +539,10 @@ pub fn encode_image_tagged(
     }
 }
 
-fn write_exr(tmp: &Path, img: &Image, tags: &Tags) -> std::result::Result<(), String> {
+/// The header attributes and encoding `tags` ask for.
+fn exr_header(
+    tags: &Tags,
+) -> std::result::Result<(exr::prelude::LayerAttributes, exr::prelude::Encoding), String> {
     use exr::meta::attribute::EnvironmentMap;
     use exr::prelude::*;
     let mut attributes = LayerAttributes::default();
@@ -581,6 +584,12 @@ fn write_exr(tmp: &Path, img: &Image, tags: &Tags) -> std::result::Result<(), St
         blocks: Blocks::ScanLines,
         line_order: LineOrder::Increasing,
     };
+    Ok((attributes, encoding))
+}
+
+fn write_exr(tmp: &Path, img: &Image, tags: &Tags) -> std::result::Result<(), String> {
+    use exr::prelude::*;
+    let (attributes, encoding) = exr_header(tags)?;
     let size = (img.width, img.height);
     let written = if tags.encoding.half {
         let half = |v: f32| f16::from_f32(v.clamp(-65504.0, 65504.0));
@@ -601,6 +610,90 @@ fn write_exr(tmp: &Path, img: &Image, tags: &Tags) -> std::result::Result<(), St
             .to_file(tmp)
     };
     written.map_err(|e| format!("cannot write OpenEXR: {e}"))
+}
+
+/// The channels of a frame with near objects, by name: `R, G, B, A` (the composite; A is
+/// the objects' coverage), `background.R/G/B`, `objects.R/G/B/A` (premultiplied), `Z`
+/// (distance from the camera along each pixel's ray to the nearest object, +inf where
+/// there is none) and `N.X/Y/Z` (the unit world-space normal there, 0 where there is none).
+/// Colour and alpha are half float when `tags.encoding.half` says so (values beyond 65504
+/// clamp); `Z` and `N` are always 32-bit float.
+pub fn write_layered_exr(
+    path: &Path,
+    composite: &Image,
+    background: &Image,
+    objects: &crate::pipeline::objects::ObjectLayers,
+    tags: &Tags,
+) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        if !dir.is_dir() {
+            return Err(Error::io(
+                dir,
+                std::io::Error::new(std::io::ErrorKind::NotFound, "output folder does not exist"),
+            ));
+        }
+    }
+    write_atomic(path, |tmp| {
+        write_layered(tmp, composite, background, objects, tags).map_err(|e| Error::encode(path, e))
+    })
+}
+
+fn write_layered(
+    tmp: &Path,
+    composite: &Image,
+    background: &Image,
+    objects: &crate::pipeline::objects::ObjectLayers,
+    tags: &Tags,
+) -> std::result::Result<(), String> {
+    use exr::prelude::*;
+    let (attributes, encoding) = exr_header(tags)?;
+    let half = tags.encoding.half;
+    let colour = |v: Vec<f32>| {
+        if half {
+            FlatSamples::F16(
+                v.into_iter()
+                    .map(|x| f16::from_f32(x.clamp(-65504.0, 65504.0)))
+                    .collect(),
+            )
+        } else {
+            FlatSamples::F32(v)
+        }
+    };
+    let lane = |px: &[glam::Vec3], i: usize| px.iter().map(|p| p[i]).collect::<Vec<f32>>();
+    let mut list: SmallVec<[AnyChannel<FlatSamples>; 4]> = SmallVec::new();
+    for (i, c) in ["R", "G", "B"].into_iter().enumerate() {
+        list.push(AnyChannel::new(c, colour(lane(&composite.pixels, i))));
+        list.push(AnyChannel::new(
+            format!("background.{c}").as_str(),
+            colour(lane(&background.pixels, i)),
+        ));
+        list.push(AnyChannel::new(
+            format!("objects.{c}").as_str(),
+            colour(lane(&objects.colour, i)),
+        ));
+    }
+    list.push(AnyChannel::new("A", colour(objects.alpha.clone())));
+    list.push(AnyChannel::new("objects.A", colour(objects.alpha.clone())));
+    list.push(AnyChannel::new(
+        "Z",
+        FlatSamples::F32(objects.depth.clone()),
+    ));
+    for (i, c) in ["X", "Y", "Z"].into_iter().enumerate() {
+        list.push(AnyChannel::new(
+            format!("N.{c}").as_str(),
+            FlatSamples::F32(lane(&objects.normal, i)),
+        ));
+    }
+    let size = (composite.width, composite.height);
+    exr::image::Image::from_layer(Layer::new(
+        size,
+        attributes,
+        encoding,
+        AnyChannels::sort(list),
+    ))
+    .write()
+    .to_file(tmp)
+    .map_err(|e| format!("cannot write OpenEXR: {e}"))
 }
 
 /// How an OpenEXR file stores its pixels.

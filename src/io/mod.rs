@@ -5,6 +5,7 @@
 pub mod atomic;
 pub mod image_file;
 pub mod layout;
+pub mod model;
 pub mod prepared;
 pub mod shot;
 pub mod spec;

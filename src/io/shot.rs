@@ -21,7 +21,9 @@ use crate::named::Named;
 use crate::pipeline::camera::{Keyframe, RotationInterp};
 use crate::pipeline::frames::MAX_FRAMES;
 use crate::pipeline::motion::{Shutter, ShutterCurve};
+use crate::pipeline::objects::ObjectKey;
 use crate::projection::LensModel;
+use crate::shading::Material;
 use crate::world::image::check_size;
 use crate::world::sky::Sky;
 use crate::world::BelowHorizon;
@@ -107,6 +109,71 @@ pub mod raw {
         /// How EXR frames are stored.
         #[serde(default)]
         pub exr: Option<Exr>,
+        /// Near objects, rendered each frame and composited over the world.
+        #[serde(default)]
+        pub objects: Vec<Object>,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Object {
+        pub name: String,
+        pub shape: Shape,
+        pub material: Material,
+        pub keys: Vec<ObjectKey>,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub enum Shape {
+        Sphere {
+            radius: Finite,
+        },
+        /// A model file (OBJ, glTF, GLB), relative to the shot file.
+        Mesh {
+            path: String,
+        },
+        /// Extent along the object's X and Z.
+        Plane {
+            size: (Finite, Finite),
+        },
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub enum Material {
+        Env {
+            #[serde(default)]
+            diffuse: (Finite, Finite, Finite),
+            #[serde(default)]
+            specular: (Finite, Finite, Finite),
+            #[serde(default)]
+            roughness: Finite,
+        },
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct ObjectKey {
+        pub frame: Finite,
+        #[serde(default)]
+        pub position: Option<(Finite, Finite, Finite)>,
+        #[serde(default)]
+        pub yaw: Option<Finite>,
+        #[serde(default)]
+        pub pitch: Option<Finite>,
+        #[serde(default)]
+        pub roll: Option<Finite>,
+        #[serde(default)]
+        pub scale: Option<Scale>,
+    }
+
+    /// A uniform scale or one per axis.
+    #[derive(Debug, Deserialize)]
+    #[serde(untagged)]
+    pub enum Scale {
+        Uniform(Finite),
+        Axes((Finite, Finite, Finite)),
     }
 
     #[derive(Debug, Deserialize)]
@@ -244,6 +311,32 @@ pub struct ShotLens {
     pub options: LensOptions,
 }
 
+/// What a shot's object is, before its model file (if any) is read.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ShapeSpec {
+    Sphere {
+        radius: f64,
+    },
+    Plane {
+        size: DVec2,
+    },
+    /// A model file (resolved against the shot's folder) and the place of its path in the
+    /// shot file, for errors found when it is read.
+    Mesh {
+        path: PathBuf,
+        place: (usize, usize),
+    },
+}
+
+/// A validated near object of a shot.
+#[derive(Clone, Debug)]
+pub struct ObjectSpec {
+    pub name: String,
+    pub shape: ShapeSpec,
+    pub material: Material,
+    pub keys: Vec<ObjectKey>,
+}
+
 /// Where the world comes from.
 #[derive(Clone, Debug)]
 pub enum WorldSpec {
@@ -276,6 +369,8 @@ pub struct Shot {
     pub swept_anisotropy: Option<f64>,
     /// How EXR frames are stored (`exr:`; half float and ZIP unless it says otherwise).
     pub exr: ExrEncoding,
+    /// Near objects (`objects:`), in the file's order.
+    pub objects: Vec<ObjectSpec>,
 }
 
 impl Shot {
@@ -378,7 +473,9 @@ impl Shot {
         let keys = r.keys(&raw.camera.keys, &lens)?;
         let (shutter, swept_anisotropy) = r.shutter(raw.shutter)?;
         let preview = r.preview(raw.preview, many)?;
+        let objects = r.objects(raw.objects)?;
         Ok(Shot {
+            objects,
             world,
             name: raw.name,
             path: path.to_path_buf(),
@@ -673,6 +770,175 @@ impl Resolver<'_> {
         Ok((Some(shutter), anisotropy))
     }
 
+    /// The near objects: unique names, shapes of positive size, materials in range, keys
+    /// like the camera's (at least one, frames increasing, turns under 180 degrees), positive
+    /// scales, model files that exist.
+    fn objects(&self, raw: Vec<raw::Object>) -> Result<Vec<ObjectSpec>> {
+        let mut out: Vec<ObjectSpec> = Vec::with_capacity(raw.len());
+        for (i, o) in raw.into_iter().enumerate() {
+            let start = object_start(self.text, i);
+            let here = |field: &str, msg: String| {
+                let (line, col) = place_after(self.text, start, field);
+                self.at(line, col, format!("object {:?}: {msg}", o.name))
+            };
+            if o.name.is_empty() {
+                return Err(here("name", "an object needs a non-empty name".into()));
+            }
+            if out.iter().any(|p| p.name == o.name) {
+                return Err(here("name", "another object has this name".into()));
+            }
+            let shape = match o.shape {
+                raw::Shape::Sphere { radius } => {
+                    if !(radius.0 > 0.0) {
+                        return Err(here(
+                            "radius",
+                            format!("a sphere's radius must be positive, got {}", radius.0),
+                        ));
+                    }
+                    ShapeSpec::Sphere { radius: radius.0 }
+                }
+                raw::Shape::Plane { size } => {
+                    if !(size.0 .0 > 0.0 && size.1 .0 > 0.0) {
+                        return Err(here(
+                            "size",
+                            format!(
+                                "a plane's size must be positive, got ({}, {})",
+                                size.0 .0, size.1 .0
+                            ),
+                        ));
+                    }
+                    ShapeSpec::Plane {
+                        size: DVec2::new(size.0 .0, size.1 .0),
+                    }
+                }
+                raw::Shape::Mesh { path } => {
+                    let full = self.path.parent().unwrap_or(Path::new(".")).join(&path);
+                    let place = place_after(self.text, start, "path");
+                    if !full.is_file() {
+                        let (line, col) = place;
+                        return Err(self.at(
+                            line,
+                            col,
+                            format!(
+                                "object {:?}: model file {} does not exist",
+                                o.name,
+                                full.display()
+                            ),
+                        ));
+                    }
+                    ShapeSpec::Mesh { path: full, place }
+                }
+            };
+            let material = match o.material {
+                raw::Material::Env {
+                    diffuse,
+                    specular,
+                    roughness,
+                } => {
+                    let rgb = |c: (Finite, Finite, Finite), what: &str| {
+                        let v = [c.0 .0, c.1 .0, c.2 .0];
+                        if v.iter().any(|&x| x < 0.0) {
+                            return Err(here(
+                                what,
+                                format!(
+                                    "{what} ({}, {}, {}) must not be negative",
+                                    v[0], v[1], v[2]
+                                ),
+                            ));
+                        }
+                        Ok(glam::Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32))
+                    };
+                    if !(0.0..=1.0).contains(&roughness.0) {
+                        return Err(here(
+                            "roughness",
+                            format!("roughness must be from 0 to 1, got {}", roughness.0),
+                        ));
+                    }
+                    Material::Env {
+                        diffuse: rgb(diffuse, "diffuse")?,
+                        specular: rgb(specular, "specular")?,
+                        roughness: roughness.0,
+                    }
+                }
+            };
+            let keys = self.object_keys(&o.name, start, &o.keys)?;
+            out.push(ObjectSpec {
+                name: o.name,
+                shape,
+                material,
+                keys,
+            });
+        }
+        Ok(out)
+    }
+
+    fn object_keys(
+        &self,
+        name: &str,
+        start: usize,
+        raw: &[raw::ObjectKey],
+    ) -> Result<Vec<ObjectKey>> {
+        let keys_at = field_offsets(self.text, "keys")
+            .find(|&k| k > start)
+            .unwrap_or(start);
+        if raw.is_empty() {
+            let (line, col) = line_col(self.text, keys_at);
+            return Err(self.at(line, col, format!("object {name:?} needs at least one key")));
+        }
+        let mut keys: Vec<ObjectKey> = Vec::with_capacity(raw.len());
+        let mut written: Option<[Option<f64>; 3]> = None;
+        for (i, k) in raw.iter().enumerate() {
+            let key_err = |msg: String| {
+                let at = field_offsets(self.text, "frame")
+                    .filter(|&f| f > keys_at)
+                    .nth(i)
+                    .unwrap_or(keys_at);
+                let (line, col) = line_col(self.text, at);
+                self.at(line, col, format!("object {name:?}, key {}: {msg}", i + 1))
+            };
+            let deg = |v: Option<Finite>| v.map_or(0.0, |v| v.0);
+            let angles = [Some(deg(k.yaw)), Some(deg(k.pitch)), Some(deg(k.roll))];
+            if let Some(prev) = written {
+                if let Some(msg) = short_way_turn(prev, angles) {
+                    return Err(key_err(msg));
+                }
+            }
+            written = Some(angles);
+            if let Some(prev) = keys.last() {
+                if k.frame.0 <= prev.frame {
+                    return Err(key_err(format!(
+                        "frame {} is not after the previous key's frame {}",
+                        k.frame.0, prev.frame
+                    )));
+                }
+            }
+            let scale = match &k.scale {
+                None => DVec3::ONE,
+                Some(raw::Scale::Uniform(s)) => DVec3::splat(s.0),
+                Some(raw::Scale::Axes((x, y, z))) => DVec3::new(x.0, y.0, z.0),
+            };
+            if !(scale.min_element() > 0.0) {
+                return Err(key_err(format!(
+                    "scale must be positive on every axis, got ({}, {}, {})",
+                    scale.x, scale.y, scale.z
+                )));
+            }
+            keys.push(ObjectKey {
+                frame: k.frame.0,
+                position: k
+                    .position
+                    .map_or(DVec3::ZERO, |(x, y, z)| DVec3::new(x.0, y.0, z.0)),
+                rotation: world_from_camera_ypr(
+                    deg(k.yaw).to_radians(),
+                    deg(k.pitch).to_radians(),
+                    deg(k.roll).to_radians(),
+                ),
+                scale,
+            });
+        }
+        Ok(keys)
+    }
+
     fn preview(&self, raw: Option<raw::Preview>, many: bool) -> Result<Option<(String, Display)>> {
         let Some(p) = raw else {
             return Ok(None);
@@ -688,9 +954,30 @@ impl Resolver<'_> {
     }
 }
 
+/// Byte offset of the `i`-th object's `name` field (each object has exactly one), or of the
+/// `objects` field when it cannot be found.
+fn object_start(text: &str, i: usize) -> usize {
+    let start = field_offsets(text, "objects").next().unwrap_or(0);
+    field_offsets(text, "name")
+        .filter(|&at| at > start)
+        .nth(i)
+        .unwrap_or(start)
+}
+
+/// The place of the first `field` after byte `start`, or of `start` itself.
+fn place_after(text: &str, start: usize, field: &str) -> (usize, usize) {
+    let at = field_offsets(text, field)
+        .find(|&at| at >= start)
+        .unwrap_or(start);
+    line_col(text, at)
+}
+
 /// Place of the `i`-th `frame:` field in the text, for key errors.
 fn nth_key_place(text: &str, i: usize) -> (usize, usize) {
-    let start = field_offsets(text, "keys").next().unwrap_or(0);
+    let camera = field_offsets(text, "camera").next().unwrap_or(0);
+    let start = field_offsets(text, "keys")
+        .find(|&k| k > camera)
+        .unwrap_or(0);
     match field_offsets(text, "frame").filter(|&at| at > start).nth(i) {
         Some(at) => line_col(text, at),
         None => line_col(text, start),

@@ -5,4 +5,5 @@
 pub mod camera;
 pub mod frames;
 pub mod motion;
+pub mod objects;
 pub mod plan;

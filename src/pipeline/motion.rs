@@ -60,6 +60,24 @@ impl Shutter {
         self.close - self.open
     }
 
+    /// The time (in frames, relative to the frame) by which fraction `u` (0 to 1) of the
+    /// exposure has passed: the inverse of the shutter curve's integral, so that times at
+    /// evenly spaced `u` carry equal shares of the exposure.
+    pub fn time_at(&self, u: f64) -> f64 {
+        let u = u.clamp(0.0, 1.0);
+        let s = match self.curve {
+            ShutterCurve::Box => u,
+            ShutterCurve::Triangle => {
+                if u <= 0.5 {
+                    (u / 2.0).sqrt()
+                } else {
+                    1.0 - ((1.0 - u) / 2.0).sqrt()
+                }
+            }
+        };
+        self.open + self.length() * s
+    }
+
     /// The share of the exposure between fractions `a` and `b` of the interval (0..1).
     fn weight(&self, a: f64, b: f64) -> f64 {
         match self.curve {
@@ -436,3 +454,20 @@ fn one_segment(
 
 /// Longest chord (radians, about) one swept kernel may cover.
 const MAX_CHORD: f64 = 0.7;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn time_at_inverts_the_exposure() {
+        for curve in [ShutterCurve::Box, ShutterCurve::Triangle] {
+            let s = Shutter::centred(180.0, curve);
+            for k in 0..=10 {
+                let u = k as f64 / 10.0;
+                let frac = (s.time_at(u) - s.open) / s.length();
+                assert!((s.weight(0.0, frac) - u).abs() < 1e-12, "{curve:?} {u}");
+            }
+        }
+    }
+}

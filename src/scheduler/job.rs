@@ -9,13 +9,19 @@ use crate::filter::{
     LensFootprints, Sampler,
 };
 use crate::io::prepared::{prepared_face, ReadStats, TILE};
-use crate::io::shot::{Shot, WorldSpec};
+use crate::io::shot::{ShapeSpec, Shot, WorldSpec};
 use crate::io::spec::{flat_projection, load_world_part, LensOptions, NanPolicy, Part};
 use crate::math::geom::FaceSet;
 use crate::pipeline::camera::CameraPath;
 use crate::pipeline::motion::{render_motion_cached, MotionOptions};
+use crate::pipeline::objects::{
+    composite, render_objects, FrameCamera, ObjectLayers, ObjectOptions, ObjectPath, SceneObject,
+};
 use crate::pipeline::plan::{faces_read_strided, finest_level, tiles_read, Probe, PLAN_STRIDE};
 use crate::projection::{Flat, View};
+use crate::scene::{MeshShape, Shape};
+use crate::shading::diffuse::{DiffuseMap, DiffuseMethod};
+use crate::shading::Environment;
 use crate::world::{BelowHorizon, Image, World};
 
 /// A shot ready to render: validated, world loaded, camera path built.
@@ -29,6 +35,67 @@ pub struct Job {
     /// The lens's footprints, when the lens is the same in every frame (no key changes its
     /// field of view): still frames turn them instead of differentiating the projection.
     lens: Option<LensFootprints>,
+    /// The shot's near objects, their models read once each.
+    pub objects: Vec<SceneObject>,
+    /// The world's diffuse illumination map, when an object needs one.
+    pub diffuse: Option<DiffuseMap>,
+}
+
+/// Face edge of the diffuse illumination map.
+pub const DIFFUSE_EDGE: usize = 32;
+
+/// A rendered frame: the image written as the frame's RGB (the composite, when the shot has
+/// objects) and, with objects, the levels it was composited from.
+pub struct Frame {
+    pub image: Image,
+    pub layers: Option<FrameLayers>,
+}
+
+/// The two levels of a frame with objects (Greene's foreground and background).
+pub struct FrameLayers {
+    pub background: Image,
+    pub objects: ObjectLayers,
+}
+
+/// Reads each distinct model file of `shot` once and places its objects; errors point at
+/// the model's path in the shot file.
+pub fn load_objects(shot: &Shot) -> Result<Vec<SceneObject>> {
+    let mut meshes: Vec<(std::path::PathBuf, std::sync::Arc<MeshShape>)> = vec![];
+    let mut out = Vec::with_capacity(shot.objects.len());
+    for o in &shot.objects {
+        let shape = match &o.shape {
+            ShapeSpec::Sphere { radius } => Shape::Sphere { radius: *radius },
+            ShapeSpec::Plane { size } => Shape::Plane { size: *size },
+            ShapeSpec::Mesh { path, place } => {
+                let known = meshes
+                    .iter()
+                    .find(|(p, _)| p == path)
+                    .map(|(_, m)| m.clone());
+                let mesh = match known {
+                    Some(m) => m,
+                    None => {
+                        let mesh = crate::io::model::load_model(path).map_err(|e| Error::Shot {
+                            path: shot.path.clone(),
+                            line: place.0,
+                            col: place.1,
+                            msg: format!("object {:?}: {e}", o.name),
+                        })?;
+                        let m = std::sync::Arc::new(MeshShape::new(mesh));
+                        meshes.push((path.clone(), m.clone()));
+                        m
+                    }
+                };
+                Shape::Mesh(mesh)
+            }
+        };
+        out.push(SceneObject {
+            name: o.name.clone(),
+            shape,
+            material: o.material,
+            path: ObjectPath::new(&o.keys),
+        });
+    }
+    Ok(out)
 }
 
 impl Job {
@@ -44,9 +111,12 @@ impl Job {
                 .unwrap_or(defaults.max_swept_anisotropy),
             ..defaults
         };
+        // Models are read (and checked) before the world.
+        let objects = load_objects(&shot)?;
         let mut faces = FaceSet::ALL;
         let mut part = None;
-        let plan = plan && shot.filter.needs_pyramid();
+        // Objects reflect any direction at any scale: the whole world is kept.
+        let plan = plan && shot.filter.needs_pyramid() && objects.is_empty();
         let views = if plan {
             sample_times(&shot, frames)
                 .into_iter()
@@ -100,7 +170,26 @@ impl Job {
             bake_size: shot.bake_size,
             first_level,
         };
+        // The diffuse map is made from the finest level the sampler holds, or, for the point
+        // filters, from a cube baked for it.
+        let point_world =
+            (!objects.is_empty() && !shot.filter.needs_pyramid()).then(|| world.clone());
         let sampler = Sampler::with_build(world, shot.filter, opts, &build)?;
+        let diffuse = if objects.is_empty() {
+            None
+        } else {
+            Some(match (sampler.pyramid(), point_world) {
+                (Some(p), _) => {
+                    DiffuseMap::compute(p.base(), DiffuseMethod::default(), DIFFUSE_EDGE)
+                }
+                (None, Some(w)) => {
+                    let n = pyramid_edge(&w, shot.bake_size).unwrap_or(256).min(1024);
+                    let mip = crate::world::bake::pyramid(&w, n, FaceSet::ALL, 0);
+                    DiffuseMap::compute(mip.base(), DiffuseMethod::default(), DIFFUSE_EDGE)
+                }
+                (None, None) => unreachable!("a point filter keeps the world"),
+            })
+        };
         let lens = match (shot.keys.iter().all(|k| k.fov.is_none()), frames.first()) {
             (true, Some(&f)) => {
                 let flat = view_at(&shot, &camera, f as f64)?.flat;
@@ -114,6 +203,8 @@ impl Job {
             sampler,
             camera,
             lens,
+            objects,
+            diffuse,
         })
     }
 
@@ -160,9 +251,49 @@ impl Job {
         Ok(())
     }
 
-    /// Renders one frame: motion-blurred over the shutter when the shot has one and
-    /// `motion_blur` is on, else the still frame at the frame's time.
-    pub fn render_frame(&self, frame: i64, motion_blur: bool) -> Result<Image> {
+    /// Renders one frame: the background, and, when the shot has objects, the objects
+    /// composited over it (both motion-blurred over the shutter when the shot has one and
+    /// `motion_blur` is on).
+    pub fn render_frame(&self, frame: i64, motion_blur: bool) -> Result<Frame> {
+        let background = self.render_background(frame, motion_blur)?;
+        let Some(diffuse) = self.diffuse.as_ref().filter(|_| !self.objects.is_empty()) else {
+            return Ok(Frame {
+                image: background,
+                layers: None,
+            });
+        };
+        let env = Environment {
+            sampler: &self.sampler,
+            diffuse,
+        };
+        let camera_at = |t: f64| -> Result<FrameCamera> {
+            Ok(FrameCamera {
+                view: self.view_at(t)?,
+                eye: self.camera.pose(t).position,
+            })
+        };
+        let shutter = self.shot.shutter.as_ref().filter(|_| motion_blur);
+        let objects = render_objects(
+            &self.objects,
+            &env,
+            &camera_at,
+            frame as f64,
+            shutter,
+            self.shot.width,
+            self.shot.height,
+            &ObjectOptions::default(),
+        )?;
+        Ok(Frame {
+            image: composite(&background, &objects),
+            layers: Some(FrameLayers {
+                background,
+                objects,
+            }),
+        })
+    }
+
+    /// The background level of a frame: the world through the camera.
+    pub fn render_background(&self, frame: i64, motion_blur: bool) -> Result<Image> {
         match (&self.shot.shutter, motion_blur) {
             (Some(shutter), true) => render_motion_cached(
                 &self.sampler,

@@ -17,8 +17,8 @@ use crate::error::{Error, Result};
 use crate::filter::Filter;
 use crate::io::atomic::remove_stale_temporaries;
 use crate::io::image_file::{
-    read_dimensions, read_exr_header, read_image, write_image_tagged, Display, ExrCompression,
-    Format, Stamp, Tags,
+    read_dimensions, read_exr_header, read_image, write_image_tagged, write_layered_exr, Display,
+    ExrCompression, Format, Stamp, Tags,
 };
 use crate::io::shot::Shot;
 use crate::pipeline::frames::parse_frames;
@@ -397,7 +397,8 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
             return Ok(());
         }
         let t0 = Instant::now();
-        let img = job.render_frame(o.frame, !opts.no_motion_blur)?;
+        let frame = job.render_frame(o.frame, !opts.no_motion_blur)?;
+        let img = &frame.image;
         let tags = Tags {
             stamp: Some(Stamp {
                 shot: job.shot.name.clone(),
@@ -407,9 +408,14 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
             encoding: job.shot.exr,
             ..job.shot.lens.kind.tags()
         };
-        write_image_tagged(&o.main, &img, &Display::default(), &tags)?;
+        match (&frame.layers, Format::of_path(&o.main)?) {
+            (Some(l), Format::Exr) => {
+                write_layered_exr(&o.main, img, &l.background, &l.objects, &tags)?
+            }
+            _ => write_image_tagged(&o.main, img, &Display::default(), &tags)?,
+        }
         if let (Some(p), Some((_, display))) = (&o.preview, &job.shot.preview) {
-            write_image_tagged(p, &img, display, &tags)?;
+            write_image_tagged(p, img, display, &tags)?;
         }
         frames_done
             .lock()

@@ -3,3 +3,6 @@
 //! pixel's reflection cone by the world's [`crate::filter::Sampler`].
 
 pub mod diffuse;
+pub mod material;
+
+pub use material::{Environment, Material, RayCone};

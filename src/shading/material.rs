@@ -1,0 +1,193 @@
+//! Materials: how a hit on a near object is coloured from the world projection.
+//!
+//! [`Material::Env`] is the paper's rule (section 5), per RGB channel:
+//! `reflected = dc * D(n) + sc * S`, where D is the diffuse illumination map indexed by the
+//! shading normal ([`super::diffuse`]) and S the world filtered over the pixel's reflection
+//! cone (section 7, Figure 1). The cone comes from ray differentials (Igehy 1999): the
+//! camera ray's change across the pixel, carried to the surface, and the normal's change
+//! there, give the reflected direction's Jacobian, which is a [`Footprint`] for the world's
+//! [`Sampler`]: the reflection is filtered by EWA like any background pixel.
+//!
+//! Roughness `r` widens the cone: the reflection is the world filtered by the pixel filter's
+//! kernel over a cone of radius `r * 90` degrees around the mirror direction, combined with
+//! the pixel's own cone by adding the two ellipses' second moments (the covariance of two
+//! Gaussians convolved). `r = 0` adds nothing: exactly the mirror.
+
+use glam::{DVec3, Vec3};
+
+use super::diffuse::DiffuseMap;
+use crate::filter::{Footprint, Sampler};
+use crate::scene::SurfaceHit;
+
+/// How a near object's surface is coloured.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Material {
+    /// The paper's environment-mapped reflector: `diffuse * D(n) + specular * S`.
+    Env {
+        diffuse: Vec3,
+        specular: Vec3,
+        /// 0 (a mirror) to 1 (a cone of 90 degrees' radius).
+        roughness: f64,
+    },
+}
+
+/// What materials read: the world prepared for filtered lookups, and its diffuse map.
+pub struct Environment<'a> {
+    pub sampler: &'a Sampler,
+    pub diffuse: &'a DiffuseMap,
+}
+
+/// A camera ray and its change per output pixel along x and y (origin fixed: a pinhole).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RayCone {
+    pub dir: DVec3,
+    pub dx: DVec3,
+    pub dy: DVec3,
+}
+
+/// The smallest cosine between the shading normal and the direction to the viewer: an
+/// interpolated normal that turns further away is bent back to it, so that no reflection
+/// goes into the surface.
+const MIN_VIEW_COS: f64 = 1e-3;
+
+impl Material {
+    /// The colour of `hit` seen along `ray`.
+    pub fn shade(&self, env: &Environment, hit: &SurfaceHit, ray: &RayCone) -> Vec3 {
+        match *self {
+            Material::Env {
+                diffuse,
+                specular,
+                roughness,
+            } => {
+                let n = facing_normal(hit.normal, -ray.dir);
+                let mut c = Vec3::ZERO;
+                if diffuse != Vec3::ZERO {
+                    c += diffuse * env.diffuse.eval(n);
+                }
+                if specular != Vec3::ZERO {
+                    let fp = widen(reflection_footprint(hit, n, ray), roughness);
+                    // Below a half-cube's horizon under the `error` policy a reflection reads
+                    // black: the policy guards the camera's view, not what surfaces reflect.
+                    c += specular * env.sampler.sample(&fp).unwrap_or(Vec3::ZERO);
+                }
+                c
+            }
+        }
+    }
+}
+
+/// `n` bent towards `view` (unit, towards the viewer) until their cosine is at least
+/// [`MIN_VIEW_COS`].
+fn facing_normal(n: DVec3, view: DVec3) -> DVec3 {
+    let c = n.dot(view);
+    if c >= MIN_VIEW_COS {
+        return n;
+    }
+    // Remove the part along `view` that is too small and renormalise in the plane of n and
+    // view: the result has cosine MIN_VIEW_COS with view.
+    let tangent = (n - view * c).normalize_or_zero();
+    if tangent == DVec3::ZERO {
+        return view;
+    }
+    let s = (1.0 - MIN_VIEW_COS * MIN_VIEW_COS).sqrt();
+    tangent * s + view * MIN_VIEW_COS
+}
+
+/// The mirror direction of `ray` about unit normal `n`, and its change per output pixel.
+pub fn reflection_footprint(hit: &SurfaceHit, n: DVec3, ray: &RayCone) -> Footprint {
+    let d = ray.dir;
+    let dn = d.dot(n);
+    let r = d - n * (2.0 * dn);
+    let change = |dd: DVec3| {
+        let dp = hit.point_change(d, dd);
+        let dnrm = hit.normal_change(dp);
+        dd - (n * (dd.dot(n) + d.dot(dnrm)) + dnrm * dn) * 2.0
+    };
+    Footprint {
+        dir: r.normalize(),
+        dx: change(ray.dx),
+        dy: change(ray.dy),
+    }
+}
+
+/// `fp` widened by a lobe of radius `roughness * pi / 2` radians: the quadratic form of the
+/// footprint's ellipse plus that of the lobe's circle, factored back into two axes.
+pub fn widen(fp: Footprint, roughness: f64) -> Footprint {
+    if !(roughness > 0.0) {
+        return fp;
+    }
+    let theta = roughness * std::f64::consts::FRAC_PI_2;
+    // A tangent basis at the direction.
+    let d = fp.dir;
+    let helper = if d.x.abs() < 0.9 { DVec3::X } else { DVec3::Y };
+    let t1 = d.cross(helper).normalize();
+    let t2 = d.cross(t1);
+    // The footprint's 2x2 matrix in that basis, and its second moments A A^T + theta^2 I.
+    let (a, b) = (t1.dot(fp.dx), t1.dot(fp.dy));
+    let (c, e) = (t2.dot(fp.dx), t2.dot(fp.dy));
+    let sxx = a * a + b * b + theta * theta;
+    let syy = c * c + e * e + theta * theta;
+    let sxy = a * c + b * e;
+    // Eigen-decomposition of the symmetric 2x2 [[sxx, sxy], [sxy, syy]].
+    let mean = 0.5 * (sxx + syy);
+    let diff = 0.5 * (sxx - syy);
+    let root = (diff * diff + sxy * sxy).sqrt();
+    let (l1, l2) = (mean + root, (mean - root).max(0.0));
+    let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let (s, co) = angle.sin_cos();
+    let e1 = t1 * co + t2 * s;
+    let e2 = t2 * co - t1 * s;
+    Footprint {
+        dir: d,
+        dx: e1 * l1.sqrt(),
+        dy: e2 * l2.sqrt(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn quad_form(fp: &Footprint, v: DVec3) -> f64 {
+        // v^T (dx dx^T + dy dy^T) v
+        fp.dx.dot(v).powi(2) + fp.dy.dot(v).powi(2)
+    }
+
+    #[test]
+    fn widening_adds_the_lobe_to_the_second_moments() {
+        let fp = Footprint {
+            dir: DVec3::new(0.3, 0.4, -0.866).normalize(),
+            dx: DVec3::new(0.01, 0.002, 0.0),
+            dy: DVec3::new(0.0, 0.004, 0.003),
+        };
+        let r = 0.2;
+        let w = widen(fp, r);
+        let th2 = (r * std::f64::consts::FRAC_PI_2).powi(2);
+        let d = fp.dir;
+        for v in [DVec3::X, DVec3::Y, DVec3::new(1.0, -2.0, 0.5)] {
+            let v = (v - d * d.dot(v)).normalize();
+            let want = quad_form(&fp, v) + th2;
+            assert!(
+                (quad_form(&w, v) - want).abs() < 1e-12 * want.max(1.0),
+                "{v}"
+            );
+        }
+        assert_eq!(widen(fp, 0.0), fp);
+    }
+
+    #[test]
+    fn bent_normals_face_the_viewer() {
+        let view = DVec3::Z;
+        for n in [
+            DVec3::NEG_Z,
+            DVec3::X,
+            DVec3::new(0.5, 0.0, -0.1).normalize(),
+        ] {
+            let b = facing_normal(n, view);
+            assert!((b.length() - 1.0).abs() < 1e-12);
+            assert!(b.dot(view) >= MIN_VIEW_COS - 1e-12, "{n} -> {b}");
+        }
+        let n = DVec3::new(0.0, 0.6, 0.8);
+        assert_eq!(facing_normal(n, view), n);
+    }
+}
