@@ -1,6 +1,6 @@
 //! The edges of the program, where files are read and written: images, cube layouts,
-//! prepared worlds, world specifications and shot files. Every write is atomic
-//! ([`atomic`]); every read checks sizes before allocating.
+//! prepared worlds, world specifications, shot files and models (OBJ, glTF). Every write is
+//! atomic ([`atomic`]); every read checks sizes before allocating.
 
 pub mod atomic;
 pub mod image_file;

@@ -25,4 +25,103 @@ impl TriMesh {
                 .fold((first, first), |(lo, hi), &p| (lo.min(p), hi.max(p))),
         )
     }
+
+    /// Smooth vertex normals from the faces: at each vertex, the unit normals of the
+    /// triangles around it weighted by the triangle's angle at that vertex, normalised.
+    ///
+    /// Angle weights (rather than area weights) make the result independent of how a polygon
+    /// was cut into triangles: a box corner gets (±1, ±1, ±1)/√3 whichever diagonal split each
+    /// quad. A vertex with no usable weight (it lies only in zero-area triangles, or its
+    /// triangles cancel) takes the normal of a non-degenerate triangle around it, and one with
+    /// none of those takes +Y, so every normal is a finite unit vector. Indices past the
+    /// vertices are skipped ([`TriMesh::check`] reports them).
+    pub fn smooth_normals(&self) -> Vec<Vec3> {
+        let n = self.positions.len();
+        let mut sum = vec![Vec3::ZERO; n];
+        let mut fallback = vec![Vec3::ZERO; n];
+        for tri in &self.triangles {
+            let [a, b, c] = tri.map(|i| i as usize);
+            if a >= n || b >= n || c >= n {
+                continue;
+            }
+            let p = [self.positions[a], self.positions[b], self.positions[c]];
+            let Some(face) = (p[1] - p[0]).cross(p[2] - p[0]).try_normalize() else {
+                continue;
+            };
+            for (k, &v) in [a, b, c].iter().enumerate() {
+                let e1 = p[(k + 1) % 3] - p[k];
+                let e2 = p[(k + 2) % 3] - p[k];
+                let angle = e1.angle_between(e2);
+                if angle.is_finite() {
+                    sum[v] += angle * face;
+                }
+                if fallback[v] == Vec3::ZERO {
+                    fallback[v] = face;
+                }
+            }
+        }
+        sum.iter()
+            .zip(&fallback)
+            .map(|(s, f)| {
+                s.try_normalize()
+                    .or_else(|| f.try_normalize())
+                    .unwrap_or(Vec3::Y)
+            })
+            .collect()
+    }
+
+    /// Gives every vertex a unit normal: normals that are missing (the list is shorter than
+    /// the positions) or zero are replaced by [`TriMesh::smooth_normals`]; the others are kept
+    /// as they are.
+    pub fn complete_normals(&mut self) {
+        let n = self.positions.len();
+        self.normals.resize(n, Vec3::ZERO);
+        if self.normals.iter().all(|m| *m != Vec3::ZERO) {
+            return;
+        }
+        let smooth = self.smooth_normals();
+        for (m, s) in self.normals.iter_mut().zip(smooth) {
+            if *m == Vec3::ZERO {
+                *m = s;
+            }
+        }
+    }
+
+    /// Checks what every mesh must be before it is used: at least one triangle, every index
+    /// a vertex, every position finite, one finite unit normal per vertex. The error is the
+    /// first fault in words, for the caller to put beside the name of the mesh's file.
+    pub fn check(&self) -> Result<(), String> {
+        let n = self.positions.len();
+        if self.triangles.is_empty() {
+            return Err("has no triangles".to_string());
+        }
+        if self.normals.len() != n {
+            return Err(format!(
+                "has {} normals for {n} vertices (one per vertex is needed)",
+                self.normals.len()
+            ));
+        }
+        for (t, tri) in self.triangles.iter().enumerate() {
+            if let Some(&i) = tri.iter().find(|&&i| i as usize >= n) {
+                return Err(format!(
+                    "triangle {t} refers to vertex {i}, but there are only {n} vertices"
+                ));
+            }
+        }
+        if let Some((v, p)) = self
+            .positions
+            .iter()
+            .enumerate()
+            .find(|(_, p)| !p.is_finite())
+        {
+            return Err(format!("vertex {v} has a non-finite position {p}"));
+        }
+        let unit = |m: &Vec3| m.is_finite() && (m.length() - 1.0).abs() <= 1e-3;
+        if let Some((v, m)) = self.normals.iter().enumerate().find(|(_, m)| !unit(m)) {
+            return Err(format!(
+                "vertex {v} has a normal {m} that is not a unit vector"
+            ));
+        }
+        Ok(())
+    }
 }
