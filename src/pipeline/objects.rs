@@ -106,6 +106,9 @@ pub struct ObjectOptions {
     /// A supersampled pixel takes `grid x grid` jittered samples over the filter's square
     /// (those inside its disc count).
     pub grid: usize,
+    /// A supersampled pixel's coverage, depth and normal come from `cover_grid x cover_grid`
+    /// jittered probes (a ray each, unshaded).
+    pub cover_grid: usize,
     /// Neighbouring probes whose normals' cosine is below this make a pixel supersampled.
     pub normal_cos: f64,
     /// Shutter times per frame (stratified over the exposure) when something moves.
@@ -118,6 +121,7 @@ impl Default for ObjectOptions {
     fn default() -> Self {
         ObjectOptions {
             grid: 6,
+            cover_grid: 12,
             normal_cos: 0.995,
             times: 8,
             seed: 0x0b1e_c7a1,
@@ -173,7 +177,7 @@ pub fn render_objects(
     opts: &ObjectOptions,
 ) -> Result<ObjectLayers> {
     // The times the frame is sampled at, each with its camera and placed objects.
-    let mut times: Vec<f64> = match shutter {
+    let times: Vec<f64> = match shutter {
         Some(s) if s.length() > 0.0 => (0..opts.times.max(1))
             .map(|k| frame + s.time_at((k as f64 + 0.5) / opts.times.max(1) as f64))
             .collect(),
@@ -204,7 +208,6 @@ pub fn render_objects(
     if still && states.len() > 1 {
         let mid = states.len() / 2;
         states = vec![states.swap_remove(mid)];
-        times = vec![times[mid]];
     }
     let k_mid = states.len() / 2;
     let probe_times: Vec<usize> = {
@@ -268,6 +271,7 @@ pub fn render_objects(
         })
     };
     let grid = opts.grid.max(1);
+    let cover_grid = opts.cover_grid.max(1);
     let spacing = 2.0 / grid as f64;
     let mut pixels = vec![EMPTY; width * height];
     let supersampled: usize = pixels
@@ -304,49 +308,71 @@ pub fn render_objects(
                 let mut rng = Rng(opts.seed
                     ^ (frame.to_bits()).wrapping_mul(0x9e37_79b9_7f4a_7c15)
                     ^ ((y * width + x) as u64).wrapping_mul(0x2545_f491_4f6c_dd1d));
+                // Coverage, depth and normal from many cheap probes (a ray each, no shading).
                 let (mut wsum, mut cover) = (0.0f64, 0.0f64);
-                let (mut colour, mut normal) = (DVec3::ZERO, DVec3::ZERO);
+                let mut normal = DVec3::ZERO;
                 let mut depth = f64::INFINITY;
+                let mut first_hit: Option<(usize, DVec2)> = None;
                 let offset = rng.next_u64() as usize;
-                for j in 0..grid {
-                    for i in 0..grid {
-                        let o = DVec2::new(
-                            (i as f64 + rng.next_f64()) * spacing - 1.0,
-                            (j as f64 + rng.next_f64()) * spacing - 1.0,
-                        );
-                        let w = pixel_weight(o.length_squared());
-                        if w <= 0.0 {
-                            continue;
-                        }
-                        // Times spread over the pattern so neighbouring samples differ.
-                        let k = (offset + (j * grid + i) * 5) % states.len();
-                        let suv = DVec2::new(uv.x + o.x * sx, uv.y + o.y * sy);
-                        let Some(ray) = ray_at(k, suv, spacing) else {
-                            continue;
-                        };
-                        wsum += w;
+                jittered(&mut rng, cover_grid, |o, w, s| {
+                    let k = (offset + s * 5) % states.len();
+                    let suv = DVec2::new(uv.x + o.x * sx, uv.y + o.y * sy);
+                    let (cam, inst) = &states[k];
+                    let Some(d) = cam.view.dir_from_uv(suv) else {
+                        return;
+                    };
+                    wsum += w;
+                    if let Some(h) = closest_hit(inst, cam.eye, d) {
+                        cover += w;
+                        normal += h.normal * w;
+                        depth = depth.min(h.t);
+                        first_hit.get_or_insert((k, suv));
+                    }
+                });
+                if !(wsum > 0.0 && cover > 0.0) {
+                    continue;
+                }
+                // Colour from fewer shaded samples, each with a footprint of their spacing.
+                let (mut colour, mut shaded) = (DVec3::ZERO, 0.0f64);
+                jittered(&mut rng, grid, |o, w, s| {
+                    let k = (offset + s * 5) % states.len();
+                    let suv = DVec2::new(uv.x + o.x * sx, uv.y + o.y * sy);
+                    let Some(ray) = ray_at(k, suv, spacing) else {
+                        return;
+                    };
+                    let (cam, inst) = &states[k];
+                    if let Some(h) = closest_hit(inst, cam.eye, ray.dir) {
+                        colour += shade(&h, &ray).as_dvec3() * w;
+                        shaded += w;
+                    }
+                });
+                if shaded == 0.0 {
+                    // Covered too thinly for the shaded samples to land: one where a probe did.
+                    if let Some((k, suv)) = first_hit {
                         let (cam, inst) = &states[k];
-                        if let Some(h) = closest_hit(inst, cam.eye, ray.dir) {
-                            cover += w;
-                            colour += shade(&h, &ray).as_dvec3() * w;
-                            normal += h.normal * w;
-                            depth = depth.min(h.t);
+                        if let Some(ray) = ray_at(k, suv, spacing) {
+                            if let Some(h) = closest_hit(inst, cam.eye, ray.dir) {
+                                colour = shade(&h, &ray).as_dvec3();
+                                shaded = 1.0;
+                            }
                         }
                     }
                 }
-                if wsum > 0.0 && cover > 0.0 {
-                    *px = Px {
-                        colour: (colour / wsum).as_vec3(),
-                        alpha: (cover / wsum) as f32,
-                        depth: depth as f32,
-                        normal: normal.normalize_or_zero().as_vec3(),
-                    };
-                }
+                let alpha = cover / wsum;
+                *px = Px {
+                    colour: if shaded > 0.0 {
+                        (colour * (alpha / shaded)).as_vec3()
+                    } else {
+                        Vec3::ZERO
+                    },
+                    alpha: alpha as f32,
+                    depth: depth as f32,
+                    normal: normal.normalize_or_zero().as_vec3(),
+                };
             }
             count
         })
         .sum();
-    let _ = times;
     Ok(ObjectLayers {
         width,
         height,
@@ -356,6 +382,25 @@ pub fn render_objects(
         normal: pixels.iter().map(|p| p.normal).collect(),
         supersampled,
     })
+}
+
+/// Calls `f(offset, weight, index)` for each sample of a jittered `n x n` grid over the
+/// pixel filter's square [-1, 1]^2 (in pixels) that falls inside its disc, with the kernel's
+/// weight there.
+fn jittered(rng: &mut Rng, n: usize, mut f: impl FnMut(DVec2, f64, usize)) {
+    let step = 2.0 / n as f64;
+    for j in 0..n {
+        for i in 0..n {
+            let o = DVec2::new(
+                (i as f64 + rng.next_f64()) * step - 1.0,
+                (j as f64 + rng.next_f64()) * step - 1.0,
+            );
+            let w = pixel_weight(o.length_squared());
+            if w > 0.0 {
+                f(o, w, j * n + i);
+            }
+        }
+    }
 }
 
 /// The premultiplied "over" of `fg` onto `bg`: `fg + (1 - alpha) bg` per pixel. Where no

@@ -5,7 +5,6 @@ use glam::{DVec2, DVec3, Vec3};
 use crate::math::geom::{CubeFace, FaceUv};
 use crate::projection::cube::dir_from_face_uv;
 use crate::world::cubemap::FaceTexels;
-use crate::world::mip::texel_solid_angle;
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum DiffuseMethod {
@@ -33,8 +32,10 @@ impl DiffuseMap {
                 for x in (0..n).step_by(step) {
                     let uv = DVec2::new((x as f64 + 0.5) / n as f64, (y as f64 + 0.5) / n as f64);
                     let d = dir_from_face_uv(FaceUv { face, uv });
+                    let c = |i: usize| 2.0 * (i.min(n)) as f64 / n as f64 - 1.0;
                     let w =
-                        texel_solid_angle(n, x, y) * (step * step) as f64 / std::f64::consts::PI;
+                        crate::world::mip::plane_solid_angle(c(x), c(y), c(x + step), c(y + step))
+                            / std::f64::consts::PI;
                     texels.push((d * w, world.stored(face, x, y)));
                 }
             }

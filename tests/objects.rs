@@ -1,0 +1,560 @@
+//! Near objects: shading under known worlds (furnace, mirror, a sphere smaller than a pixel),
+//! compositing, depth and normals, degenerate geometry, and shot validation.
+
+mod common;
+
+use std::path::Path;
+use std::sync::Arc;
+
+use glam::{DMat3, DQuat, DVec2, DVec3, Vec3};
+use worldproj::filter::{BuildOptions, Filter, FilterOptions, Sampler};
+use worldproj::io::shot::Shot;
+use worldproj::io::spec::{flat_projection, LensOptions, ProjectionKind};
+use worldproj::pipeline::objects::{
+    composite, render_objects, FrameCamera, ObjectKey, ObjectLayers, ObjectOptions, ObjectPath,
+    SceneObject,
+};
+use worldproj::projection::View;
+use worldproj::scene::mesh::TriMesh;
+use worldproj::scene::{MeshShape, Shape};
+use worldproj::shading::diffuse::{DiffuseMap, DiffuseMethod};
+use worldproj::shading::{Environment, Material};
+use worldproj::world::{Image, World};
+
+/// A world from a function of direction, prepared for EWA at a modest bake size.
+fn prepared(
+    f: impl Fn(DVec3) -> Vec3 + Send + Sync + 'static,
+    bake: usize,
+) -> (Sampler, DiffuseMap) {
+    let world = World::Function(Arc::new(f));
+    let build = BuildOptions {
+        bake_size: Some(bake),
+        ..BuildOptions::default()
+    };
+    let sampler =
+        Sampler::with_build(world, Filter::Ewa, FilterOptions::default(), &build).unwrap();
+    let diffuse = DiffuseMap::compute(
+        sampler.pyramid().unwrap().base(),
+        DiffuseMethod::default(),
+        32,
+    );
+    (sampler, diffuse)
+}
+
+fn perspective(fov: f64, w: usize, h: usize, world_from_view: DMat3) -> View {
+    let o = LensOptions {
+        fov: Some(fov),
+        ..LensOptions::default()
+    };
+    View::new(
+        flat_projection(ProjectionKind::Perspective, &o, w as f64 / h as f64).unwrap(),
+        world_from_view,
+    )
+}
+
+fn object(shape: Shape, material: Material, position: DVec3, rotation: DQuat) -> SceneObject {
+    SceneObject {
+        name: "o".into(),
+        shape,
+        material,
+        path: ObjectPath::new(&[ObjectKey {
+            frame: 1.0,
+            position,
+            rotation,
+            scale: DVec3::ONE,
+        }]),
+    }
+}
+
+fn env_material(dc: f32, sc: f32, roughness: f64) -> Material {
+    Material::Env {
+        diffuse: Vec3::splat(dc),
+        specular: Vec3::splat(sc),
+        roughness,
+    }
+}
+
+fn render(
+    objects: &[SceneObject],
+    sampler: &Sampler,
+    diffuse: &DiffuseMap,
+    view: View,
+    w: usize,
+    h: usize,
+) -> ObjectLayers {
+    let env = Environment { sampler, diffuse };
+    let cam = move |_t: f64| {
+        Ok(FrameCamera {
+            view,
+            eye: DVec3::ZERO,
+        })
+    };
+    render_objects(
+        objects,
+        &env,
+        &cam,
+        1.0,
+        None,
+        w,
+        h,
+        &ObjectOptions::default(),
+    )
+    .unwrap()
+}
+
+fn assert_finite(l: &ObjectLayers) {
+    for i in 0..l.colour.len() {
+        assert!(
+            l.colour[i].is_finite() && l.alpha[i].is_finite(),
+            "pixel {i}"
+        );
+        assert!(
+            (0.0..=1.0).contains(&l.alpha[i]),
+            "alpha {} at {i}",
+            l.alpha[i]
+        );
+        assert!(l.normal[i].is_finite(), "normal at {i}");
+        assert!(l.depth[i].is_finite() || l.alpha[i] == 0.0, "depth at {i}");
+        assert!(!l.depth[i].is_nan());
+    }
+}
+
+/// A mesh with what goes wrong in real files: a zero-area triangle, and vertex normals that
+/// point away from a viewer in front.
+fn awkward_mesh() -> TriMesh {
+    let p = |x: f32, y: f32, z: f32| Vec3::new(x, y, z);
+    TriMesh {
+        positions: vec![
+            p(-1.0, -1.0, 0.0),
+            p(1.0, -1.0, 0.0),
+            p(0.0, 1.0, 0.0),
+            p(0.5, 0.5, 0.0),
+            p(0.5, 0.5, 0.0),
+            p(0.5, 0.5, 0.0),
+        ],
+        normals: vec![
+            p(0.0, 0.0, 1.0),
+            p(0.0, 0.0, -1.0),
+            Vec3::new(0.99, 0.0, -0.141).normalize(),
+            p(0.0, 0.0, 1.0),
+            p(0.0, 0.0, 1.0),
+            p(0.0, 0.0, 1.0),
+        ],
+        triangles: vec![[0, 1, 2], [3, 4, 5]],
+    }
+}
+
+#[test]
+fn furnace_shows_dc_plus_sc_times_l_everywhere() {
+    // Under a constant world of radiance L, D = L and S = L for every cone: an Env material
+    // shows (dc + sc) L at every covered pixel, for every roughness, at grazing hits and on
+    // degenerate normals; the composite is L (1 + alpha (dc + sc - 1)).
+    let l = Vec3::new(0.5, 1.0, 2.0);
+    let (sampler, diffuse) = prepared(move |_| l, 64);
+    let (w, h) = (96, 64);
+    // Looking almost along the plane: grazing hits.
+    let view = perspective(60.0, w, h, DMat3::from_rotation_x(-0.05));
+    for (dc, sc, rough) in [
+        (0.8, 0.0, 0.0),
+        (0.0, 1.0, 0.0),
+        (0.3, 0.6, 0.25),
+        (0.1, 0.7, 1.0),
+    ] {
+        let m = env_material(dc, sc, rough);
+        let objects = vec![
+            object(
+                Shape::Sphere { radius: 1.0 },
+                m,
+                DVec3::new(-1.2, 0.3, -5.0),
+                DQuat::IDENTITY,
+            ),
+            object(
+                Shape::Plane {
+                    size: DVec2::new(40.0, 40.0),
+                },
+                m,
+                DVec3::new(0.0, -0.6, -20.0),
+                DQuat::IDENTITY,
+            ),
+            object(
+                Shape::Mesh(Arc::new(MeshShape::new(awkward_mesh()))),
+                m,
+                DVec3::new(1.5, 0.4, -6.0),
+                DQuat::from_rotation_y(0.3),
+            ),
+        ];
+        let layers = render(&objects, &sampler, &diffuse, view, w, h);
+        assert_finite(&layers);
+        let k = dc + sc;
+        let mut covered = 0;
+        for i in 0..w * h {
+            let a = layers.alpha[i];
+            let want = l * (k * a);
+            let got = layers.colour[i];
+            assert!(
+                (got - want).abs().max_element() <= 2e-3 * want.max_element().max(1e-3),
+                "dc {dc} sc {sc} r {rough}: pixel {i} alpha {a}: {got} vs {want}"
+            );
+            covered += (a > 0.0) as usize;
+        }
+        assert!(covered > w * h / 4, "the objects cover {covered} pixels");
+        let bg = Image::from_fn(w, h, |_, _| l);
+        let comp = composite(&bg, &layers);
+        for i in 0..w * h {
+            let want = l * (1.0 + layers.alpha[i] * (k - 1.0));
+            assert!((comp.pixels[i] - want).abs().max_element() < 2e-3 * want.max_element());
+        }
+    }
+}
+
+/// The first hit of a ray from the origin on a sphere, by the textbook quadratic (independent
+/// of the renderer's form).
+fn sphere_hit(d: DVec3, c: DVec3, r: f64) -> Option<DVec3> {
+    let b = d.dot(c);
+    let disc = b * b - (c.length_squared() - r * r);
+    (disc >= 0.0).then(|| d * (b - disc.sqrt()))
+}
+
+#[test]
+fn mirror_sphere_shows_the_world_in_the_reflected_direction() {
+    let f = |d: DVec3| {
+        Vec3::new(
+            1.0 + 0.5 * d.x as f32,
+            1.0 + 0.4 * d.y as f32,
+            1.2 - 0.3 * d.z as f32,
+        )
+    };
+    let (sampler, diffuse) = prepared(f, 256);
+    let (w, h) = (80, 80);
+    let view = perspective(30.0, w, h, DMat3::IDENTITY);
+    let c = DVec3::new(0.2, -0.1, -5.0);
+    let objects = vec![object(
+        Shape::Sphere { radius: 1.0 },
+        env_material(0.0, 1.0, 0.0),
+        c,
+        DQuat::IDENTITY,
+    )];
+    let layers = render(&objects, &sampler, &diffuse, view, w, h);
+    let mut checked = 0;
+    for y in 0..h {
+        for x in 0..w {
+            let uv = DVec2::new((x as f64 + 0.5) / w as f64, (y as f64 + 0.5) / h as f64);
+            let d = view.dir_from_uv(uv).unwrap();
+            let Some(p) = sphere_hit(d, c, 1.0) else {
+                continue;
+            };
+            let n = (p - c).normalize();
+            if n.dot(-d) < 0.5 || layers.alpha[y * w + x] < 1.0 {
+                continue;
+            }
+            let r = d - n * (2.0 * d.dot(n));
+            let want = f(r);
+            let got = layers.colour[y * w + x];
+            assert!(
+                (got - want).abs().max_element() < 5e-3,
+                "pixel {x},{y}: {got} vs {want}"
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked > 1000, "{checked} interior pixels checked");
+}
+
+#[test]
+fn a_sphere_within_one_pixel_reflects_the_worlds_mean() {
+    // A mirror sphere about a pixel across sees nearly the whole sphere of directions: its
+    // colour over its coverage is about the world's mean (a checker of 1 and 0.05: 0.525).
+    let cells = 16;
+    let checker = worldproj::validation::worlds::checker(cells);
+    let (sampler, diffuse) = prepared(move |d| checker(d), 128);
+    let (w, h) = (33, 33);
+    let view = perspective(20.0, w, h, DMat3::IDENTITY);
+    // One pixel spans 20/33 degrees; a sphere of that angular diameter at distance 100.
+    let r = 100.0 * (20.0f64 / 33.0 / 2.0).to_radians().tan();
+    let objects = vec![object(
+        Shape::Sphere { radius: r },
+        env_material(0.0, 1.0, 0.0),
+        DVec3::new(0.0, 0.0, -100.0),
+        DQuat::IDENTITY,
+    )];
+    let layers = render(&objects, &sampler, &diffuse, view, w, h);
+    assert_finite(&layers);
+    let (mut colour, mut alpha) = (Vec3::ZERO, 0.0);
+    for i in 0..w * h {
+        colour += layers.colour[i];
+        alpha += layers.alpha[i];
+    }
+    assert!(alpha > 0.3 && alpha < 2.0, "total coverage {alpha}");
+    let mean = colour / alpha;
+    for c in mean.to_array() {
+        assert!((c - 0.525).abs() < 0.06, "mean reflected colour {mean}");
+    }
+}
+
+#[test]
+fn compositing_is_premultiplied_over() {
+    let (w, h) = (4, 1);
+    let bg = Image::from_fn(w, h, |x, _| Vec3::new(0.1 + x as f32, 2.0, 1e-7));
+    let fg = ObjectLayers {
+        width: w,
+        height: h,
+        colour: vec![
+            Vec3::ZERO,
+            Vec3::new(0.3, 0.2, 0.1),
+            Vec3::splat(0.25),
+            Vec3::ZERO,
+        ],
+        alpha: vec![0.0, 1.0, 0.5, 0.0],
+        depth: vec![f32::INFINITY, 2.0, 3.0, f32::INFINITY],
+        normal: vec![Vec3::ZERO; 4],
+        supersampled: 0,
+    };
+    let c = composite(&bg, &fg);
+    // Alpha 0: the background, bit for bit.
+    assert_eq!(
+        c.pixels[0].to_array().map(f32::to_bits),
+        bg.pixels[0].to_array().map(f32::to_bits)
+    );
+    assert_eq!(
+        c.pixels[3].to_array().map(f32::to_bits),
+        bg.pixels[3].to_array().map(f32::to_bits)
+    );
+    // Alpha 1: the background is gone.
+    assert_eq!(c.pixels[1], Vec3::new(0.3, 0.2, 0.1));
+    // Half covered: the blend.
+    let want = Vec3::splat(0.25) + bg.pixels[2] * 0.5;
+    assert!((c.pixels[2] - want).abs().max_element() < 1e-7);
+}
+
+#[test]
+fn a_silhouette_is_filtered_and_depth_is_distance_along_the_ray() {
+    // A plane facing the camera at 5 m whose edge passes through the middle column of
+    // pixels: that column is half covered, the columns beyond are empty or full, and Z is
+    // the distance along each ray, 5 / |d.z|.
+    let (sampler, diffuse) = prepared(|_| Vec3::ONE, 32);
+    let (w, h) = (33, 33);
+    let view = perspective(40.0, w, h, DMat3::IDENTITY);
+    // The plane faces +Y; turned by +90 degrees about X it faces +Z, the camera. Its right
+    // edge sits at x = 0.
+    let plane = object(
+        Shape::Plane {
+            size: DVec2::new(20.0, 20.0),
+        },
+        env_material(0.5, 0.0, 0.0),
+        DVec3::new(-10.0, 0.0, -5.0),
+        DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2),
+    );
+    let layers = render(&[plane], &sampler, &diffuse, view, w, h);
+    assert_finite(&layers);
+    for y in 0..h {
+        let a = |x: usize| layers.alpha[y * w + x];
+        assert!(
+            (a(16) - 0.5).abs() < 0.05,
+            "row {y}: middle alpha {}",
+            a(16)
+        );
+        assert_eq!(a(0), 1.0);
+        assert_eq!(a(w - 1), 0.0);
+        for x in 0..16 {
+            let uv = DVec2::new((x as f64 + 0.5) / w as f64, (y as f64 + 0.5) / h as f64);
+            let d = view.dir_from_uv(uv).unwrap();
+            let z = layers.depth[y * w + x] as f64;
+            if a(x) == 1.0 {
+                assert!(
+                    (z - 5.0 / d.z.abs()).abs() < 1e-5 * z,
+                    "pixel {x},{y}: Z {z}"
+                );
+                let n = layers.normal[y * w + x];
+                assert!((n - Vec3::Z).length() < 1e-6, "normal {n}");
+            }
+        }
+        assert_eq!(layers.depth[y * w + w - 1], f32::INFINITY);
+    }
+    // A plane filling the frame: the centre pixel looks straight at it, 5 m away.
+    let wall = object(
+        Shape::Plane {
+            size: DVec2::new(100.0, 100.0),
+        },
+        env_material(0.5, 0.0, 0.0),
+        DVec3::new(0.0, 0.0, -5.0),
+        DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2),
+    );
+    let layers = render(&[wall], &sampler, &diffuse, view, w, h);
+    assert_eq!(layers.depth[16 * w + 16], 5.0);
+    assert!(layers.alpha.iter().all(|&a| a == 1.0));
+}
+
+fn shot_with_objects(objects: &str) -> String {
+    format!(
+        r#"Shot(
+    name: "t",
+    world: Sky(()),
+    camera: (lens: Perspective(fov: 60), keys: [(frame: 1)]),
+    resolution: (32, 16),
+    frames: (1, 1),
+    output: "out.exr",
+    objects: [
+{objects}
+    ],
+)"#
+    )
+}
+
+fn parse_err(objects: &str) -> String {
+    let dir = common::repo().join("shots");
+    let text = shot_with_objects(objects);
+    match Shot::parse(&dir.join("t.ron"), &text) {
+        Ok(_) => panic!("accepted:\n{text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn bad_objects_are_refused_at_their_place() {
+    let sphere = |radius: &str, extra: &str| {
+        format!(
+            r#"        (name: "ball", shape: Sphere(radius: {radius}), material: Env(diffuse: (0.5, 0.5, 0.5)), keys: [(frame: 1{extra})]),"#
+        )
+    };
+    let cases: Vec<(String, &str)> = vec![
+        (sphere("-1.0", ""), "radius must be positive"),
+        (sphere("0.0", ""), "radius must be positive"),
+        (sphere("1.0", ", scale: 0.0"), "scale must be positive"),
+        (sphere("1.0", ", scale: (1.0, 0.0, 1.0)"), "scale must be positive"),
+        (sphere("1.0", ", colour: 1"), "colour"),
+        (sphere("inf", ""), "finite"),
+        (sphere("NaN", ""), "finite"),
+        (
+            r#"        (name: "m", shape: Mesh(path: "../assets/models/nothing.glb"), material: Env(), keys: [(frame: 1)]),"#.into(),
+            "nothing.glb does not exist",
+        ),
+        (
+            r#"        (name: "p", shape: Plane(size: (1.0, -2.0)), material: Env(), keys: [(frame: 1)]),"#.into(),
+            "size must be positive",
+        ),
+        (
+            r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(roughness: 1.5), keys: [(frame: 1)]),"#.into(),
+            "roughness must be from 0 to 1",
+        ),
+        (
+            r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(specular: (1.0, -1.0, 1.0)), keys: [(frame: 1)]),"#.into(),
+            "must not be negative",
+        ),
+        (
+            r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(), keys: []),"#.into(),
+            "needs at least one key",
+        ),
+        (
+            r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(), keys: [(frame: 2), (frame: 1)]),"#.into(),
+            "not after the previous key",
+        ),
+        (
+            r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(), keys: [(frame: 1, yaw: 0), (frame: 9, yaw: 200)]),"#.into(),
+            "shorter way",
+        ),
+        (
+            format!("{}\n{}", sphere("1.0", ""), sphere("2.0", "")),
+            "another object has this name",
+        ),
+        (
+            r#"        (name: "b", shape: Cube(size: 1.0), material: Env(), keys: [(frame: 1)]),"#.into(),
+            "Cube",
+        ),
+    ];
+    for (objects, want) in cases {
+        let msg = parse_err(&objects);
+        assert!(
+            msg.contains(want),
+            "{objects}\n -> {msg}\n (wanted {want:?})"
+        );
+        // file:line:column
+        assert!(msg.contains("t.ron:"), "{msg}");
+        let line: usize = msg.split(':').nth(1).unwrap().trim().parse().unwrap_or(0);
+        assert!(line >= 9, "{msg}: the place should be in the objects list");
+    }
+}
+
+#[test]
+fn broken_models_are_named_with_the_shots_place() {
+    let dir = tempfile::tempdir().unwrap();
+    let models = common::repo().join("assets/models/invalid");
+    for name in ["empty.obj", "malformed.obj", "empty.ply"] {
+        let text = shot_with_objects(&format!(
+            r#"        (name: "m", shape: Mesh(path: "{}"), material: Env(), keys: [(frame: 1)]),"#,
+            models.join(name).display()
+        ));
+        let shot_path = dir.path().join("t.ron");
+        std::fs::write(&shot_path, &text).unwrap();
+        let shot = Shot::load(&shot_path).unwrap();
+        let err = worldproj::scheduler::load_objects(&shot)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(name), "{err}");
+        assert!(
+            err.starts_with(&format!("{}:9:", shot_path.display())),
+            "{err}"
+        );
+    }
+}
+
+#[test]
+fn layered_frames_read_back_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let shot = dir.path().join("s.ron");
+    let model = common::repo().join("assets/models/box.obj");
+    let text = format!(
+        r#"Shot(
+    name: "s",
+    world: File(path: "{}", projection: equirect),
+    camera: (lens: Perspective(fov: 60), keys: [(frame: 1)]),
+    resolution: (48, 32),
+    frames: (1, 1),
+    output: "{}/s.exr",
+    objects: [
+        (name: "box", shape: Mesh(path: "{}"), material: Env(diffuse: (0.5, 0.5, 0.5), specular: (0.5, 0.5, 0.5)),
+         keys: [(frame: 1, position: (0.0, 0.0, -3.0), yaw: 30, pitch: 20)]),
+    ],
+)"#,
+        common::courtyard().display(),
+        dir.path().display(),
+        model.display()
+    );
+    std::fs::write(&shot, text).unwrap();
+    common::worldproj_ok(&["render", shot.to_str().unwrap(), "--quiet"]);
+    let frame = dir.path().join("s.exr");
+    let mut names = worldproj::io::image_file::channel_names(&frame).unwrap();
+    names.sort();
+    let mut want = vec![
+        "A",
+        "B",
+        "G",
+        "N.X",
+        "N.Y",
+        "N.Z",
+        "R",
+        "Z",
+        "background.B",
+        "background.G",
+        "background.R",
+        "objects.A",
+        "objects.B",
+        "objects.G",
+        "objects.R",
+    ];
+    want.sort();
+    assert_eq!(names, want);
+    // The frame reads as its composite; a second render with --skip-existing knows it.
+    let img = worldproj::io::image_file::read_image(&frame).unwrap();
+    assert_eq!((img.width, img.height), (48, 32));
+    let out = common::worldproj_ok(&["render", shot.to_str().unwrap(), "--skip-existing"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("1 skipped"));
+}
+
+#[test]
+fn shots_with_objects_parse() {
+    for name in ["plate4_spheres.ron", "chrome_suzanne.ron"] {
+        let shot = Shot::load(&common::repo().join("shots").join(name)).unwrap();
+        assert!(!shot.objects.is_empty(), "{name}");
+        assert!(Path::new(&shot.path).exists());
+    }
+}
