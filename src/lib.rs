@@ -9,8 +9,8 @@
 //!   has its centre at ((i + 0.5) / W, (j + 0.5) / H). These match ffmpeg's v360.
 //!
 //! Layers, each using only those before it: [`math`] -> [`projection`] -> [`world`] ->
-//! [`filter`] -> [`pipeline`] -> [`io`] -> [`scheduler`]; [`validation`] holds the
-//! references the tests and the report judge against. The `worldproj` command (the `cli`
+//! [`filter`] -> [`scene`] -> [`shading`] -> [`pipeline`] -> [`io`] -> [`scheduler`];
+//! [`validation`] holds the references the tests and the report judge against. The `worldproj` command (the `cli`
 //! feature) sits on top.
 
 pub mod error;

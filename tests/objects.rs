@@ -543,6 +543,28 @@ fn layered_frames_read_back_by_name() {
     ];
     want.sort();
     assert_eq!(names, want);
+    // An independent reader (OpenEXR's own exrheader) sees the same names, colour and alpha
+    // as half float, depth and normals as 32-bit float.
+    if common::have_tool("exrheader", "layered_frames_read_back_by_name", "openexr") {
+        let out = std::process::Command::new("exrheader")
+            .arg(&frame)
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        for name in &want {
+            let line = text
+                .lines()
+                .find(|l| l.trim_start().starts_with(&format!("{name},")))
+                .unwrap_or_else(|| panic!("exrheader lists no channel {name}:\n{text}"));
+            let float = matches!(*name, "Z" | "N.X" | "N.Y" | "N.Z");
+            let kind = if float {
+                "32-bit floating-point"
+            } else {
+                "16-bit floating-point"
+            };
+            assert!(line.contains(kind), "{line}");
+        }
+    }
     // The frame reads as its composite; a second render with --skip-existing knows it.
     let img = worldproj::io::image_file::read_image(&frame).unwrap();
     assert_eq!((img.width, img.height), (48, 32));

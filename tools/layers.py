@@ -6,7 +6,8 @@
 Reads `crate::` and `super::` paths in src/ (code only: comments and test modules are
 left out; the command line in src/cli is the top and not checked). A folder's mod.rs using
 its own children is not an edge. The layers, first to last, as ARCHITECTURE.md has them:
-math, projection, world, filter, pipeline, io, scheduler (validation stands beside them).
+math, projection, world, filter, scene, shading, pipeline, io, scheduler (validation stands
+beside them).
 """
 import os
 import re
@@ -48,7 +49,7 @@ def dfs(u):
 for m in sorted(g):
     if not state.get(m): dfs(m)
 print(f"{len(mods)} modules; cycles: {cycles or 'none'}")
-layers=['math','projection','world','filter','pipeline','io','scheduler']
+layers=['math','projection','world','filter','scene','shading','pipeline','io','scheduler']
 L=lambda m: layers.index(m.split('::')[0]) if m.split('::')[0] in layers else None
 up = [(m, d) for m, ds in g.items() for d in ds if L(m) is not None and L(d) is not None and L(d) > L(m)]
 print(f"uses of a later layer: {up or 'none'}")

@@ -108,8 +108,12 @@ def main():
     say()
 
     shots = os.path.join(ROOT, "shots")
+    frames, secs, mps = render_summary([os.path.join(shots, "courtyard_objects.ron"), "--out", p("default")])
+    say(f"- default shot (shots/courtyard_objects.ron, 640x360, three near objects over an EWA background, "
+        f"180-degree shutter, layered EXR + PNG preview per frame): "
+        f"{frames} frames in {secs:.2f} s = {frames/secs:.1f} frames/s ({mps:.2f} megapixels/s).")
     frames, secs, mps = render_summary([os.path.join(shots, "courtyard_pan.ron"), "--out", p("pan")])
-    say(f"- default shot (shots/courtyard_pan.ron, 640x360, EXR + PNG preview per frame): "
+    say(f"- background-only pan (shots/courtyard_pan.ron, 640x360, bilinear, EXR + PNG preview per frame): "
         f"{frames} frames in {secs:.2f} s = {frames/secs:.1f} frames/s ({mps:.1f} megapixels/s).")
     whip = os.path.join(shots, "whip_pan.ron")
     n1, s1, _ = render_summary([whip, "--out", p("whip")])

@@ -6,7 +6,8 @@
 (report/motion.md: the default swept filter, the still frame and 32 sub-frames per case, then
 the goals) and the whole-process figures (report/measure.md, without its title) replace what
 README holds between `<!-- report:still -->` / `<!-- report:motion -->` /
-`<!-- report:measure -->` and the matching `<!-- end -->`.
+`<!-- report:measure -->` and the matching `<!-- end -->`; report/objects.md goes
+whole between `<!-- report:objects -->` and its `<!-- end -->`.
 """
 import pathlib
 import re
@@ -45,7 +46,16 @@ def put(text, tag, body):
 measure = (root / "report" / "measure.md").read_text().strip()
 measure = "\n".join(l for l in measure.splitlines() if not l.startswith("# ")).strip()
 
+# The objects section (report/objects.md), whole, its headings demoted under README's own.
+objects = (root / "report" / "objects.md").read_text().strip()
+objects = "\n".join(
+    "##" + l if l.startswith("## ") else l
+    for l in objects.splitlines()
+    if not l.startswith("# ")
+).strip()
+
 text = readme.read_text()
+text = put(text, "objects", objects)
 text = put(text, "still", still)
 text = put(text, "motion", summary)
 text = put(text, "measure", measure)

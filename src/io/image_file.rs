@@ -684,6 +684,13 @@ fn write_layered(
             FlatSamples::F32(lane(&objects.normal, i)),
         ));
     }
+    // Colour is stored perceptually (as OpenEXR's own R, G, B are); alpha, depth and normals
+    // linearly (a hint to lossy compressions such as DWAA).
+    for c in &mut list {
+        let name = c.name.to_string();
+        let tail = name.rsplit('.').next().unwrap_or("");
+        c.quantize_linearly = !matches!(tail, "R" | "G" | "B") || name.starts_with("N.");
+    }
     let size = (composite.width, composite.height);
     exr::image::Image::from_layer(Layer::new(
         size,

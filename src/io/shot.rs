@@ -789,7 +789,7 @@ impl Resolver<'_> {
             }
             let shape = match o.shape {
                 raw::Shape::Sphere { radius } => {
-                    if !(radius.0 > 0.0) {
+                    if radius.0 <= 0.0 {
                         return Err(here(
                             "radius",
                             format!("a sphere's radius must be positive, got {}", radius.0),
@@ -917,7 +917,7 @@ impl Resolver<'_> {
                 Some(raw::Scale::Uniform(s)) => DVec3::splat(s.0),
                 Some(raw::Scale::Axes((x, y, z))) => DVec3::new(x.0, y.0, z.0),
             };
-            if !(scale.min_element() > 0.0) {
+            if scale.min_element() <= 0.0 {
                 return Err(key_err(format!(
                     "scale must be positive on every axis, got ({}, {}, {})",
                     scale.x, scale.y, scale.z

@@ -299,7 +299,7 @@ impl SurfaceHit {
                 // dp = du e1 + dv e2, solved in the triangle's plane (least squares).
                 let (a, b, c) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
                 let det = a * c - b * b;
-                if !(det.abs() > 1e-300) {
+                if det.is_nan() || det.abs() <= 1e-300 {
                     return DVec3::ZERO;
                 }
                 let (r1, r2) = (e1.dot(dp_obj), e2.dot(dp_obj));

@@ -113,7 +113,7 @@ pub fn reflection_footprint(hit: &SurfaceHit, n: DVec3, ray: &RayCone) -> Footpr
 /// `fp` widened by a lobe of radius `roughness * pi / 2` radians: the quadratic form of the
 /// footprint's ellipse plus that of the lobe's circle, factored back into two axes.
 pub fn widen(fp: Footprint, roughness: f64) -> Footprint {
-    if !(roughness > 0.0) {
+    if roughness.is_nan() || roughness <= 0.0 {
         return fp;
     }
     let theta = roughness * std::f64::consts::FRAC_PI_2;

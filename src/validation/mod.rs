@@ -4,5 +4,6 @@
 //! report and `worldproj compare`; nothing in the rendering path depends on it.
 
 pub mod metrics;
+pub mod objects;
 pub mod reference;
 pub mod worlds;

@@ -39,6 +39,22 @@ pub fn worldproj_ok(args: &[&str]) -> Output {
     out
 }
 
+/// Whether `tool` runs (`tool -h` exits, whatever its status); prints why `test` is skipped
+/// when it does not. Under CI a missing tool fails the test (`.ci/run` installs the Debian
+/// package `package`).
+pub fn have_tool(tool: &str, test: &str, package: &str) -> bool {
+    let ok = Command::new(tool).arg("-h").output().is_ok();
+    let ci = std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "false");
+    assert!(
+        ok || !ci,
+        "{test}: {tool} is not installed, and under CI it must be (apt-get install {package})"
+    );
+    if !ok {
+        println!("SKIPPED {test}: {tool} is not installed (apt-get install {package})");
+    }
+    ok
+}
+
 /// Whether ffmpeg is on PATH; prints why a test is skipped when it is not. Under CI (`CI`
 /// set to anything but `false` or empty, as CI services and `.ci/run` do) a missing ffmpeg
 /// fails the test instead: there the interop tests must run.

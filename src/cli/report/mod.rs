@@ -8,6 +8,7 @@ mod cases;
 mod charts;
 mod files;
 mod motion;
+mod objects;
 mod still;
 
 use std::path::PathBuf;
@@ -66,6 +67,7 @@ pub enum Section {
     Motion,
     /// EXR frame encodings: size, write time, change to the pixels.
     Files,
+    Objects,
 }
 
 /// One method's figures on one case.
@@ -122,6 +124,12 @@ pub fn run(a: ReportArgs) -> Result<()> {
         write_text(&opts.out.join("files.md"), &md)?;
         say!("{md}")?;
         written.push("files.md");
+    }
+    if matches!(opts.only, None | Some(Section::Objects)) {
+        let md = objects::section(&opts, reps)?;
+        write_text(&opts.out.join("objects.md"), &md)?;
+        say!("{md}")?;
+        written.push("objects.md");
     }
     note!(
         "wrote the report under {}: {}",

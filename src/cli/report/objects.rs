@@ -1,0 +1,437 @@
+//! The near objects' section: the diffuse map's three methods against brute force, mirror,
+//! Lambertian and rough spheres and their silhouettes against supersampled references, and
+//! the cost of objects in a frame, with where the time goes.
+
+use std::fmt::Write as _;
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::Result;
+use glam::{DMat3, DQuat, DVec2, DVec3, Vec3};
+
+use super::{timed, timed_together, ReportOptions, REPO};
+use worldproj::filter::{render_flat_with, FilterOptions, Sampler};
+use worldproj::io::image_file::{read_image, Tonemap};
+use worldproj::io::shot::Shot;
+use worldproj::io::spec::{flat_projection, LensOptions, ProjectionKind};
+use worldproj::math::geom::FaceSet;
+use worldproj::math::Rng;
+use worldproj::pipeline::objects::{
+    render_objects, FrameCamera, ObjectKey, ObjectLayers, ObjectOptions, ObjectPath, SceneObject,
+};
+use worldproj::projection::{equirect_dir, Flat, View};
+use worldproj::scene::bvh::Bvh;
+use worldproj::scene::{MeshShape, Shape};
+use worldproj::scheduler::Job;
+use worldproj::shading::diffuse::{irradiance_brute, DiffuseMap, DiffuseMethod};
+use worldproj::shading::{Environment, Material};
+use worldproj::validation::metrics::compare;
+use worldproj::validation::objects::{lobe_integral, reflect, sphere_reference, RefSphere};
+use worldproj::validation::reference::render_supersampled;
+use worldproj::world::bake::pyramid;
+use worldproj::world::sky::Sky;
+use worldproj::world::{Interp, World};
+
+fn luminance(c: Vec3) -> f64 {
+    (0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z) as f64
+}
+
+/// PSNR (peak 1) after Reinhard of `a` against `b` over the pixels `mask` keeps.
+fn psnr_masked(a: &[Vec3], b: &[Vec3], mask: &[bool]) -> (f64, usize) {
+    let t = |c: Vec3| {
+        Vec3::new(
+            Tonemap::Reinhard.apply(c.x),
+            Tonemap::Reinhard.apply(c.y),
+            Tonemap::Reinhard.apply(c.z),
+        )
+    };
+    let (mut sq, mut n) = (0.0f64, 0usize);
+    for i in 0..a.len() {
+        if mask[i] {
+            sq += (t(a[i]) - t(b[i])).length_squared() as f64;
+            n += 3;
+        }
+    }
+    (-10.0 * (sq / n.max(1) as f64).log10(), n / 3)
+}
+
+fn sphere_object(radius: f64, centre: DVec3, material: Material) -> SceneObject {
+    SceneObject {
+        name: "sphere".into(),
+        shape: Shape::Sphere { radius },
+        material,
+        path: ObjectPath::new(&[ObjectKey {
+            frame: 1.0,
+            position: centre,
+            rotation: DQuat::IDENTITY,
+            scale: DVec3::ONE,
+        }]),
+    }
+}
+
+fn env(dc: f32, sc: f32, roughness: f64) -> Material {
+    Material::Env {
+        diffuse: Vec3::splat(dc),
+        specular: Vec3::splat(sc),
+        roughness,
+    }
+}
+
+fn render_one(
+    obj: &SceneObject,
+    env: &Environment,
+    view: View,
+    w: usize,
+    h: usize,
+) -> worldproj::error::Result<ObjectLayers> {
+    let cam = move |_t: f64| {
+        Ok(FrameCamera {
+            view,
+            eye: DVec3::ZERO,
+        })
+    };
+    render_objects(
+        std::slice::from_ref(obj),
+        env,
+        &cam,
+        1.0,
+        None,
+        w,
+        h,
+        &ObjectOptions::default(),
+    )
+}
+
+/// The 64 x 32 grid of normals (equirect pixel centres) the diffuse map is judged at.
+fn normal_grid() -> Vec<DVec3> {
+    let (w, h) = (64, 32);
+    (0..w * h)
+        .map(|i| {
+            let (x, y) = ((i % w) as f64, (i / w) as f64);
+            equirect_dir((x + 0.5) / w as f64, (y + 0.5) / h as f64)
+                .normalize()
+                .val()
+        })
+        .collect()
+}
+
+pub(super) fn section(opts: &ReportOptions, reps: usize) -> Result<String> {
+    let mut md = String::new();
+    writeln!(md, "# Near objects\n")?;
+    writeln!(
+        md,
+        "Written by `worldproj report --only objects` on {} threads ({}). Timings are the \
+         fastest of the repetitions, measured side by side in one run.\n",
+        rayon::current_num_threads(),
+        if opts.quick {
+            "quick sizes"
+        } else {
+            "full sizes"
+        }
+    )?;
+    diffuse_table(opts, reps, &mut md)?;
+    spheres(opts, reps, &mut md)?;
+    speed(opts, reps, &mut md)?;
+    Ok(md)
+}
+
+/// D by each method against brute force over the full-resolution cube.
+fn diffuse_table(opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
+    let edge = if opts.quick { 256 } else { 1024 };
+    writeln!(
+        md,
+        "## The diffuse illumination map D\n\nEach world is baked into a cube of {edge}^2 faces \
+         (as the renderer bakes it); D(n) = (1/pi) sum L max(0, n.w) dw over every texel of that \
+         cube is the reference, at the 64 x 32 grid of normals of an equirect map's pixel \
+         centres. Errors are of luminance, through each method's lookup (`DiffuseMap::eval`). \
+         Time is one map's computation from the cube.\n"
+    )?;
+    writeln!(
+        md,
+        "| world | method | max rel. error | mean rel. error | time |"
+    )?;
+    writeln!(md, "| --- | --- | ---: | ---: | ---: |")?;
+    let mut worlds: Vec<(String, World)> = vec![];
+    for name in ["courtyard.exr", "sunset.exr"] {
+        let path = Path::new(REPO).join("assets/hdri").join(name);
+        worlds.push((
+            name.into(),
+            World::Flat {
+                image: read_image(&path)?,
+                view: View::new(Flat::Equirect, DMat3::IDENTITY),
+            },
+        ));
+    }
+    let sky = Sky::default();
+    worlds.push((
+        "procedural sky with sun".into(),
+        World::Function(Arc::new(move |d| sky.radiance(d))),
+    ));
+    let normals = normal_grid();
+    for (name, world) in &worlds {
+        let cube = pyramid(world, edge, FaceSet::ALL, 0);
+        let base = cube.base();
+        let t0 = Instant::now();
+        let reference: Vec<f64> = {
+            use rayon::prelude::*;
+            normals
+                .par_iter()
+                .map(|&n| luminance(irradiance_brute(base, n)))
+                .collect()
+        };
+        let ref_ms = t0.elapsed().as_secs_f64() * 1e3;
+        // Brute force of a whole 32^2 map costs its 6 x 32^2 normals at the reference's rate.
+        let brute_ms = ref_ms * (6.0 * 32.0 * 32.0) / normals.len() as f64;
+        writeln!(
+            md,
+            "| {name} | brute force (the reference) | 0 | 0 | {:.0} ms (from the reference's rate) |",
+            brute_ms
+        )?;
+        for (label, method) in [
+            ("SH9", DiffuseMethod::Sh9),
+            ("direct (default)", DiffuseMethod::Direct),
+        ] {
+            let (ms, map) = timed(reps.min(3), || Ok(DiffuseMap::compute(base, method, 32)))?;
+            let (mut max, mut sum) = (0.0f64, 0.0f64);
+            for (n, r) in normals.iter().zip(&reference) {
+                let e = (luminance(map.eval(*n)) - r).abs() / r.abs().max(1e-12);
+                max = max.max(e);
+                sum += e;
+            }
+            writeln!(
+                md,
+                "| {name} | {label} | {:.3}% | {:.4}% | {ms:.1} ms |",
+                100.0 * max,
+                100.0 * sum / normals.len() as f64
+            )?;
+        }
+    }
+    writeln!(md)?;
+    Ok(())
+}
+
+/// Mirror, Lambertian and rough spheres in front of the HDRI against supersampled references.
+fn spheres(opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
+    let (w, h) = if opts.quick { (240, 136) } else { (480, 270) };
+    let world = World::Flat {
+        image: read_image(&opts.hdri)?,
+        view: View::new(Flat::Equirect, DMat3::IDENTITY),
+    };
+    let sampler = Sampler::new(
+        world.clone(),
+        worldproj::filter::Filter::Ewa,
+        FilterOptions::default(),
+    )?;
+    let base = sampler.pyramid().expect("EWA has a pyramid").base();
+    let diffuse = DiffuseMap::compute(base, DiffuseMethod::default(), 32);
+    let e = Environment {
+        sampler: &sampler,
+        diffuse: &diffuse,
+    };
+    let lens = LensOptions {
+        fov: Some(30.0),
+        ..LensOptions::default()
+    };
+    let view = View::new(
+        flat_projection(ProjectionKind::Perspective, &lens, w as f64 / h as f64)?,
+        DMat3::IDENTITY,
+    );
+    let sphere = RefSphere {
+        centre: DVec3::new(0.0, 0.0, -5.0),
+        radius: 1.0,
+    };
+    let lookup = |d: DVec3| world.sample(d, Interp::Bilinear).unwrap_or(Vec3::ZERO);
+    let n_ref = if opts.quick { 6 } else { 10 };
+    writeln!(
+        md,
+        "## Spheres in front of {} ({w}x{h}, perspective 30 degrees, a sphere of radius 1 at 5 m)\n",
+        opts.hdri.file_name().map_or("the HDRI".into(), |f| f.to_string_lossy())
+    )?;
+    writeln!(
+        md,
+        "References: {n_ref}x{n_ref} jittered samples per pixel over the pixel filter, each \
+         with its own textbook ray-sphere hit, coloured by a bilinear lookup of the lat-long \
+         source in the reflected direction (mirror), by brute-force irradiance over the baked \
+         cube at the pixel centre's normal (Lambertian), or by a 12x12-sample integral of the \
+         lobe around each reflected direction (rough). PSNR is after Reinhard, over interior \
+         pixels (every reference sample on the sphere).\n"
+    )?;
+    // The background against its own reference, for scale.
+    let (bg_ms, bg) = timed(reps, || render_flat_with(&sampler, &view, w, h))?;
+    let bg_ref = render_supersampled(&view, w, h, n_ref, 3, &|d| {
+        world.sample(d, Interp::Bilinear)
+    })?;
+    let bg_fig = compare(&bg, &bg_ref, Some(Tonemap::Reinhard))?;
+    writeln!(md, "| case | figure | value | goal | time |")?;
+    writeln!(md, "| --- | --- | ---: | --- | ---: |")?;
+    writeln!(
+        md,
+        "| background (EWA) vs its reference | PSNR | {:.1} dB | (the bar) | {bg_ms:.1} ms |",
+        bg_fig.psnr
+    )?;
+    // Mirror.
+    let mirror = sphere_object(1.0, sphere.centre, env(0.0, 1.0, 0.0));
+    let (ms, ours) = timed(reps, || render_one(&mirror, &e, view, w, h))?;
+    let r = sphere_reference(&view, DVec3::ZERO, w, h, n_ref, sphere, &|d, n| {
+        lookup(reflect(d, n))
+    });
+    let (psnr, count) = psnr_masked(&ours.colour, &r.colour, &r.interior);
+    writeln!(
+        md,
+        "| mirror sphere, {count} interior pixels | PSNR | {psnr:.1} dB | at least 40 dB and the background's | {ms:.1} ms |"
+    )?;
+    // Silhouette alpha, against a coverage-only reference of 32x32 samples a pixel.
+    let cover = sphere_reference(&view, DVec3::ZERO, w, h, 32, sphere, &|_, _| Vec3::ZERO);
+    let r_alpha = cover.alpha;
+    let (mut sum, mut edge) = (0.0f64, 0usize);
+    for (&a, &want) in ours.alpha.iter().zip(&r_alpha) {
+        if want > 0.0 && want < 1.0 {
+            sum += (a - want).abs() as f64;
+            edge += 1;
+        }
+    }
+    writeln!(
+        md,
+        "| silhouette, {edge} partly covered pixels | alpha mean abs. error (32x32-sample reference) | {:.4} | at most 0.02 | |",
+        sum / edge.max(1) as f64
+    )?;
+    // Lambertian: D at the normal, against brute force over the cube at the centre normal.
+    let lambert = sphere_object(1.0, sphere.centre, env(1.0, 0.0, 0.0));
+    let (ms, ours) = timed(reps, || render_one(&lambert, &e, view, w, h))?;
+    let stride = if opts.quick { 7 } else { 3 };
+    let picked: Vec<usize> = (0..w * h)
+        .filter(|&i| r.interior[i] && ours.alpha[i] == 1.0 && i % stride == 0)
+        .collect();
+    let errors: Vec<f64> = {
+        use rayon::prelude::*;
+        picked
+            .par_iter()
+            .map(|&i| {
+                let (x, y) = (i % w, i / w);
+                let uv = DVec2::new((x as f64 + 0.5) / w as f64, (y as f64 + 0.5) / h as f64);
+                let d = view.dir_from_uv(uv).expect("perspective covers the frame");
+                let n = sphere
+                    .hit_normal(DVec3::ZERO, d)
+                    .expect("an interior pixel");
+                let want = luminance(irradiance_brute(base, n));
+                (luminance(ours.colour[i]) - want).abs() / want.max(1e-12)
+            })
+            .collect()
+    };
+    let mean = errors.iter().sum::<f64>() / errors.len().max(1) as f64;
+    let max = errors.iter().cloned().fold(0.0, f64::max);
+    writeln!(
+        md,
+        "| Lambertian sphere, {} interior pixels | mean (max) rel. error of luminance | {:.3}% ({:.3}%) | mean within 1% | {ms:.1} ms |",
+        errors.len(),
+        100.0 * mean,
+        100.0 * max
+    )?;
+    // Rough spheres against the same lobe.
+    let m = 12;
+    for rough in [0.05, 0.1, 0.2, 0.4] {
+        let obj = sphere_object(1.0, sphere.centre, env(0.0, 1.0, rough));
+        let (ms, ours) = timed(reps, || render_one(&obj, &e, view, w, h))?;
+        let theta = rough * std::f64::consts::FRAC_PI_2;
+        let rng = std::sync::Mutex::new(Rng(17));
+        let r = sphere_reference(&view, DVec3::ZERO, w, h, 3, sphere, &|d, n| {
+            let seed = rng.lock().map(|mut g| g.next_u64()).unwrap_or(1);
+            let mut local = Rng(seed);
+            lobe_integral(reflect(d, n), theta, m, &mut local, &lookup)
+        });
+        let (psnr, count) = psnr_masked(&ours.colour, &r.colour, &r.interior);
+        writeln!(
+            md,
+            "| rough sphere, roughness {rough} ({:.0} degree lobe), {count} interior pixels | PSNR | {psnr:.1} dB | | {ms:.1} ms |",
+            theta.to_degrees()
+        )?;
+    }
+    writeln!(md)?;
+    Ok(())
+}
+
+/// The cost of objects in a frame: plate4_spheres at its 1280x720 with and without them, and
+/// where the time goes; BVH primary rays per second on Suzanne.
+fn speed(_opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
+    let path = Path::new(REPO).join("shots/plate4_spheres.ron");
+    let shot = Shot::load(&path)?;
+    let (w, h) = (shot.width, shot.height);
+    let t0 = Instant::now();
+    let job = Job::new(shot, &[1], true)?;
+    let setup_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let (times, frames) = timed_together(reps.min(5), 2, |k| {
+        if k == 0 {
+            job.render_background(1, true).map(|_| 0)
+        } else {
+            job.render_frame(1, true)
+                .map(|f| f.layers.map_or(0, |l| l.objects.supersampled))
+        }
+    })?;
+    let base = job.sampler.pyramid().expect("EWA").base();
+    let (d_ms, _) = timed(reps.min(3), || {
+        Ok(DiffuseMap::compute(base, DiffuseMethod::default(), 32))
+    })?;
+    writeln!(md, "## Cost of objects in a frame\n")?;
+    writeln!(
+        md,
+        "shots/plate4_spheres.ron, frame 1 at {w}x{h} (EWA background, three spheres), the same \
+         job rendering both, interleaved:\n"
+    )?;
+    writeln!(md, "| frame | time | ratio (goal: at most 2) |")?;
+    writeln!(md, "| --- | ---: | ---: |")?;
+    writeln!(
+        md,
+        "| without objects (the background alone) | {:.1} ms | 1.00 |",
+        times[0]
+    )?;
+    writeln!(
+        md,
+        "| with the three spheres, composited | {:.1} ms | {:.2} |",
+        times[1],
+        times[1] / times[0]
+    )?;
+    writeln!(
+        md,
+        "\nWhere the time goes: the background {:.1} ms; the objects level {:.1} ms ({} of {} \
+         pixels supersampled); once per shot, the job's setup {setup_ms:.0} ms (the world's \
+         bake and pyramid, and the diffuse map, {d_ms:.1} ms of it).\n",
+        times[0],
+        times[1] - times[0],
+        frames[1],
+        w * h
+    )?;
+    // BVH primary rays, one thread.
+    let mesh =
+        worldproj::io::model::load_model(&Path::new(REPO).join("assets/models/suzanne.glb"))?;
+    let shape = MeshShape::new(mesh);
+    let t0 = Instant::now();
+    let _ = Bvh::new(&shape.mesh);
+    let build_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let n = 512;
+    let (ms, hits) = timed(reps.min(5), || {
+        let mut hits = 0usize;
+        let eye = glam::Vec3::new(0.0, 0.0, 3.0);
+        for y in 0..n {
+            for x in 0..n {
+                let d = glam::Vec3::new(
+                    (x as f32 + 0.5) / n as f32 - 0.5,
+                    0.5 - (y as f32 + 0.5) / n as f32,
+                    -1.6,
+                )
+                .normalize();
+                hits += shape.bvh.intersect(eye, d, f32::INFINITY).is_some() as usize;
+            }
+        }
+        Ok(hits)
+    })?;
+    writeln!(
+        md,
+        "BVH on Suzanne ({} triangles, built in {build_ms:.1} ms): {:.1} M primary rays/s on one \
+         thread ({n}x{n} rays, {:.0}% hit); `cargo bench --bench bvh` compares it with obvhs.\n",
+        shape.mesh.triangles.len(),
+        (n * n) as f64 / ms / 1e3,
+        100.0 * hits as f64 / (n * n) as f64
+    )?;
+    Ok(())
+}

@@ -1,0 +1,145 @@
+//! References for near objects: a sphere seen through a view, supersampled over the pixel
+//! filter with its own textbook ray-sphere hits (not the renderer's), each sample coloured by
+//! a caller's function of the ray and the normal (a reflected-direction lookup, an
+//! irradiance, a lobe integral). Used by the report and the tests to judge the object
+//! renderer.
+
+use glam::{DVec2, DVec3, Vec3};
+use rayon::prelude::*;
+
+use crate::filter::kernel;
+use crate::math::Rng;
+use crate::projection::View;
+
+/// A sphere in world space.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RefSphere {
+    pub centre: DVec3,
+    pub radius: f64,
+}
+
+impl RefSphere {
+    /// The unit normal where a ray from `eye` along unit `d` first meets the sphere.
+    pub fn hit_normal(&self, eye: DVec3, d: DVec3) -> Option<DVec3> {
+        let c = self.centre - eye;
+        let b = d.dot(c);
+        let disc = b * b - (c.length_squared() - self.radius * self.radius);
+        if disc < 0.0 {
+            return None;
+        }
+        let t = b - disc.sqrt();
+        (t > 0.0).then(|| (eye + d * t - self.centre) / self.radius)
+    }
+}
+
+/// Per pixel: premultiplied colour and coverage.
+pub struct RefLayers {
+    pub colour: Vec<Vec3>,
+    pub alpha: Vec<f32>,
+    /// Whether every sample of the pixel hit the sphere.
+    pub interior: Vec<bool>,
+}
+
+/// The sphere through `view` from `eye`, at `w x h`, with `n x n` stratified jittered samples
+/// per pixel over the pixel filter's disc (weighted by the kernel), each hit coloured by
+/// `shade(dir, normal)`.
+pub fn sphere_reference(
+    view: &View,
+    eye: DVec3,
+    w: usize,
+    h: usize,
+    n: usize,
+    sphere: RefSphere,
+    shade: &(dyn Fn(DVec3, DVec3) -> Vec3 + Sync),
+) -> RefLayers {
+    let px: Vec<(Vec3, f32, bool)> = (0..w * h)
+        .into_par_iter()
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
+            let mut rng = Rng(0x5eed ^ (i as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
+            let (mut wsum, mut cover, mut colour) = (0.0f64, 0.0f64, DVec3::ZERO);
+            let mut all = true;
+            for j in 0..n {
+                for k in 0..n {
+                    let o = DVec2::new(
+                        2.0 * (k as f64 + rng.next_f64()) / n as f64 - 1.0,
+                        2.0 * (j as f64 + rng.next_f64()) / n as f64 - 1.0,
+                    );
+                    let wt = kernel::pixel_weight(o.length_squared());
+                    if wt <= 0.0 {
+                        continue;
+                    }
+                    let uv = DVec2::new(
+                        (x as f64 + 0.5 + o.x) / w as f64,
+                        (y as f64 + 0.5 + o.y) / h as f64,
+                    );
+                    let Some(d) = view.dir_from_uv(uv) else {
+                        continue;
+                    };
+                    wsum += wt;
+                    match sphere.hit_normal(eye, d) {
+                        Some(nrm) => {
+                            cover += wt;
+                            colour += shade(d, nrm).as_dvec3() * wt;
+                        }
+                        None => all = false,
+                    }
+                }
+            }
+            if wsum == 0.0 {
+                return (Vec3::ZERO, 0.0, false);
+            }
+            (
+                (colour / wsum).as_vec3(),
+                (cover / wsum) as f32,
+                all && cover > 0.0,
+            )
+        })
+        .collect();
+    RefLayers {
+        colour: px.iter().map(|p| p.0).collect(),
+        alpha: px.iter().map(|p| p.1).collect(),
+        interior: px.iter().map(|p| p.2).collect(),
+    }
+}
+
+/// The mirror direction of unit `d` about unit `n`.
+pub fn reflect(d: DVec3, n: DVec3) -> DVec3 {
+    d - n * (2.0 * d.dot(n))
+}
+
+/// The world filtered over a lobe of radius `theta` radians around unit `r` with the pixel
+/// filter's kernel of the angle (`kernel(angle / theta)`, weighted by solid angle), by
+/// `m x m` stratified samples in polar coordinates of the cone: the "same lobe" rough
+/// reflections are judged against.
+pub fn lobe_integral(
+    r: DVec3,
+    theta: f64,
+    m: usize,
+    rng: &mut Rng,
+    world: &dyn Fn(DVec3) -> Vec3,
+) -> Vec3 {
+    let helper = if r.x.abs() < 0.9 { DVec3::X } else { DVec3::Y };
+    let t1 = r.cross(helper).normalize();
+    let t2 = r.cross(t1);
+    let (mut sum, mut wsum) = (DVec3::ZERO, 0.0f64);
+    for i in 0..m {
+        for j in 0..m {
+            let rho = theta * (i as f64 + rng.next_f64()) / m as f64;
+            let phi = std::f64::consts::TAU * (j as f64 + rng.next_f64()) / m as f64;
+            // Polar strata: the area element sin(rho) d rho d phi.
+            let wt = kernel::pixel_weight((rho / theta).powi(2)) * rho.sin();
+            if wt <= 0.0 {
+                continue;
+            }
+            let d = r * rho.cos() + (t1 * phi.cos() + t2 * phi.sin()) * rho.sin();
+            sum += world(d).as_dvec3() * wt;
+            wsum += wt;
+        }
+    }
+    if wsum > 0.0 {
+        (sum / wsum).as_vec3()
+    } else {
+        world(r)
+    }
+}
