@@ -157,7 +157,15 @@ fn half_world_shot_looking_down_is_refused_before_any_frame() {
 #[test]
 fn shipped_shots_validate_and_render_a_frame() {
     let dir = tempfile::tempdir().unwrap();
-    for shot in ["courtyard_pan", "dome_sunset", "omnimax_sky", "whip_pan"] {
+    for shot in [
+        "courtyard_objects",
+        "courtyard_pan",
+        "dome_sunset",
+        "omnimax_sky",
+        "whip_pan",
+        "plate4_spheres",
+        "chrome_suzanne",
+    ] {
         let path = repo().join("shots").join(format!("{shot}.ron"));
         let out = dir.path().join(shot);
         worldproj_ok(&[

@@ -74,6 +74,27 @@ fn quick_report_writes_table_and_plots() {
         }
     }
     assert!(md.contains("Motion goals, as measured"));
+    // Step 6's figures: the diffuse map's methods per world, the spheres and the frame cost.
+    let md = std::fs::read_to_string(out.join("objects.md")).unwrap();
+    for world in ["courtyard.exr", "sunset.exr", "procedural sky with sun"] {
+        for method in ["brute force", "SH9", "direct (default)"] {
+            assert!(
+                md.lines()
+                    .any(|l| l.starts_with(&format!("| {world} | {method}"))),
+                "no diffuse row for {world} / {method}"
+            );
+        }
+    }
+    for row in [
+        "| mirror sphere",
+        "| silhouette",
+        "| Lambertian sphere",
+        "| rough sphere, roughness 0.4",
+        "| with the three spheres, composited",
+    ] {
+        assert!(md.lines().any(|l| l.starts_with(row)), "no row {row}");
+    }
+    assert!(md.contains("M primary rays/s"));
     for (png, w, h) in [
         ("filters.png", 1600, 800),
         ("resolution.png", 800, 450),

@@ -109,7 +109,7 @@ def main():
 
     shots = os.path.join(ROOT, "shots")
     frames, secs, mps = render_summary([os.path.join(shots, "courtyard_objects.ron"), "--out", p("default")])
-    say(f"- default shot (shots/courtyard_objects.ron, 640x360, three near objects over an EWA background, "
+    say(f"- default shot (shots/courtyard_objects.ron, 480x270, three near objects over an EWA background, "
         f"180-degree shutter, layered EXR + PNG preview per frame): "
         f"{frames} frames in {secs:.2f} s = {frames/secs:.1f} frames/s ({mps:.2f} megapixels/s).")
     frames, secs, mps = render_summary([os.path.join(shots, "courtyard_pan.ron"), "--out", p("pan")])

@@ -120,9 +120,9 @@ pub struct ObjectOptions {
 impl Default for ObjectOptions {
     fn default() -> Self {
         ObjectOptions {
-            grid: 6,
+            grid: 4,
             cover_grid: 12,
-            normal_cos: 0.995,
+            normal_cos: 0.95,
             times: 8,
             seed: 0x0b1e_c7a1,
         }
