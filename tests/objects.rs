@@ -580,3 +580,47 @@ fn shots_with_objects_parse() {
         assert!(Path::new(&shot.path).exists());
     }
 }
+
+#[test]
+fn objects_line_up_through_a_fisheye() {
+    // The same View renders both levels: through a 180-degree fisheye a sphere straight ahead
+    // is covered at the image centre, at distance 5 - 1 = 4, and nothing outside the image
+    // circle is drawn.
+    let (sampler, diffuse) = prepared(|_| Vec3::ONE, 32);
+    let (w, h) = (65, 65);
+    let o = LensOptions {
+        fov: Some(180.0),
+        ..LensOptions::default()
+    };
+    let view = View::new(
+        flat_projection(ProjectionKind::Fisheye, &o, 1.0).unwrap(),
+        DMat3::IDENTITY,
+    );
+    let ball = object(
+        Shape::Sphere { radius: 1.0 },
+        env_material(0.5, 0.5, 0.0),
+        DVec3::new(0.0, 0.0, -5.0),
+        DQuat::IDENTITY,
+    );
+    let layers = render(&[ball], &sampler, &diffuse, view, w, h);
+    assert_finite(&layers);
+    let centre = 32 * w + 32;
+    assert_eq!(layers.alpha[centre], 1.0);
+    assert!(
+        (layers.depth[centre] - 4.0).abs() < 1e-6,
+        "{}",
+        layers.depth[centre]
+    );
+    for y in 0..h {
+        for x in 0..w {
+            let uv = DVec2::new((x as f64 + 0.5) / w as f64, (y as f64 + 0.5) / h as f64);
+            if view.dir_from_uv(uv).is_none() {
+                assert_eq!(
+                    layers.alpha[y * w + x],
+                    0.0,
+                    "pixel {x},{y} outside the circle"
+                );
+            }
+        }
+    }
+}
