@@ -465,17 +465,21 @@ pub fn write_image(path: &Path, img: &Image, display: &Display) -> Result<()> {
     write_image_tagged(path, img, display, &Tags::default())
 }
 
+/// An error naming `path`'s folder when it does not exist (outputs never make folders).
+fn check_output_folder(path: &Path) -> Result<()> {
+    match path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        Some(dir) if !dir.is_dir() => Err(Error::io(
+            dir,
+            std::io::Error::new(std::io::ErrorKind::NotFound, "output folder does not exist"),
+        )),
+        _ => Ok(()),
+    }
+}
+
 /// [`write_image`], with `tags` in the header of an EXR output.
 pub fn write_image_tagged(path: &Path, img: &Image, display: &Display, tags: &Tags) -> Result<()> {
     let format = Format::of_path(path)?;
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        if !dir.is_dir() {
-            return Err(Error::io(
-                dir,
-                std::io::Error::new(std::io::ErrorKind::NotFound, "output folder does not exist"),
-            ));
-        }
-    }
+    check_output_folder(path)?;
     write_atomic(path, |tmp| {
         encode_image_tagged(tmp, path, format, img, display, tags)
     })
@@ -625,14 +629,7 @@ pub fn write_layered_exr(
     objects: &crate::pipeline::objects::ObjectLayers,
     tags: &Tags,
 ) -> Result<()> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        if !dir.is_dir() {
-            return Err(Error::io(
-                dir,
-                std::io::Error::new(std::io::ErrorKind::NotFound, "output folder does not exist"),
-            ));
-        }
-    }
+    check_output_folder(path)?;
     write_atomic(path, |tmp| {
         write_layered(tmp, composite, background, objects, tags).map_err(|e| Error::encode(path, e))
     })
