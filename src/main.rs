@@ -5,6 +5,7 @@ mod cli;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
+    keep_freed_memory();
     match cli::run() {
         Ok(()) => ExitCode::SUCCESS,
         // The reader of the output went away (`| head`): stop quietly, with the exit code
@@ -22,5 +23,21 @@ fn main() -> ExitCode {
             let _ = writeln!(std::io::stderr(), "error: {e:#}");
             ExitCode::FAILURE
         }
+    }
+}
+
+/// A frame's buffers (the background, the object layers and their probes: tens of MB at
+/// 1280x720) are freed when it is written, and the next frame asks for as much again. glibc
+/// hands allocations that large back to the system on free and gets fresh pages for the
+/// next, each zeroed on first touch; on a 2-core VM that cost a plate4_spheres frame about
+/// 40 ms of its ~450 (`cargo run --release --example object_frames -- shots/plate4_spheres.ron
+/// 5`, with and without `MALLOC_MMAP_THRESHOLD_`). Keep large blocks on the heap and the
+/// heap's top unreturned, so freed frames are reused in place.
+fn keep_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only sets allocator parameters; it is called before any thread starts.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 1 << 30);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
     }
 }

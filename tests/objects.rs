@@ -97,6 +97,7 @@ fn render(
         None,
         w,
         h,
+        None,
         &ObjectOptions::default(),
     )
     .unwrap()
@@ -308,6 +309,7 @@ fn compositing_is_premultiplied_over() {
         depth: vec![f32::INFINITY, 2.0, 3.0, f32::INFINITY],
         normal: vec![Vec3::ZERO; 4],
         supersampled: 0,
+        times: Default::default(),
     };
     let c = composite(&bg, &fg);
     // Alpha 0: the background, bit for bit.
@@ -623,4 +625,206 @@ fn objects_line_up_through_a_fisheye() {
             }
         }
     }
+}
+
+/// Angle between unit `a` and `b`, robust near 0 and pi.
+fn angle_between(a: DVec3, b: DVec3) -> f64 {
+    a.cross(b).length().atan2(a.dot(b))
+}
+
+#[test]
+fn tiles_cull_no_object_the_view_sees() {
+    // Spheres all round the camera (ahead, at the frame's edges, behind, across tile borders),
+    // seen through a pinhole and through a 220-degree fisheye whose rim crosses tiles. A pixel
+    // whose centre ray passes well inside a sphere's silhouette (by the textbook angle, three
+    // pixels' worth) and near no other is covered, at the sphere's distance (or, supersampled, a little nearer);
+    // one that passes well clear of every sphere is empty.
+    let (sampler, diffuse) = prepared(|_| Vec3::ONE, 32);
+    let mut rng = worldproj::math::Rng(7);
+    let mut spheres = vec![];
+    for _ in 0..40 {
+        let d = DVec3::new(
+            rng.next_f64() * 2.0 - 1.0,
+            rng.next_f64() * 2.0 - 1.0,
+            rng.next_f64() * 2.0 - 1.0,
+        )
+        .normalize();
+        spheres.push((d * (2.5 + 5.5 * rng.next_f64()), 0.3 + 0.7 * rng.next_f64()));
+    }
+    let objects: Vec<SceneObject> = spheres
+        .iter()
+        .map(|&(c, r)| {
+            object(
+                Shape::Sphere { radius: r },
+                env_material(0.5, 0.0, 0.0),
+                c,
+                DQuat::IDENTITY,
+            )
+        })
+        .collect();
+    let turn = DMat3::from_quat(DQuat::from_euler(glam::EulerRot::YXZ, 0.4, -0.2, 0.1));
+    let fisheye = LensOptions {
+        fov: Some(220.0),
+        ..LensOptions::default()
+    };
+    let views = [
+        (perspective(100.0, 160, 90, turn), 160, 90, 100f64),
+        (
+            View::new(
+                flat_projection(ProjectionKind::Fisheye, &fisheye, 1.0).unwrap(),
+                turn,
+            ),
+            160,
+            160,
+            220.0,
+        ),
+    ];
+    for (view, w, h, fov) in views {
+        let layers = render(&objects, &sampler, &diffuse, view, w, h);
+        let margin = 3.0 * (fov / w.min(h) as f64).to_radians();
+        let (mut covered, mut clear) = (0, 0);
+        for y in 0..h {
+            for x in 0..w {
+                let uv = DVec2::new((x as f64 + 0.5) / w as f64, (y as f64 + 0.5) / h as f64);
+                let Some(d) = view.dir_from_uv(uv) else {
+                    continue;
+                };
+                let i = y * w + x;
+                let (mut nearest, mut radius) = (f64::INFINITY, 0.0);
+                let mut deep = false;
+                let mut near = 0;
+                for &(c, r) in &spheres {
+                    let inside = (r / c.length()).asin() - angle_between(d, c.normalize());
+                    if inside > -margin {
+                        near += 1;
+                    }
+                    if let Some(p) = sphere_hit(d, c, r) {
+                        if p.length() < nearest {
+                            (nearest, radius) = (p.length(), r);
+                            deep = inside > margin;
+                        }
+                    }
+                }
+                if deep && near == 1 {
+                    assert_eq!(layers.alpha[i], 1.0, "pixel {x},{y} of a {fov} lens");
+                    // The centre's distance, or (a supersampled pixel) the nearest of its
+                    // samples': on the same sphere, not beyond the centre's.
+                    let z = layers.depth[i] as f64;
+                    assert!(
+                        z <= nearest * (1.0 + 1e-6) && z > nearest - radius,
+                        "pixel {x},{y}: depth {z} vs {nearest}"
+                    );
+                    covered += 1;
+                } else if near == 0 {
+                    assert_eq!(layers.alpha[i], 0.0, "pixel {x},{y} of a {fov} lens");
+                    clear += 1;
+                }
+            }
+        }
+        assert!(
+            covered > 200 && clear > 200,
+            "{fov}: {covered} covered, {clear} clear"
+        );
+    }
+}
+
+#[test]
+fn reflections_are_blurred_over_the_shutter() {
+    // A mirror ball while the camera pans 6 degrees during the shutter. Away from the ball's
+    // rim each pixel sees the ball all through the exposure, and its value is the world in
+    // the reflected direction averaged over the exposure: here by 64 exact reflections at
+    // evenly spread times, through the same view. The still frame differs from that average
+    // by far more than the renderer does.
+    let f = |d: DVec3| {
+        Vec3::new(
+            1.0 + 0.8 * d.x as f32,
+            1.0 + 0.5 * d.y as f32,
+            1.0 - 0.6 * d.z as f32,
+        )
+    };
+    let (sampler, diffuse) = prepared(f, 256);
+    let env = Environment {
+        sampler: &sampler,
+        diffuse: &diffuse,
+    };
+    let (w, h) = (64, 64);
+    let c = DVec3::new(0.0, 0.0, -4.0);
+    let ball = object(
+        Shape::Sphere { radius: 1.0 },
+        env_material(0.0, 1.0, 0.0),
+        c,
+        DQuat::IDENTITY,
+    );
+    let pan = 6f64.to_radians();
+    let view_at = |t: f64| perspective(40.0, w, h, DMat3::from_rotation_y(pan * (t - 1.0)));
+    let cam = |t: f64| {
+        Ok(FrameCamera {
+            view: view_at(t),
+            eye: DVec3::ZERO,
+        })
+    };
+    let shutter = worldproj::pipeline::motion::Shutter {
+        open: -0.5,
+        close: 0.5,
+        curve: worldproj::pipeline::motion::ShutterCurve::Box,
+    };
+    let opts = ObjectOptions::default();
+    let blurred = render_objects(
+        std::slice::from_ref(&ball),
+        &env,
+        &cam,
+        1.0,
+        Some(&shutter),
+        w,
+        h,
+        None,
+        &opts,
+    )
+    .unwrap();
+    let still = render_objects(
+        std::slice::from_ref(&ball),
+        &env,
+        &cam,
+        1.0,
+        None,
+        w,
+        h,
+        None,
+        &opts,
+    )
+    .unwrap();
+    let (mut err, mut moved, mut n) = (0.0f64, 0.0f64, 0);
+    for y in 0..h {
+        for x in 0..w {
+            let uv = DVec2::new((x as f64 + 0.5) / w as f64, (y as f64 + 0.5) / h as f64);
+            // The exact average over the exposure; skip pixels near the rim at any time.
+            let mut sum = DVec3::ZERO;
+            let mut inside = true;
+            for k in 0..64 {
+                let t = 1.0 + shutter.open + shutter.length() * (k as f64 + 0.5) / 64.0;
+                let d = view_at(t).dir_from_uv(uv).unwrap();
+                let Some(p) = sphere_hit(d, c, 1.0) else {
+                    inside = false;
+                    break;
+                };
+                let nrm = (p - c).normalize();
+                inside &= nrm.dot(-d) > 0.5;
+                sum += f(d - nrm * (2.0 * d.dot(nrm))).as_dvec3();
+            }
+            if !inside {
+                continue;
+            }
+            let want = sum / 64.0;
+            let i = y * w + x;
+            assert_eq!(blurred.alpha[i], 1.0, "pixel {x},{y}");
+            err = err.max((blurred.colour[i].as_dvec3() - want).abs().max_element());
+            moved = moved.max((still.colour[i].as_dvec3() - want).abs().max_element());
+            n += 1;
+        }
+    }
+    assert!(n > 300, "{n} pixels inside all through the exposure");
+    assert!(
+        err < 0.01 && moved > 10.0 * err,
+        "blurred within {err} of the exposure's average; the still frame {moved}"
+    );
 }

@@ -18,7 +18,7 @@ use worldproj::math::geom::{CubeFace, FaceUv};
 use worldproj::projection::cube::{
     dir_from_face_uv, dir_jacobian, face_uv_from_dir, uv_gradient_on,
 };
-use worldproj::projection::{Flat, Lens, LensModel, Mercator, OmnimaxParams, View};
+use worldproj::projection::{Flat, Lens, LensModel, Mercator, OmnimaxParams, RayView, View};
 
 // ---------------------------------------------------------------------------------------------
 // The projections under test, and independent descriptions of them.
@@ -499,6 +499,35 @@ fn views_round_trip_and_rotate() {
                     "{name}: {d:?}"
                 );
             }
+        }
+    }
+}
+
+/// A view prepared for many rays traces the view's own rays, bit for bit (the view's rays are
+/// checked against the closed forms above), everywhere including rims and outside the image.
+#[test]
+fn prepared_views_trace_the_views_rays() {
+    let m = DMat3::from_quat(DQuat::from_axis_angle(s(-0.2, 1.0, 0.4).normalize(), 0.7));
+    for (name, flat) in flats() {
+        let view = View::new(flat, m);
+        let rays = RayView::new(view);
+        let mut uvs: Vec<DVec2> = hard_uvs(&flat).into_iter().map(|(uv, _)| uv).collect();
+        uvs.extend([
+            DVec2::new(-0.3, 0.5),
+            DVec2::new(1.2, -0.1),
+            DVec2::new(0.5, 1.5),
+        ]);
+        for uv in uvs {
+            // Debug text tells every f64 apart (and NaN equals NaN there).
+            let same = |a: String, b: String| assert_eq!(a, b, "{name}: {uv:?}");
+            same(
+                format!("{:?}", rays.dir_from_uv(uv)),
+                format!("{:?}", view.dir_from_uv(uv)),
+            );
+            same(
+                format!("{:?}", rays.dir_jacobian(uv)),
+                format!("{:?}", view.dir_jacobian(uv)),
+            );
         }
     }
 }

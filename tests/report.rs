@@ -90,7 +90,7 @@ fn quick_report_writes_table_and_plots() {
         "| silhouette",
         "| Lambertian sphere",
         "| rough sphere, roughness 0.4",
-        "| with the three spheres, composited",
+        "| the shot's materials",
     ] {
         assert!(md.lines().any(|l| l.starts_with(row)), "no row {row}");
     }

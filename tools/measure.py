@@ -108,8 +108,10 @@ def main():
     say()
 
     shots = os.path.join(ROOT, "shots")
-    frames, secs, mps = render_summary([os.path.join(shots, "courtyard_objects.ron"), "--out", p("default")])
-    say(f"- default shot (shots/courtyard_objects.ron, 480x270, three near objects over an EWA background, "
+    default = os.path.join(shots, "courtyard_objects.ron")
+    res = "x".join(re.search(r"resolution: \((\d+), (\d+)\)", open(default).read()).groups())
+    frames, secs, mps = render_summary([default, "--out", p("default")])
+    say(f"- default shot (shots/courtyard_objects.ron, {res}, three near objects over an EWA background, "
         f"180-degree shutter, layered EXR + PNG preview per frame): "
         f"{frames} frames in {secs:.2f} s = {frames/secs:.1f} frames/s ({mps:.2f} megapixels/s).")
     frames, secs, mps = render_summary([os.path.join(shots, "courtyard_pan.ron"), "--out", p("pan")])

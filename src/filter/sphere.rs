@@ -33,8 +33,22 @@ struct SphereTexel {
 /// The texels of every level small enough for whole-sphere filtering: directions and solid
 /// angles, computed once per pyramid.
 pub(crate) struct SphereTables {
-    levels: Vec<(usize, Vec<SphereTexel>)>,
+    levels: Vec<(usize, Vec<SphereTexel>, Vec<TexelBlock>)>,
 }
+
+/// A run of a level's texels (a square block of a face) and a cone holding their directions,
+/// so that a footprint skips the blocks it cannot reach.
+#[derive(Clone, Copy, Debug)]
+struct TexelBlock {
+    start: u32,
+    end: u32,
+    axis: DVec3,
+    /// The cone's half-angle (radians), to the texels' centres.
+    half: f64,
+}
+
+/// Texels per side of a [`TexelBlock`].
+const BLOCK: usize = 4;
 
 impl SphereTables {
     pub fn new(mip: &Pyramid) -> SphereTables {
@@ -44,7 +58,10 @@ impl SphereTables {
                 .iter()
                 .enumerate()
                 .filter(|(_, l)| l.size <= SPHERE_MAX_EDGE)
-                .map(|(k, l)| (k, sphere_texels(l)))
+                .map(|(k, l)| {
+                    let (texels, blocks) = sphere_texels(l);
+                    (k, texels, blocks)
+                })
                 .collect(),
         }
     }
@@ -54,10 +71,10 @@ impl SphereTables {
     pub fn sample(&self, mip: &Pyramid, fp: &Footprint, ax: Axes) -> Vec3 {
         // The level whose texels are about as wide as the minor semi-axis, among the small ones.
         let want = (std::f64::consts::FRAC_PI_2 / ax.minor.max(1e-9)).ceil() as usize;
-        let (k, texels) = self
+        let (k, texels, blocks) = self
             .levels
             .iter()
-            .find(|(k, _)| mip.levels[*k].size <= want.max(1))
+            .find(|(k, _, _)| mip.levels[*k].size <= want.max(1))
             .or(self.levels.last())
             .expect("a pyramid always reaches 1x1 faces");
         let level = &mip.levels[*k];
@@ -75,22 +92,40 @@ impl SphereTables {
         let e2 = eb * ax.c - ea * ax.s;
         let m2 = ax.major * ax.major + texel_angle * texel_angle;
         let n2 = ax.minor * ax.minor + texel_angle * texel_angle;
+        // A texel further than the major semi-axis from the centre lies outside the ellipse
+        // (its offset's quadratic form is at least angle^2 / m2): skip its block when the whole
+        // block is that far, and it before any trigonometry.
+        let reach = m2.sqrt();
+        let cos_reach = if reach < std::f64::consts::PI {
+            reach.cos()
+        } else {
+            -2.0
+        };
         let (mut sum, mut wsum) = (Vec3::ZERO, 0.0f64);
-        for t in texels {
-            // Azimuthal-equidistant offset of the texel from the footprint's centre.
-            let cosang = fp.dir.dot(t.dir).clamp(-1.0, 1.0);
-            let tangent = t.dir - fp.dir * cosang;
-            let sinang = tangent.length();
-            let off = if sinang > 1e-12 {
-                tangent * (cosang.acos() / sinang)
-            } else {
-                DVec3::ZERO
-            };
-            let r2 = off.dot(e1).powi(2) / m2 + off.dot(e2).powi(2) / n2;
-            if r2 < 1.0 {
-                let w = weight(r2 as f32) as f64 * t.omega;
-                sum += level.get(t.face, t.x, t.y) * w as f32;
-                wsum += w;
+        for b in blocks {
+            if reach + b.half < std::f64::consts::PI && fp.dir.dot(b.axis) < (reach + b.half).cos()
+            {
+                continue;
+            }
+            for t in &texels[b.start as usize..b.end as usize] {
+                // Azimuthal-equidistant offset of the texel from the footprint's centre.
+                let cosang = fp.dir.dot(t.dir).clamp(-1.0, 1.0);
+                if cosang < cos_reach {
+                    continue;
+                }
+                let tangent = t.dir - fp.dir * cosang;
+                let sinang = tangent.length();
+                let off = if sinang > 1e-12 {
+                    tangent * (cosang.acos() / sinang)
+                } else {
+                    DVec3::ZERO
+                };
+                let r2 = off.dot(e1).powi(2) / m2 + off.dot(e2).powi(2) / n2;
+                if r2 < 1.0 {
+                    let w = weight(r2 as f32) as f64 * t.omega;
+                    sum += level.get(t.face, t.x, t.y) * w as f32;
+                    wsum += w;
+                }
             }
         }
         if wsum > 0.0 {
@@ -108,33 +143,57 @@ impl SphereTables {
     }
 }
 
-/// Directions and solid angles of every stored texel of a level.
-fn sphere_texels(level: &Level) -> Vec<SphereTexel> {
+/// Directions and solid angles of every stored texel of a level, block by block, and the
+/// blocks.
+fn sphere_texels(level: &Level) -> (Vec<SphereTexel>, Vec<TexelBlock>) {
     let n = level.size;
     let corner = |i: usize| 2.0 * i as f64 / n as f64 - 1.0;
-    let mut out = vec![];
+    let (mut out, mut blocks) = (vec![], vec![]);
     for face in CubeFace::ALL {
         let width = if level.rows(face) > 0 { n } else { 0 };
-        for y in 0..level.rows(face) {
-            for x in 0..width {
-                // A half-cube's straddling row only counts above the horizon.
-                let y1 = if level.half && face != CubeFace::PosY {
-                    (corner(y + 1)).min(0.0)
-                } else {
-                    corner(y + 1)
-                };
-                let omega =
-                    plane_solid_angle(corner(x), corner(y), corner(x + 1), y1.max(corner(y)));
-                let uv = DVec2::new((x as f64 + 0.5) / n as f64, (y as f64 + 0.5) / n as f64);
-                out.push(SphereTexel {
-                    dir: dir_from_face_uv(FaceUv { face, uv }),
-                    omega,
-                    face,
-                    x,
-                    y,
+        for by in (0..level.rows(face)).step_by(BLOCK) {
+            for bx in (0..width).step_by(BLOCK) {
+                let start = out.len();
+                for y in by..(by + BLOCK).min(level.rows(face)) {
+                    for x in bx..(bx + BLOCK).min(width) {
+                        // A half-cube's straddling row only counts above the horizon.
+                        let y1 = if level.half && face != CubeFace::PosY {
+                            (corner(y + 1)).min(0.0)
+                        } else {
+                            corner(y + 1)
+                        };
+                        let omega = plane_solid_angle(
+                            corner(x),
+                            corner(y),
+                            corner(x + 1),
+                            y1.max(corner(y)),
+                        );
+                        let uv =
+                            DVec2::new((x as f64 + 0.5) / n as f64, (y as f64 + 0.5) / n as f64);
+                        out.push(SphereTexel {
+                            dir: dir_from_face_uv(FaceUv { face, uv }),
+                            omega,
+                            face,
+                            x,
+                            y,
+                        });
+                    }
+                }
+                let run = &out[start..];
+                let axis = run.iter().map(|t| t.dir).sum::<DVec3>().normalize_or_zero();
+                let half = run
+                    .iter()
+                    .map(|t| axis.dot(t.dir).clamp(-1.0, 1.0).acos())
+                    .fold(0.0, f64::max);
+                blocks.push(TexelBlock {
+                    start: start as u32,
+                    end: out.len() as u32,
+                    axis,
+                    // Rounding of the directions aside, nothing of the block is further.
+                    half: half + 1e-9,
                 });
             }
         }
     }
-    out
+    (out, blocks)
 }

@@ -2,26 +2,38 @@
 //! frame, shaded by environment mapping, and composited over the background level.
 //!
 //! Primary rays leave the camera's position along the directions of the same [`View`] that
-//! renders the background, so the two levels line up exactly for every lens. Each pixel is
-//! first probed by one ray through its centre (at the shutter's open, middle and close when
-//! there is one). A pixel whose probes and whose eight neighbours' probes all hit the same
-//! object with nearly the same normal (or all miss) is shaded once, at its centre, with the
-//! pixel's whole footprint (the reflection is filtered by EWA there). Any other pixel (a
-//! silhouette, a crease, something moving across it) is supersampled over the pixel filter's
-//! disc ([`crate::filter::kernel`]) on a jittered `grid x grid` pattern, weighted by the
-//! kernel, each sample at its own shutter time with its own poses and a footprint of the
-//! samples' spacing. Alpha is the kernel-weighted (and so time-averaged) coverage.
+//! renders the background, so the two levels line up exactly for every lens. Objects are
+//! culled per tile of pixels: the directions a tile's samples can take lie in a cone, and only
+//! objects whose bounding spheres meet it are tested there.
+//!
+//! Pass 1 probes each pixel by one ray through its centre (at the shutter's open, middle and
+//! close when something moves); in a still frame the probe's hit is shaded at once with the
+//! pixel's whole footprint (the reflection filtered by EWA there). Pass 2 looks at each
+//! pixel's 3x3 neighbourhood of probes:
+//! - all see the same object with nearly the same normal, or nothing: the pass-1 value
+//!   stands; with motion, a pixel that sees one object all through the shutter is followed
+//!   from open to close and shaded over that path ([`Material::shade_swept`]: the
+//!   reflection filtered over the region its footprint sweeps, as the background's swept
+//!   EWA does);
+//! - anything else (a silhouette, a crease, something crossing the pixel) is supersampled
+//!   over the pixel filter's disc ([`crate::filter::kernel`]) on a jittered `grid x grid`
+//!   pattern weighted by the kernel, each sample at its own shutter time with its own poses
+//!   and a footprint of the samples' spacing; where an edge may cross the disc, coverage
+//!   comes from `cover_grid x cover_grid` cheaper probes (a distance each). Alpha is the
+//!   kernel-weighted (and so time-averaged) coverage.
 
-use glam::{DQuat, DVec2, DVec3, Vec3};
+use glam::{DMat3, DQuat, DVec2, DVec3, Vec3};
 use rayon::prelude::*;
 
 use super::camera::{CameraPath, Keyframe, RotationInterp};
 use super::motion::Shutter;
 use crate::error::Result;
-use crate::filter::kernel::pixel_weight;
+use crate::filter::kernel::weight;
+use crate::filter::LensFootprints;
 use crate::math::Rng;
-use crate::projection::View;
-use crate::scene::{closest_hit, Instance, Placement, Shape, SurfaceHit};
+use crate::projection::{DirJacobian, Flat, RayView, View};
+use crate::scene::{Instance, Placement, Shape, SurfaceHit};
+use crate::shading::material::reflection_footprint;
 use crate::shading::{Environment, Material, RayCone};
 use crate::world::Image;
 
@@ -109,6 +121,11 @@ pub struct ObjectOptions {
     /// A supersampled pixel's coverage, depth and normal come from `cover_grid x cover_grid`
     /// jittered probes (a ray each, unshaded).
     pub cover_grid: usize,
+    /// `grid` and `cover_grid` for a pixel that something crosses during the shutter: its
+    /// samples spread over the exposure as well as the pixel, and its edge is blurred by the
+    /// motion, so fewer serve.
+    pub moving_grid: usize,
+    pub moving_cover_grid: usize,
     /// Neighbouring probes whose normals' cosine is below this make a pixel supersampled.
     pub normal_cos: f64,
     /// Shutter times per frame (stratified over the exposure) when something moves.
@@ -122,8 +139,10 @@ impl Default for ObjectOptions {
         ObjectOptions {
             grid: 4,
             cover_grid: 12,
+            moving_grid: 3,
+            moving_cover_grid: 8,
             normal_cos: 0.95,
-            times: 8,
+            times: 32,
             seed: 0x0b1e_c7a1,
         }
     }
@@ -142,6 +161,9 @@ pub struct ObjectLayers {
     pub normal: Vec<Vec3>,
     /// Pixels that were supersampled.
     pub supersampled: usize,
+    /// Where the time went: placing the objects and culling them per tile, the first pass
+    /// (probes, and shading every pixel once), the second (supersampling complex pixels).
+    pub times: [std::time::Duration; 3],
 }
 
 /// One pixel's foreground values.
@@ -160,11 +182,278 @@ const EMPTY: Px = Px {
     normal: Vec3::ZERO,
 };
 
+/// The rays of a supersampled pixel at one time. Within the pixel filter's disc (one pixel
+/// around the centre) a sample's ray is the centre's exact ray moved along the lens's exact
+/// Jacobian there: first order, so its error is second order in the offset. That holds the
+/// samples to 1/100 of a pixel wherever it is used: checked against the exact rays at eight
+/// points round the disc's square; where they differ by more (or the lens shows nothing at
+/// one of them, near a fisheye's rim) every sample is traced exactly.
+#[derive(Clone, Copy, Debug)]
+struct PixelRays {
+    /// The centre's ray and its change per pixel (not per unit of uv).
+    j: DirJacobian,
+    uv: DVec2,
+    step: DVec2,
+    linear: bool,
+}
+
+impl PixelRays {
+    fn new(rays: &RayView, j: DirJacobian, uv: DVec2, sx: f64, sy: f64) -> PixelRays {
+        let j = DirJacobian {
+            dir: j.dir,
+            d_du: j.d_du * sx,
+            d_dv: j.d_dv * sy,
+        };
+        let mut p = PixelRays {
+            j,
+            uv,
+            step: DVec2::new(sx, sy),
+            linear: true,
+        };
+        let tol = 0.01 * j.d_du.length().min(j.d_dv.length());
+        p.linear = [
+            (-1.0, -1.0),
+            (0.0, -1.0),
+            (1.0, -1.0),
+            (1.0, 0.0),
+            (1.0, 1.0),
+            (0.0, 1.0),
+            (-1.0, 1.0),
+            (-1.0, 0.0),
+        ]
+        .into_iter()
+        .all(|(ox, oy)| {
+            let o = DVec2::new(ox, oy);
+            rays.dir_from_uv(uv + o * p.step)
+                .is_some_and(|d| (p.first_order(o) - d).length() <= tol)
+        });
+        p
+    }
+
+    fn first_order(&self, o: DVec2) -> DVec3 {
+        (self.j.dir + self.j.d_du * o.x + self.j.d_dv * o.y).normalize()
+    }
+
+    /// The direction of the sample at offset `o` (pixels) from the centre.
+    #[inline]
+    fn dir(&self, rays: &RayView, o: DVec2) -> Option<DVec3> {
+        if self.linear {
+            Some(self.first_order(o))
+        } else {
+            rays.dir_from_uv(self.uv + o * self.step)
+        }
+    }
+
+    /// The sample's ray at offset `o`, with a footprint of `spread` pixels.
+    #[inline]
+    fn ray(&self, rays: &RayView, o: DVec2, spread: f64) -> Option<RayCone> {
+        let j = if self.linear {
+            DirJacobian {
+                dir: self.first_order(o),
+                ..self.j
+            }
+        } else {
+            let j = rays.dir_jacobian(self.uv + o * self.step)?;
+            DirJacobian {
+                dir: j.dir,
+                d_du: j.d_du * self.step.x,
+                d_dv: j.d_dv * self.step.y,
+            }
+        };
+        Some(RayCone {
+            dir: j.dir,
+            dx: j.d_du * spread,
+            dy: j.d_dv * spread,
+        })
+    }
+}
+
+/// Steps of the exposure the swept shading of a moving pixel can split its path into.
+const PATH_STEPS: usize = 16;
+
+/// The camera and the objects at one time of the exposure, for following a pixel.
+struct Pose<'a> {
+    cam: FrameCamera,
+    rays: RayView,
+    centres: Option<&'a LensFootprints>,
+    inst: Vec<Instance>,
+}
+
+/// Whether a stretch of a pixel's path (its hits and rays at the stretch's start, middle and
+/// end) turns little enough for one swept lookup, as the background's motion blur asks of
+/// its stretches: the reflected directions' chord under 0.35 radians, and the middle off the
+/// chord by at most 0.075 of it (the swept kernel's slope bound) or, for a short stretch,
+/// half the reflection's footprint.
+fn gentle(a: &(SurfaceHit, RayCone), m: &(SurfaceHit, RayCone), b: &(SurfaceHit, RayCone)) -> bool {
+    let mirror = |(h, r): &(SurfaceHit, RayCone)| r.dir - h.normal * (2.0 * r.dir.dot(h.normal));
+    let (ra, rm, rb) = (mirror(a), mirror(m), mirror(b));
+    let chord = (rb - ra).length();
+    let fp = reflection_footprint(&m.0, m.0.normal, &m.1);
+    let pixel = 0.5 * (fp.dx.length() + fp.dy.length());
+    let bow = (rm - (ra + rb).normalize_or_zero()).length();
+    chord < 0.35 && (bow <= 0.075 * chord || bow <= pixel)
+}
+
+/// How pass 2 treats a pixel (see `classify` in [`render_objects`]).
+enum Kind {
+    Empty,
+    Simple(u32),
+    Complex { miss: bool },
+}
+
 /// What the centre probe of a pixel saw: the object and its normal.
-type Probe = Option<(usize, DVec3)>;
+type Probe = Option<(u32, Vec3)>;
+
+/// Pixels per side of the tiles objects are culled by.
+const TILE: usize = 16;
+
+/// The frame at one shutter time: the camera, its rays, and the objects where they stand,
+/// with the objects each tile of pixels can see.
+struct State<'a> {
+    cam: FrameCamera,
+    rays: RayView,
+    /// The lens's pixel-centre Jacobians, when they are this view's.
+    centres: Option<&'a LensFootprints>,
+    inst: Vec<Instance>,
+    tiles: Tiles,
+}
+
+/// Per tile of [`TILE`] x [`TILE`] pixels, the instances whose bounding spheres meet the cone
+/// of directions the tile's samples can take (its pixels' filter discs).
+struct Tiles {
+    across: usize,
+    start: Vec<u32>,
+    ids: Vec<u32>,
+}
+
+/// Per tile, the cone (unit axis in the view's frame, half-angle) of the directions its
+/// samples can take, or `None` where the lens shows nothing somewhere in it: the same for
+/// every turn of the view, so made once per lens.
+struct TileCones {
+    flat: Flat,
+    across: usize,
+    cones: Vec<Option<(DVec3, f64)>>,
+}
+
+impl TileCones {
+    fn new(flat: Flat, width: usize, height: usize) -> TileCones {
+        let rays = RayView::new(View::new(flat, DMat3::IDENTITY));
+        let across = width.div_ceil(TILE);
+        let down = height.div_ceil(TILE);
+        let (sx, sy) = (1.0 / width as f64, 1.0 / height as f64);
+        let mut cones = Vec::with_capacity(across * down);
+        for ty in 0..down {
+            for tx in 0..across {
+                // The tile's samples reach one pixel beyond its pixels' centres.
+                let (x0, x1) = (
+                    (tx * TILE) as f64 - 0.5,
+                    ((tx + 1) * TILE).min(width) as f64 + 0.5,
+                );
+                let (y0, y1) = (
+                    (ty * TILE) as f64 - 0.5,
+                    ((ty + 1) * TILE).min(height) as f64 + 0.5,
+                );
+                cones.push(tile_cone(|fx: f64, fy: f64| {
+                    rays.dir_from_uv(DVec2::new(
+                        (x0 + (x1 - x0) * fx) * sx,
+                        (y0 + (y1 - y0) * fy) * sy,
+                    ))
+                }));
+            }
+        }
+        TileCones {
+            flat,
+            across,
+            cones,
+        }
+    }
+}
+
+impl Tiles {
+    fn new(cones: &TileCones, world_from_view: DMat3, eye: DVec3, inst: &[Instance]) -> Tiles {
+        let mut start = Vec::with_capacity(cones.cones.len() + 1);
+        let mut ids = vec![];
+        for cone in &cones.cones {
+            start.push(ids.len() as u32);
+            match cone {
+                Some((axis, half)) => {
+                    let axis = world_from_view * *axis;
+                    ids.extend(
+                        inst.iter()
+                            .enumerate()
+                            .filter(|(_, i)| cone_meets_sphere(axis, *half, eye, i))
+                            .map(|(k, _)| k as u32),
+                    )
+                }
+                None => ids.extend(0..inst.len() as u32),
+            }
+        }
+        start.push(ids.len() as u32);
+        Tiles {
+            across: cones.across,
+            start,
+            ids,
+        }
+    }
+
+    /// The instances pixel (x, y) can see.
+    #[inline]
+    fn of(&self, x: usize, y: usize) -> &[u32] {
+        let t = (y / TILE) * self.across + x / TILE;
+        &self.ids[self.start[t] as usize..self.start[t + 1] as usize]
+    }
+}
+
+/// A cone (unit axis, half-angle) holding the directions of a tile, from its centre and 16
+/// points around its border, `at(fx, fy)` with fx, fy in [0, 1]; `None` when the lens shows
+/// nothing at one of them (a circle's rim crosses the tile: no culling there). A distance
+/// on the sphere from a point has no maximum short of the antipode, so over the tile it is
+/// largest on the border; the margin covers the border's curvature between the points.
+fn tile_cone(at: impl Fn(f64, f64) -> Option<DVec3>) -> Option<(DVec3, f64)> {
+    let axis = at(0.5, 0.5)?;
+    let mut cos_min = 1.0f64;
+    for k in 0..16 {
+        let f = (k % 4) as f64 / 4.0;
+        let (fx, fy) = match k / 4 {
+            0 => (f, 0.0),
+            1 => (1.0, f),
+            2 => (1.0 - f, 1.0),
+            _ => (0.0, 1.0 - f),
+        };
+        cos_min = cos_min.min(axis.dot(at(fx, fy)?));
+    }
+    Some((axis, cos_min.clamp(-1.0, 1.0).acos() * 1.05 + 1e-3))
+}
+
+/// Whether the cone (unit `axis`, `half`-angle) from `eye` meets the instance's bounding
+/// sphere.
+fn cone_meets_sphere(axis: DVec3, half: f64, eye: DVec3, inst: &Instance) -> bool {
+    let oc = inst.centre - eye;
+    let dist = oc.length();
+    if dist <= inst.radius * (1.0 + 1e-9) {
+        return true;
+    }
+    let alpha = (inst.radius / dist).min(1.0).asin();
+    let angle = (axis.dot(oc) / dist).clamp(-1.0, 1.0).acos();
+    angle <= half + alpha + 1e-9
+}
+
+/// The nearest hit among `inst[ids]`.
+#[inline]
+fn closest_of(inst: &[Instance], ids: &[u32], eye: DVec3, dir: DVec3) -> Option<SurfaceHit> {
+    let mut best: Option<SurfaceHit> = None;
+    for &i in ids {
+        let t_max = best.map_or(f64::INFINITY, |h| h.t);
+        if let Some(h) = inst[i as usize].intersect(eye, dir, t_max) {
+            best = Some(h);
+        }
+    }
+    best
+}
 
 /// Renders the objects of one frame (time `frame`, over `shutter` when given) as seen by
-/// `camera_at(t)`, at `width x height`.
+/// `camera_at(t)`, at `width x height`. `centres`, when given, holds the lens's pixel-centre
+/// Jacobians (the background's table): used wherever a time's view has that lens.
 #[allow(clippy::too_many_arguments)]
 pub fn render_objects(
     objects: &[SceneObject],
@@ -174,6 +463,7 @@ pub fn render_objects(
     shutter: Option<&Shutter>,
     width: usize,
     height: usize,
+    centres: Option<&LensFootprints>,
     opts: &ObjectOptions,
 ) -> Result<ObjectLayers> {
     // The times the frame is sampled at, each with its camera and placed objects.
@@ -192,12 +482,12 @@ pub fn render_objects(
             .collect();
         Ok((cam, inst))
     };
-    let mut states = times
+    let mut placed = times
         .iter()
         .map(|&t| place(t))
         .collect::<Result<Vec<_>>>()?;
     // Nothing moves during the shutter: one time is enough.
-    let still = states.windows(2).all(|w| {
+    let still = placed.windows(2).all(|w| {
         w[0].0 == w[1].0
             && w[0]
                 .1
@@ -205,10 +495,45 @@ pub fn render_objects(
                 .zip(&w[1].1)
                 .all(|(a, b)| a.centre == b.centre && a.same_placement(b))
     });
-    if still && states.len() > 1 {
-        let mid = states.len() / 2;
-        states = vec![states.swap_remove(mid)];
+    if still && placed.len() > 1 {
+        let mid = placed.len() / 2;
+        placed = vec![placed.swap_remove(mid)];
     }
+    let clock = std::time::Instant::now();
+    let mut cones: Vec<TileCones> = vec![];
+    let mut states: Vec<State> = Vec::with_capacity(placed.len());
+    for (cam, inst) in placed {
+        if !cones.iter().any(|c| c.flat == cam.view.flat) {
+            cones.push(TileCones::new(cam.view.flat, width, height));
+        }
+        let cone = cones
+            .iter()
+            .find(|c| c.flat == cam.view.flat)
+            .expect("made above");
+        states.push(State {
+            cam,
+            rays: RayView::new(cam.view),
+            centres: centres.filter(|c| c.serves(&cam.view.flat, width, height)),
+            tiles: Tiles::new(cone, cam.view.world_from_view, cam.eye, &inst),
+            inst,
+        });
+    }
+    // With motion, the poses the swept shading follows a pixel through: evenly spread
+    // shares of the exposure, open to close.
+    let poses: Vec<Pose> = match shutter {
+        Some(s) if states.len() > 1 => (0..=PATH_STEPS)
+            .map(|i| {
+                let (cam, inst) = place(frame + s.time_at(i as f64 / PATH_STEPS as f64))?;
+                Ok(Pose {
+                    cam,
+                    rays: RayView::new(cam.view),
+                    centres: centres.filter(|c| c.serves(&cam.view.flat, width, height)),
+                    inst,
+                })
+            })
+            .collect::<Result<_>>()?,
+        _ => vec![],
+    };
     let k_mid = states.len() / 2;
     let probe_times: Vec<usize> = {
         let mut v = vec![0, k_mid, states.len() - 1];
@@ -217,170 +542,304 @@ pub fn render_objects(
     };
     let (sx, sy) = (1.0 / width as f64, 1.0 / height as f64);
     let centre_uv = |x: usize, y: usize| DVec2::new((x as f64 + 0.5) * sx, (y as f64 + 0.5) * sy);
+    // The ray through pixel (x, y)'s centre at time k, with its change per pixel.
+    let centre_ray = |k: usize, x: usize, y: usize| -> Option<RayCone> {
+        let st = &states[k];
+        let j = match st.centres {
+            Some(c) => c.at(x, y)?.rotated(st.cam.view.world_from_view),
+            None => st.rays.dir_jacobian(centre_uv(x, y))?,
+        };
+        Some(RayCone {
+            dir: j.dir,
+            dx: j.d_du * sx,
+            dy: j.d_dv * sy,
+        })
+    };
+    let centre_dir = |k: usize, x: usize, y: usize| -> Option<DVec3> {
+        let st = &states[k];
+        match st.centres {
+            Some(c) => Some(st.cam.view.world_from_view * c.at(x, y)?.dir),
+            None => st.rays.dir_from_uv(centre_uv(x, y)),
+        }
+    };
+    let shade = |hit: &SurfaceHit, ray: &RayCone| objects[hit.id].material.shade(env, hit, ray);
 
-    // Pass 1: the centre probes.
+    let mut times = [clock.elapsed(); 3];
+    let clock = std::time::Instant::now();
+    // Pass 1: the centre probes, against the objects each pixel's tile can see. In a still
+    // frame the probe is shaded with the whole pixel's footprint, which is the pixel's value
+    // unless pass 2 finds it complex; with motion pass 2 shades every pixel.
+    let n = width * height;
     let np = probe_times.len();
-    let mut probes: Vec<Probe> = vec![None; width * height * np];
+    let mut probes: Vec<Probe> = vec![None; n * np];
+    let (mut colour, mut alpha) = (vec![Vec3::ZERO; n], vec![0.0f32; n]);
+    let (mut depth, mut normal) = (vec![f32::INFINITY; n], vec![Vec3::ZERO; n]);
     probes
         .par_chunks_mut(width * np)
+        .zip(colour.par_chunks_mut(width))
+        .zip(alpha.par_chunks_mut(width))
+        .zip(depth.par_chunks_mut(width))
+        .zip(normal.par_chunks_mut(width))
         .enumerate()
-        .for_each(|(y, row)| {
+        .for_each(|(y, ((((row, colour), alpha), depth), normal))| {
             for x in 0..width {
                 for (slot, &k) in probe_times.iter().enumerate() {
-                    let (cam, inst) = &states[k];
-                    row[x * np + slot] = cam
-                        .view
-                        .dir_from_uv(centre_uv(x, y))
-                        .and_then(|d| closest_hit(inst, cam.eye, d))
-                        .map(|h| (h.id, h.normal));
+                    let st = &states[k];
+                    let ids = st.tiles.of(x, y);
+                    if ids.is_empty() {
+                        continue;
+                    }
+                    let (eye, inst) = (st.cam.eye, &st.inst);
+                    let hit = if np == 1 {
+                        let Some(ray) = centre_ray(k, x, y) else {
+                            continue;
+                        };
+                        let hit = closest_of(inst, ids, eye, ray.dir);
+                        if let Some(h) = &hit {
+                            colour[x] = shade(h, &ray);
+                            alpha[x] = 1.0;
+                            depth[x] = h.t as f32;
+                            normal[x] = h.normal.as_vec3();
+                        }
+                        hit
+                    } else {
+                        centre_dir(k, x, y).and_then(|d| closest_of(inst, ids, eye, d))
+                    };
+                    row[x * np + slot] = hit.map(|h| (h.id as u32, h.normal.as_vec3()));
                 }
             }
         });
+    times[1] = clock.elapsed();
+    let clock = std::time::Instant::now();
     let probe = |x: usize, y: usize, slot: usize| probes[(y * width + x) * np + slot];
+    let cos = opts.normal_cos as f32;
     let agrees = |a: Probe, b: Probe| match (a, b) {
         (None, None) => true,
-        (Some((i, n)), Some((j, m))) => i == j && n.dot(m) >= opts.normal_cos,
+        (Some((i, n)), Some((j, m))) => i == j && n.dot(m) >= cos,
         _ => false,
     };
-    let simple = |x: usize, y: usize| {
+    // What pass 2 does with a pixel: at every probe time its 3x3 neighbourhood agrees with
+    // its centre then, and the centre sees the same object (or nothing) at every probe time,
+    // with the same normal in a still frame: `Simple`. Anything else (an edge, a crease,
+    // something crossing the pixel during the shutter) is supersampled, with `miss` when a
+    // probe around missed (an edge may cross the pixel's disc).
+    let classify = |x: usize, y: usize| -> Kind {
         let c = probe(x, y, 0);
+        let mut miss = false;
+        let mut simple = (0..np).all(|slot| match (c, probe(x, y, slot)) {
+            (None, None) => true,
+            (Some((i, _)), Some((j, _))) => i == j,
+            _ => false,
+        });
         for slot in 0..np {
-            for dy in -1i64..=1 {
-                for dx in -1i64..=1 {
-                    let (nx, ny) = (x as i64 + dx, y as i64 + dy);
-                    if nx < 0 || ny < 0 || nx >= width as i64 || ny >= height as i64 {
+            let c = probe(x, y, slot);
+            for ny in y.saturating_sub(1)..(y + 2).min(height) {
+                for nx in x.saturating_sub(1)..(x + 2).min(width) {
+                    let p = probe(nx, ny, slot);
+                    simple &= agrees(c, p);
+                    miss |= p.is_none();
+                }
+            }
+        }
+        match (simple, c) {
+            (true, None) => Kind::Empty,
+            (true, Some((id, _))) => Kind::Simple(id),
+            (false, _) => Kind::Complex { miss },
+        }
+    };
+
+    // Pass 2: the complex pixels, supersampled.
+    let (grid, cover_grid) = match states.len() {
+        1 => (opts.grid.max(1), opts.cover_grid.max(1)),
+        _ => (opts.moving_grid.max(1), opts.moving_cover_grid.max(1)),
+    };
+    let spacing = 2.0 / grid as f64;
+    let pixel_rays = |k: usize, x: usize, y: usize| -> Option<PixelRays> {
+        let st = &states[k];
+        let j = match st.centres {
+            Some(c) => c.at(x, y)?.rotated(st.cam.view.world_from_view),
+            None => st.rays.dir_jacobian(centre_uv(x, y))?,
+        };
+        Some(PixelRays::new(&st.rays, j, centre_uv(x, y), sx, sy))
+    };
+    // A complex pixel: (whether the lens shows its centre, its values).
+    let supersample = |x: usize, y: usize, miss: bool| -> (bool, Px) {
+        let mut rays: Vec<Option<Option<PixelRays>>> = vec![None; states.len()];
+        let mut rays_at = |k: usize| *rays[k].get_or_insert_with(|| pixel_rays(k, x, y));
+        if rays_at(k_mid).is_none() {
+            // A pixel the lens does not show at its centre stays empty, like the background's.
+            return (false, EMPTY);
+        }
+        let mut rng = Rng(opts.seed
+            ^ (frame.to_bits()).wrapping_mul(0x9e37_79b9_7f4a_7c15)
+            ^ ((y * width + x) as u64).wrapping_mul(0x2545_f491_4f6c_dd1d));
+        // Sample s's time: a golden-ratio sequence from a random start, so that the times of
+        // any run of samples (and so of any part of the pixel) spread over the exposure.
+        let start = rng.next_f64();
+        let time_of = |s: usize| {
+            let u = (start + s as f64 * 0.618_033_988_749_895).fract();
+            ((u * states.len() as f64) as usize).min(states.len() - 1)
+        };
+        // Colour from the shaded samples, each with a footprint of their spacing; they give
+        // the normal, and the coverage and depth too where nothing misses.
+        let (mut c, mut shaded, mut wsum) = (DVec3::ZERO, 0.0f64, 0.0f64);
+        let (mut nsum, mut dmin) = (DVec3::ZERO, f64::INFINITY);
+        let mut landed = 0;
+        jittered(&mut rng, grid, |o, w, s| {
+            let k = time_of(s);
+            let Some(ray) = rays_at(k).and_then(|r| r.ray(&states[k].rays, o, spacing)) else {
+                return;
+            };
+            wsum += w;
+            let st = &states[k];
+            if let Some(h) = closest_of(&st.inst, st.tiles.of(x, y), st.cam.eye, ray.dir) {
+                c += shade(&h, &ray).as_dvec3() * w;
+                shaded += w;
+                nsum += h.normal * w;
+                dmin = dmin.min(h.t);
+                landed += 1;
+            }
+        });
+        let mut cover = if wsum > 0.0 { shaded / wsum } else { 0.0 };
+        if miss || shaded < wsum {
+            // An edge may cross the pixel: coverage and depth from many cheap probes (a
+            // distance each, no shading).
+            let (mut psum, mut hit) = (0.0f64, 0.0f64);
+            let mut hits: Vec<(usize, DVec2, f64)> = vec![];
+            jittered(&mut rng, cover_grid, |o, w, s| {
+                let k = time_of(s);
+                let st = &states[k];
+                let Some(d) = rays_at(k).and_then(|r| r.dir(&st.rays, o)) else {
+                    return;
+                };
+                psum += w;
+                let t = st.tiles.of(x, y).iter().fold(f64::INFINITY, |t, &i| {
+                    st.inst[i as usize].distance(st.cam.eye, d, t).unwrap_or(t)
+                });
+                if t < f64::INFINITY {
+                    hit += w;
+                    dmin = dmin.min(t);
+                    hits.push((k, o, w));
+                }
+            });
+            cover = if psum > 0.0 { hit / psum } else { 0.0 };
+            // Thinly covered (an object crossing the pixel for part of the shutter, a thin
+            // silhouette): few shaded samples landed, and their mean would be noise. Shade
+            // probes that hit, spread evenly over them, up to a grid's worth in all.
+            let want = grid * grid;
+            if cover > 0.0 && 2 * landed < want && hits.len() > landed {
+                let extra = (want - landed).min(hits.len());
+                for e in 0..extra {
+                    let (k, o, w) = hits[e * hits.len() / extra];
+                    let st = &states[k];
+                    let Some(ray) = rays_at(k).and_then(|r| r.ray(&st.rays, o, spacing)) else {
                         continue;
-                    }
-                    if !agrees(c, probe(nx as usize, ny as usize, slot)) {
-                        return false;
+                    };
+                    let ids = st.tiles.of(x, y);
+                    if let Some(h) = closest_of(&st.inst, ids, st.cam.eye, ray.dir) {
+                        c += shade(&h, &ray).as_dvec3() * w;
+                        shaded += w;
+                        nsum += h.normal * w;
                     }
                 }
             }
         }
-        true
+        if !(cover > 0.0 && shaded > 0.0) {
+            return (true, EMPTY);
+        }
+        (
+            true,
+            Px {
+                colour: (c * (cover / shaded)).as_vec3(),
+                alpha: cover as f32,
+                depth: dmin as f32,
+                normal: nsum.normalize_or_zero().as_vec3(),
+            },
+        )
     };
-
-    // Pass 2: shade.
-    let shade = |hit: &SurfaceHit, ray: &RayCone| objects[hit.id].material.shade(env, hit, ray);
-    let ray_at = |k: usize, uv: DVec2, spread: f64| -> Option<RayCone> {
-        let j = states[k].0.view.dir_jacobian(uv)?;
-        Some(RayCone {
-            dir: j.dir,
-            dx: j.d_du * (sx * spread),
-            dy: j.d_dv * (sy * spread),
+    // A pixel that sees one object all through the shutter: the object's surface under the
+    // pixel's centre, followed from the shutter's open to its close and shaded over that
+    // path (the reflection filtered over the region its footprint sweeps, the paper's rule
+    // for the background), split into stretches that turn little.
+    let swept = |x: usize, y: usize, id: usize| -> Option<Px> {
+        let mut cache = [None; PATH_STEPS + 1];
+        let mut at = |i: usize| -> Option<(SurfaceHit, RayCone)> {
+            if cache[i].is_none() {
+                let p = &poses[i];
+                let j = match p.centres {
+                    Some(c) => c.at(x, y)?.rotated(p.cam.view.world_from_view),
+                    None => p.rays.dir_jacobian(centre_uv(x, y))?,
+                };
+                let ray = RayCone {
+                    dir: j.dir,
+                    dx: j.d_du * sx,
+                    dy: j.d_dv * sy,
+                };
+                let hit = p.inst[id].intersect(p.cam.eye, ray.dir, f64::INFINITY)?;
+                cache[i] = Some((hit, ray));
+            }
+            cache[i]
+        };
+        let material = &objects[id].material;
+        let (mut c, mut stack) = (Vec3::ZERO, vec![(0, PATH_STEPS)]);
+        while let Some((i, j)) = stack.pop() {
+            let k = (i + j) / 2;
+            let (a, m, b) = (at(i)?, at(k)?, at(j)?);
+            if j - i > 1 && !gentle(&a, &m, &b) {
+                stack.extend([(k, j), (i, k)]);
+                continue;
+            }
+            let share = (j - i) as f32 / PATH_STEPS as f32;
+            c += material.shade_swept(env, (&a.0, &a.1), (&m.0, &m.1), (&b.0, &b.1)) * share;
+        }
+        let mid = at(PATH_STEPS / 2)?.0;
+        Some(Px {
+            colour: c,
+            alpha: 1.0,
+            depth: mid.t as f32,
+            normal: mid.normal.as_vec3(),
         })
     };
-    let grid = opts.grid.max(1);
-    let cover_grid = opts.cover_grid.max(1);
-    let spacing = 2.0 / grid as f64;
-    let mut pixels = vec![EMPTY; width * height];
-    let supersampled: usize = pixels
+    let supersampled: usize = colour
         .par_chunks_mut(width)
+        .zip(alpha.par_chunks_mut(width))
+        .zip(depth.par_chunks_mut(width))
+        .zip(normal.par_chunks_mut(width))
         .enumerate()
-        .map(|(y, row)| {
+        .map(|(y, (((colour, alpha), depth), normal))| {
             let mut count = 0;
-            for (x, px) in row.iter_mut().enumerate() {
-                let uv = centre_uv(x, y);
-                if simple(x, y) {
-                    if probe(x, y, 0).is_none() {
-                        continue;
-                    }
-                    let Some(ray) = ray_at(k_mid, uv, 1.0) else {
-                        continue;
-                    };
-                    let (cam, inst) = &states[k_mid];
-                    if let Some(h) = closest_hit(inst, cam.eye, ray.dir) {
-                        *px = Px {
-                            colour: shade(&h, &ray),
-                            alpha: 1.0,
-                            depth: h.t as f32,
-                            normal: h.normal.as_vec3(),
-                        };
-                    }
-                    continue;
-                }
-                // A pixel the lens does not cover at its centre stays empty, like the
-                // background's.
-                if states[k_mid].0.view.dir_from_uv(uv).is_none() {
-                    continue;
-                }
-                count += 1;
-                let mut rng = Rng(opts.seed
-                    ^ (frame.to_bits()).wrapping_mul(0x9e37_79b9_7f4a_7c15)
-                    ^ ((y * width + x) as u64).wrapping_mul(0x2545_f491_4f6c_dd1d));
-                // Coverage, depth and normal from many cheap probes (a ray each, no shading).
-                let (mut wsum, mut cover) = (0.0f64, 0.0f64);
-                let mut normal = DVec3::ZERO;
-                let mut depth = f64::INFINITY;
-                let mut first_hit: Option<(usize, DVec2)> = None;
-                let offset = rng.next_u64() as usize;
-                jittered(&mut rng, cover_grid, |o, w, s| {
-                    let k = (offset + s * 5) % states.len();
-                    let suv = DVec2::new(uv.x + o.x * sx, uv.y + o.y * sy);
-                    let (cam, inst) = &states[k];
-                    let Some(d) = cam.view.dir_from_uv(suv) else {
-                        return;
-                    };
-                    wsum += w;
-                    if let Some(h) = closest_hit(inst, cam.eye, d) {
-                        cover += w;
-                        normal += h.normal * w;
-                        depth = depth.min(h.t);
-                        first_hit.get_or_insert((k, suv));
-                    }
-                });
-                if !(wsum > 0.0 && cover > 0.0) {
-                    continue;
-                }
-                // Colour from fewer shaded samples, each with a footprint of their spacing.
-                let (mut colour, mut shaded) = (DVec3::ZERO, 0.0f64);
-                jittered(&mut rng, grid, |o, w, s| {
-                    let k = (offset + s * 5) % states.len();
-                    let suv = DVec2::new(uv.x + o.x * sx, uv.y + o.y * sy);
-                    let Some(ray) = ray_at(k, suv, spacing) else {
-                        return;
-                    };
-                    let (cam, inst) = &states[k];
-                    if let Some(h) = closest_hit(inst, cam.eye, ray.dir) {
-                        colour += shade(&h, &ray).as_dvec3() * w;
-                        shaded += w;
-                    }
-                });
-                if shaded == 0.0 {
-                    // Covered too thinly for the shaded samples to land: one where a probe did.
-                    if let Some((k, suv)) = first_hit {
-                        let (cam, inst) = &states[k];
-                        if let Some(ray) = ray_at(k, suv, spacing) {
-                            if let Some(h) = closest_hit(inst, cam.eye, ray.dir) {
-                                colour = shade(&h, &ray).as_dvec3();
-                                shaded = 1.0;
-                            }
+            for x in 0..width {
+                let miss = match classify(x, y) {
+                    Kind::Empty => continue,
+                    Kind::Simple(_) if np == 1 => continue,
+                    Kind::Simple(id) => {
+                        if let Some(px) = swept(x, y, id as usize) {
+                            (colour[x], alpha[x], depth[x], normal[x]) =
+                                (px.colour, px.alpha, px.depth, px.normal);
+                            continue;
                         }
+                        false
                     }
-                }
-                let alpha = cover / wsum;
-                *px = Px {
-                    colour: if shaded > 0.0 {
-                        (colour * (alpha / shaded)).as_vec3()
-                    } else {
-                        Vec3::ZERO
-                    },
-                    alpha: alpha as f32,
-                    depth: depth as f32,
-                    normal: normal.normalize_or_zero().as_vec3(),
+                    Kind::Complex { miss } => miss,
                 };
+                let (shown, px) = supersample(x, y, miss);
+                count += shown as usize;
+                (colour[x], alpha[x], depth[x], normal[x]) =
+                    (px.colour, px.alpha, px.depth, px.normal);
             }
             count
         })
         .sum();
+    times[2] = clock.elapsed();
     Ok(ObjectLayers {
         width,
         height,
-        colour: pixels.iter().map(|p| p.colour).collect(),
-        alpha: pixels.iter().map(|p| p.alpha).collect(),
-        depth: pixels.iter().map(|p| p.depth).collect(),
-        normal: pixels.iter().map(|p| p.normal).collect(),
+        colour,
+        alpha,
+        depth,
+        normal,
         supersampled,
+        times,
     })
 }
 
@@ -395,7 +854,7 @@ fn jittered(rng: &mut Rng, n: usize, mut f: impl FnMut(DVec2, f64, usize)) {
                 (i as f64 + rng.next_f64()) * step - 1.0,
                 (j as f64 + rng.next_f64()) * step - 1.0,
             );
-            let w = pixel_weight(o.length_squared());
+            let w = weight(o.length_squared() as f32) as f64;
             if w > 0.0 {
                 f(o, w, j * n + i);
             }

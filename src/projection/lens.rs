@@ -177,12 +177,14 @@ impl Lens {
         }
     }
 
-    fn r_scale(&self) -> f64 {
+    /// Image-plane half-heights per unit of the model's r(theta).
+    pub(super) fn r_scale(&self) -> f64 {
         self.radius / self.model.r(self.fov / 2.0)
     }
 
-    pub(super) fn dir_generic<T: Real>(&self, u: T, v: T) -> Option<V3<T>> {
-        let rs = self.r_scale();
+    /// The ray through image point (u, v); `rs` is [`Lens::r_scale`], passed in by callers
+    /// that trace many rays.
+    pub(super) fn dir_generic<T: Real>(&self, rs: f64, u: T, v: T) -> Option<V3<T>> {
         let x = (u - T::cst(0.5)).scale(2.0 * self.aspect) - T::cst(self.centre.x);
         let y = (T::cst(0.5) - v).scale(2.0) - T::cst(self.centre.y);
         let rr = (x * x + y * y).sqrt();

@@ -90,19 +90,30 @@ impl Flat {
         }
     }
 
-    fn dir_generic<T: Real>(&self, u: T, v: T) -> Option<V3<T>> {
+    /// The constant the inverse mapping uses that costs trigonometry: a lens's
+    /// [`Lens::r_scale`], Mercator's y range; computed once per view by [`RayView`].
+    fn scale(&self) -> f64 {
+        match self {
+            Flat::Equirect => 1.0,
+            Flat::Mercator(m) => m.y_max(),
+            Flat::Lens(l) => l.r_scale(),
+        }
+    }
+
+    /// The (unnormalised) ray through image point (u, v); `scale` is [`Flat::scale`].
+    fn dir_generic<T: Real>(&self, scale: f64, u: T, v: T) -> Option<V3<T>> {
         match self {
             Flat::Equirect => Some(equirect_dir(u, v)),
-            Flat::Mercator(m) => {
+            Flat::Mercator(_) => {
                 let vv = v.val();
                 if !(0.0..=1.0).contains(&vv) {
                     return None;
                 }
-                let y = (T::cst(0.5) - v).scale(2.0 * m.y_max());
+                let y = (T::cst(0.5) - v).scale(2.0 * scale);
                 let lat = y.exp().atan().scale(2.0) - T::cst(FRAC_PI_2);
                 Some(lat_lon_dir(lat, (u - T::cst(0.5)).scale(TAU)))
             }
-            Flat::Lens(l) => l.dir_generic(u, v),
+            Flat::Lens(l) => l.dir_generic(scale, u, v),
         }
     }
 
@@ -126,7 +137,8 @@ impl Flat {
     /// The unit view-space direction through image point `uv`, or `None` where the image
     /// shows nothing (outside a fisheye circle, beyond a Mercator cut-off).
     pub fn dir_from_uv(&self, uv: DVec2) -> Option<DVec3> {
-        self.dir_generic(uv.x, uv.y).map(|d| d.normalize().val())
+        self.dir_generic(self.scale(), uv.x, uv.y)
+            .map(|d| d.normalize().val())
     }
 
     /// The image point showing view-space direction `d` (any length), or `None` where the
@@ -138,7 +150,7 @@ impl Flat {
 
     pub fn dir_jacobian(&self, uv: DVec2) -> Option<DirJacobian> {
         let d = self
-            .dir_generic(Dual3::var(uv.x, 0), Dual3::var(uv.y, 1))?
+            .dir_generic(self.scale(), Dual3::var(uv.x, 0), Dual3::var(uv.y, 1))?
             .normalize();
         Some(dir_jacobian_of(d))
     }
@@ -219,5 +231,40 @@ impl View {
             grad_u: m * g.grad_u,
             grad_v: m * g.grad_v,
         })
+    }
+}
+
+/// A [`View`] prepared for tracing many rays: the projection's trigonometric constant is
+/// computed once instead of per ray. Its rays are the view's, bit for bit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RayView {
+    pub view: View,
+    scale: f64,
+}
+
+impl RayView {
+    pub fn new(view: View) -> RayView {
+        RayView {
+            view,
+            scale: view.flat.scale(),
+        }
+    }
+
+    /// [`View::dir_from_uv`].
+    #[inline]
+    pub fn dir_from_uv(&self, uv: DVec2) -> Option<DVec3> {
+        let d = self.view.flat.dir_generic(self.scale, uv.x, uv.y)?;
+        Some(self.view.world_from_view * d.normalize().val())
+    }
+
+    /// [`View::dir_jacobian`].
+    #[inline]
+    pub fn dir_jacobian(&self, uv: DVec2) -> Option<DirJacobian> {
+        let d = self
+            .view
+            .flat
+            .dir_generic(self.scale, Dual3::var(uv.x, 0), Dual3::var(uv.y, 1))?
+            .normalize();
+        Some(dir_jacobian_of(d).rotated(self.view.world_from_view))
     }
 }

@@ -104,6 +104,9 @@ pub struct Instance {
     /// The bounding sphere in world space.
     pub centre: DVec3,
     pub radius: f64,
+    /// A sphere under a uniform scale: the bounding sphere is the sphere itself, intersected
+    /// in world space; holds the scale.
+    round: Option<f64>,
 }
 
 /// Why a hit's normal is what it is, kept to differentiate it.
@@ -153,7 +156,10 @@ impl Instance {
         let (c, rad) = shape.bounding_sphere();
         let centre = at.position + r * (c * at.scale);
         let radius = rad * at.scale.max_element();
+        let uniform = at.scale.x == at.scale.y && at.scale.y == at.scale.z;
+        let round = (matches!(shape, Shape::Sphere { .. }) && uniform).then_some(at.scale.x);
         Instance {
+            round,
             shape,
             id,
             object_from_world: inv_s * r.transpose(),
@@ -183,14 +189,96 @@ impl Instance {
         along + half > 0.0 && along - half < t_max
     }
 
-    /// The closest hit of the ray (unit `dir`) closer than `t_max`.
-    pub fn intersect(&self, origin: DVec3, dir: DVec3, t_max: f64) -> Option<SurfaceHit> {
+    /// The distance to the closest hit of the ray (unit `dir`) closer than `t_max`, without
+    /// the rest of the hit: what coverage needs.
+    #[inline]
+    pub fn distance(&self, origin: DVec3, dir: DVec3, t_max: f64) -> Option<f64> {
+        if self.round.is_some() {
+            return ray_unit_sphere(origin - self.centre, dir, self.radius, t_max);
+        }
         if !self.may_hit(origin, dir, t_max) {
             return None;
         }
         let o = self.object_from_world * (origin - self.position);
         let d = self.object_from_world * dir;
-        let (t, n_geo_obj, n_obj, local) = match &self.shape {
+        match &self.shape {
+            Shape::Mesh(m) => m
+                .bvh
+                .intersect(o.as_vec3(), d.as_vec3(), t_max as f32)
+                .map(|h| h.t as f64),
+            _ => self.object_hit(o, d, t_max).map(|h| h.0),
+        }
+    }
+
+    /// The closest hit of the ray (unit `dir`) closer than `t_max`.
+    pub fn intersect(&self, origin: DVec3, dir: DVec3, t_max: f64) -> Option<SurfaceHit> {
+        if let (Some(scale), Shape::Sphere { radius }) = (self.round, &self.shape) {
+            let t = ray_unit_sphere(origin - self.centre, dir, self.radius, t_max)?;
+            let point = origin + dir * t;
+            let mut normal = ((point - self.centre) / self.radius).normalize_or_zero();
+            if normal == DVec3::ZERO {
+                normal = -dir;
+            }
+            let flipped = normal.dot(dir) > 0.0;
+            if flipped {
+                normal = -normal;
+            }
+            return Some(SurfaceHit {
+                t,
+                point,
+                geometric: normal,
+                normal,
+                id: self.id,
+                local: Local::Sphere { radius: *radius },
+                normal_len: 1.0 / scale,
+                flipped,
+                normal_to_world: self.normal_to_world,
+                object_from_world: self.object_from_world,
+            });
+        }
+        if !self.may_hit(origin, dir, t_max) {
+            return None;
+        }
+        let o = self.object_from_world * (origin - self.position);
+        let d = self.object_from_world * dir;
+        let (t, n_geo_obj, n_obj, local) = self.object_hit(o, d, t_max)?;
+        let mut geometric = (self.normal_to_world * n_geo_obj).normalize_or_zero();
+        if geometric == DVec3::ZERO {
+            // A zero-area triangle: any normal facing the ray.
+            geometric = -dir;
+        }
+        if geometric.dot(dir) > 0.0 {
+            geometric = -geometric;
+        }
+        let m = self.normal_to_world * n_obj;
+        let normal_len = m.length();
+        let mut normal = if normal_len > 0.0 && normal_len.is_finite() {
+            m / normal_len
+        } else {
+            geometric
+        };
+        let flipped = normal.dot(geometric) < 0.0;
+        if flipped {
+            normal = -normal;
+        }
+        Some(SurfaceHit {
+            t,
+            point: origin + dir * t,
+            geometric,
+            normal,
+            id: self.id,
+            local,
+            normal_len,
+            flipped,
+            normal_to_world: self.normal_to_world,
+            object_from_world: self.object_from_world,
+        })
+    }
+
+    /// The hit of the object-space ray `o + t d`: its distance, the object-space geometric
+    /// and (unnormalised) shading normals, and what differentiates the normal.
+    fn object_hit(&self, o: DVec3, d: DVec3, t_max: f64) -> Option<(f64, DVec3, DVec3, Local)> {
+        Some(match &self.shape {
             Shape::Sphere { radius } => {
                 let t = ray_sphere(o, d, *radius, t_max)?;
                 let p = o + d * t;
@@ -229,38 +317,34 @@ impl Instance {
                 };
                 (t, e1.cross(e2), n, local)
             }
-        };
-        let mut geometric = (self.normal_to_world * n_geo_obj).normalize_or_zero();
-        if geometric == DVec3::ZERO {
-            // A zero-area triangle: any normal facing the ray.
-            geometric = -dir;
-        }
-        if geometric.dot(dir) > 0.0 {
-            geometric = -geometric;
-        }
-        let m = self.normal_to_world * n_obj;
-        let normal_len = m.length();
-        let mut normal = if normal_len > 0.0 && normal_len.is_finite() {
-            m / normal_len
-        } else {
-            geometric
-        };
-        let flipped = normal.dot(geometric) < 0.0;
-        if flipped {
-            normal = -normal;
-        }
-        Some(SurfaceHit {
-            t,
-            point: origin + dir * t,
-            geometric,
-            normal,
-            id: self.id,
-            local,
-            normal_len,
-            flipped,
-            normal_to_world: self.normal_to_world,
-            object_from_world: self.object_from_world,
         })
+    }
+}
+
+/// [`ray_sphere`] for a unit `d`: the same roots with one division.
+#[inline]
+fn ray_unit_sphere(o: DVec3, d: DVec3, r: f64, t_max: f64) -> Option<f64> {
+    let b = o.dot(d);
+    let foot = o - d * b;
+    let disc = r * r - foot.length_squared();
+    if disc < 0.0 {
+        return None;
+    }
+    // q = -(b + sign(b) sqrt(disc)) has no cancellation; the roots are q and c / q.
+    let q = -(b + b.signum() * disc.sqrt());
+    let c = o.length_squared() - r * r;
+    let (t0, t1) = if q == 0.0 {
+        (0.0, 0.0)
+    } else {
+        let y = c / q;
+        (q.min(y), q.max(y))
+    };
+    if t0 > 0.0 && t0 < t_max {
+        Some(t0)
+    } else if t1 > 0.0 && t1 < t_max {
+        Some(t1)
+    } else {
+        None
     }
 }
 

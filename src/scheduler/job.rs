@@ -281,6 +281,7 @@ impl Job {
             shutter,
             self.shot.width,
             self.shot.height,
+            self.lens.as_ref(),
             &ObjectOptions::default(),
         )?;
         Ok(Frame {

@@ -298,7 +298,7 @@ impl DiffuseMap {
     /// Bytes held: the padded cube and the sources.
     pub fn bytes(&self) -> usize {
         std::mem::size_of_val(self.smooth.texels.as_slice())
-            + std::mem::size_of_val(self.sources.texels.as_slice())
+            + self.sources.texels.bytes()
             + std::mem::size_of_val(self.sources.blocks.as_slice())
             + std::mem::size_of_val(self.sources.clusters.as_slice())
     }
@@ -807,11 +807,74 @@ fn moments(face: CubeFace, a: DVec3, b: DVec3, c: DVec3) -> DMat3 {
     )
 }
 
-/// One source texel: its centre's direction and `L dW`.
-#[derive(Clone, Copy, Debug)]
-struct SourceTexel {
-    dir: DVec3,
-    e: DVec3,
+/// The sources' texels, a block's run padded with empty texels to a multiple of [`LANES`]:
+/// directions and energies (radiance times solid angle) in single precision, laid out by
+/// component so that a block's clamped-cosine sum runs [`LANES`] texels at a time.
+#[derive(Clone, Debug, Default)]
+struct SourceTexels {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    z: Vec<f32>,
+    r: Vec<f32>,
+    g: Vec<f32>,
+    b: Vec<f32>,
+}
+
+/// Texels a source sum takes at once.
+const LANES: usize = 8;
+
+impl SourceTexels {
+    fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    fn bytes(&self) -> usize {
+        6 * std::mem::size_of_val(self.x.as_slice())
+    }
+
+    fn push(&mut self, dir: DVec3, e: DVec3) {
+        let (d, e) = (dir.as_vec3(), e.as_vec3());
+        self.x.push(d.x);
+        self.y.push(d.y);
+        self.z.push(d.z);
+        self.r.push(e.x);
+        self.g.push(e.y);
+        self.b.push(e.z);
+    }
+
+    /// Ends a block's run: empty texels up to a multiple of [`LANES`].
+    fn pad(&mut self) {
+        while !self.len().is_multiple_of(LANES) {
+            self.push(DVec3::ZERO, DVec3::ZERO);
+        }
+    }
+
+    /// `sum e max(0, n . dir)` over texels `range` (a padded run), per channel.
+    #[inline]
+    fn sum(&self, range: (u32, u32), n: DVec3) -> DVec3 {
+        let (lo, hi) = (range.0 as usize, range.1 as usize);
+        let n = n.as_vec3();
+        let (mut ar, mut ag, mut ab) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+        fn run(v: &[f32], lo: usize, hi: usize) -> std::slice::ChunksExact<'_, f32> {
+            v[lo..hi].chunks_exact(LANES)
+        }
+        let dirs = run(&self.x, lo, hi)
+            .zip(run(&self.y, lo, hi))
+            .zip(run(&self.z, lo, hi));
+        let energy = run(&self.r, lo, hi)
+            .zip(run(&self.g, lo, hi))
+            .zip(run(&self.b, lo, hi));
+        for (((x, y), z), ((r, g), b)) in dirs.zip(energy) {
+            for l in 0..LANES {
+                let c = (n.x * x[l] + n.y * y[l] + n.z * z[l]).max(0.0);
+                ar[l] += c * r[l];
+                ag[l] += c * g[l];
+                ab[l] += c * b[l];
+            }
+        }
+        let total = |a: [f32; LANES]| a.iter().map(|&v| v as f64).sum::<f64>();
+        DVec3::new(total(ar), total(ag), total(ab))
+    }
 }
 
 /// A source block: its sums and cone, and its texels.
@@ -835,7 +898,7 @@ struct Cluster {
 struct Sources {
     clusters: Vec<Cluster>,
     blocks: Vec<SourceBlock>,
-    texels: Vec<SourceTexel>,
+    texels: SourceTexels,
 }
 
 /// Source blocks whose axes lie within this angle (radians) of a cluster's first block join
@@ -856,11 +919,7 @@ impl Sources {
                     match b.node.side(n) {
                         Side::Above => t += b.node.m * n,
                         Side::Below => {}
-                        Side::Across(_) => {
-                            for s in &self.texels[b.texels.0 as usize..b.texels.1 as usize] {
-                                t += s.e * n.dot(s.dir).max(0.0);
-                            }
-                        }
+                        Side::Across(_) => t += self.texels.sum(b.texels, n),
                     }
                 }
             }
@@ -924,12 +983,10 @@ fn take_sources<T: FaceTexels>(
                 let (omega, _) = grid.rows(y);
                 for x in bx * LEAF..((bx + 1) * LEAF).min(n) {
                     let e = world.stored(face, x, y).as_dvec3() * omega[grid.mirror(x)];
-                    sources.texels.push(SourceTexel {
-                        dir: grid.dir(face, x, y),
-                        e,
-                    });
+                    sources.texels.push(grid.dir(face, x, y), e);
                 }
             }
+            sources.texels.pad();
             sources.blocks.push(SourceBlock {
                 node,
                 texels: (t0, sources.texels.len() as u32),

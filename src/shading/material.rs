@@ -76,6 +76,50 @@ impl Material {
     }
 }
 
+impl Material {
+    /// The colour of a surface followed over a stretch of the shutter: its hits and rays at
+    /// the stretch's start `a`, middle `m` and end `b`. D is averaged by Simpson's rule over
+    /// the three normals; S is the world filtered over the region the reflection's footprint
+    /// sweeps from `a`'s reflected direction through `m`'s to `b`'s
+    /// ([`Sampler::sample_swept`]), which models a stretch that turns little; the caller
+    /// splits a longer path into such stretches.
+    pub fn shade_swept(
+        &self,
+        env: &Environment,
+        a: (&SurfaceHit, &RayCone),
+        m: (&SurfaceHit, &RayCone),
+        b: (&SurfaceHit, &RayCone),
+    ) -> Vec3 {
+        let [(h0, r0), (hm, rm), (h1, r1)] = [a, m, b];
+        match *self {
+            Material::Env {
+                diffuse,
+                specular,
+                roughness,
+            } => {
+                let n = |h: &SurfaceHit, r: &RayCone| facing_normal(h.normal, -r.dir);
+                let (n0, nm, n1) = (n(h0, r0), n(hm, rm), n(h1, r1));
+                let mut c = Vec3::ZERO;
+                if diffuse != Vec3::ZERO {
+                    let d =
+                        env.diffuse.eval(n0) + env.diffuse.eval(nm) * 4.0 + env.diffuse.eval(n1);
+                    c += diffuse * d / 6.0;
+                }
+                if specular != Vec3::ZERO {
+                    let fp = widen(reflection_footprint(hm, nm, rm), roughness);
+                    let mirror =
+                        |r: &RayCone, n: DVec3| (r.dir - n * (2.0 * r.dir.dot(n))).normalize();
+                    let s = env
+                        .sampler
+                        .sample_swept(&fp, mirror(r0, n0), mirror(r1, n1));
+                    c += specular * s.unwrap_or(Vec3::ZERO);
+                }
+                c
+            }
+        }
+    }
+}
+
 /// `n` bent towards `view` (unit, towards the viewer) until their cosine is at least
 /// [`MIN_VIEW_COS`].
 fn facing_normal(n: DVec3, view: DVec3) -> DVec3 {

@@ -99,6 +99,7 @@ fn render_one(
         None,
         w,
         h,
+        None,
         &ObjectOptions::default(),
     )
 }
@@ -358,49 +359,96 @@ fn speed(_opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
     let shot = Shot::load(&path)?;
     let (w, h) = (shot.width, shot.height);
     let t0 = Instant::now();
-    let job = Job::new(shot, &[1], true)?;
+    let mut job = Job::new(shot, &[1], true)?;
     let setup_ms = t0.elapsed().as_secs_f64() * 1e3;
-    let (times, frames) = timed_together(reps.min(5), 2, |k| {
-        if k == 0 {
-            job.render_background(1, true).map(|_| 0)
-        } else {
-            job.render_frame(1, true)
-                .map(|f| f.layers.map_or(0, |l| l.objects.supersampled))
-        }
-    })?;
     let base = job.sampler.pyramid().expect("EWA").base();
     let (d_ms, _) = timed(reps.min(3), || {
         Ok(DiffuseMap::compute(base, DiffuseMethod::default(), 32))
     })?;
+    // The shot as it is, and with its materials cut down: what shading costs on top of
+    // finding the surfaces.
+    let shot_materials: Vec<Material> = job.objects.iter().map(|o| o.material).collect();
+    let cut = |keep_diffuse: bool, keep_specular: bool| -> Vec<Material> {
+        shot_materials
+            .iter()
+            .map(|&m| match m {
+                Material::Env {
+                    diffuse,
+                    specular,
+                    roughness,
+                } => Material::Env {
+                    diffuse: if keep_diffuse { diffuse } else { Vec3::ZERO },
+                    specular: if keep_specular { specular } else { Vec3::ZERO },
+                    roughness,
+                },
+            })
+            .collect()
+    };
+    let variants = [
+        ("the shot's materials", cut(true, true)),
+        ("diffuse only (every specular 0)", cut(true, false)),
+        ("surfaces only (every material black)", cut(false, false)),
+    ];
+    let mut rows = vec![];
+    for (name, materials) in &variants {
+        for (o, &m) in job.objects.iter_mut().zip(materials) {
+            o.material = m;
+        }
+        let (times, layers) = timed_together(reps.min(5), 2, |k| {
+            if k == 0 {
+                job.render_background(1, true).map(|_| None)
+            } else {
+                job.render_frame(1, true)
+                    .map(|f| f.layers.map(|l| l.objects))
+            }
+        })?;
+        let l = layers[1].as_ref().expect("the shot has objects");
+        rows.push((*name, times[0], times[1], l.times, l.supersampled));
+    }
     writeln!(md, "## Cost of objects in a frame\n")?;
     writeln!(
         md,
-        "shots/plate4_spheres.ron, frame 1 at {w}x{h} (EWA background, three spheres), the same \
-         job rendering both, interleaved:\n"
-    )?;
-    writeln!(md, "| frame | time | ratio (goal: at most 2) |")?;
-    writeln!(md, "| --- | ---: | ---: |")?;
-    writeln!(
-        md,
-        "| without objects (the background alone) | {:.1} ms | 1.00 |",
-        times[0]
+        "shots/plate4_spheres.ron, frame 1 at {w}x{h} (EWA background, three spheres): the same \
+         job rendering the background alone and the whole frame, interleaved, fastest of {} \
+         runs each; then the same with the materials cut down, to show what shading costs:\n",
+        reps.clamp(1, 5)
     )?;
     writeln!(
         md,
-        "| with the three spheres, composited | {:.1} ms | {:.2} |",
-        times[1],
-        times[1] / times[0]
+        "| materials | background alone | frame with objects | ratio (goal: at most 2) | \
+         objects: pass 1 (probe, shade once) | pass 2 (supersample) |"
     )?;
+    writeln!(md, "| --- | ---: | ---: | ---: | ---: | ---: |")?;
+    for (name, bg, frame, t, _) in &rows {
+        writeln!(
+            md,
+            "| {name} | {bg:.1} ms | {frame:.1} ms | {:.2} | {:.1} ms | {:.1} ms |",
+            frame / bg,
+            t[1].as_secs_f64() * 1e3,
+            t[2].as_secs_f64() * 1e3
+        )?;
+    }
+    let (_, bg, frame, t, supersampled) = rows[0];
     writeln!(
         md,
-        "\nWhere the time goes: the background {:.1} ms; the objects level {:.1} ms ({} of {} \
-         pixels supersampled); once per shot, the job's setup {setup_ms:.0} ms (the world's \
-         bake and pyramid, and the diffuse map, {d_ms:.1} ms of it).\n",
-        times[0],
-        times[1] - times[0],
-        frames[1],
+        "\nWhere the time goes, the shot's materials: the background {bg:.1} ms; the objects \
+         level and compositing {:.1} ms, of which placing and culling the objects {:.1} ms, pass \
+         1 {:.1} ms (a probe a pixel, each pixel shaded once with its footprint: EWA for the \
+         reflections, D for the diffuse part) and pass 2 {:.1} ms ({supersampled} of {} pixels \
+         supersampled: silhouettes); once per shot, the job's setup {setup_ms:.0} ms (the \
+         world's bake and pyramid, and the diffuse map, {d_ms:.1} ms of it). The rows above \
+         split pass 1: finding the surfaces, D, and the reflections' EWA lookups, which are \
+         minified and anisotropic (the background at this size is magnified: about four \
+         texels a lookup).\n",
+        frame - bg,
+        t[0].as_secs_f64() * 1e3,
+        t[1].as_secs_f64() * 1e3,
+        t[2].as_secs_f64() * 1e3,
         w * h
     )?;
+    for (o, &m) in job.objects.iter_mut().zip(&shot_materials) {
+        o.material = m;
+    }
     // BVH primary rays, one thread.
     let mesh =
         worldproj::io::model::load_model(&Path::new(REPO).join("assets/models/suzanne.glb"))?;
