@@ -705,7 +705,7 @@ pub fn render_objects(
             // An edge may cross the pixel: coverage and depth from many cheap probes (a
             // distance each, no shading).
             let (mut psum, mut hit) = (0.0f64, 0.0f64);
-            let mut hits: Vec<(usize, DVec2, f64)> = vec![];
+            let mut hits: Vec<(usize, DVec2, f64)> = Vec::with_capacity(cover_grid * cover_grid);
             jittered(&mut rng, cover_grid, |o, w, s| {
                 let k = time_of(s);
                 let st = &states[k];
@@ -723,11 +723,12 @@ pub fn render_objects(
                 }
             });
             cover = if psum > 0.0 { hit / psum } else { 0.0 };
-            // Thinly covered (an object crossing the pixel for part of the shutter, a thin
-            // silhouette): few shaded samples landed, and their mean would be noise. Shade
-            // probes that hit, spread evenly over them, up to a grid's worth in all.
-            let want = grid * grid;
-            if cover > 0.0 && 2 * landed < want && hits.len() > landed {
+            // Covered for part of the shutter: few shaded samples landed, and their mean
+            // would be noise. Shade probes that hit, spread evenly over them, up to a grid's
+            // worth in all. (In a still frame the stratified samples serve; one probe's hit
+            // is shaded when none landed.)
+            let want = if states.len() > 1 { grid * grid } else { 1 };
+            if cover > 0.0 && 2 * landed < want.max(2) && hits.len() > landed {
                 let extra = (want - landed).min(hits.len());
                 for e in 0..extra {
                     let (k, o, w) = hits[e * hits.len() / extra];
