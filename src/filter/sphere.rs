@@ -43,8 +43,10 @@ struct TexelBlock {
     start: u32,
     end: u32,
     axis: DVec3,
-    /// The cone's half-angle (radians), to the texels' centres.
+    /// The cone's half-angle (radians), to the texels' centres, and its cosine and sine.
     half: f64,
+    cos_half: f64,
+    sin_half: f64,
 }
 
 /// Texels per side of a [`TexelBlock`].
@@ -101,9 +103,12 @@ impl SphereTables {
         } else {
             -2.0
         };
+        let (cos_r, sin_r) = (reach.cos(), reach.sin());
         let (mut sum, mut wsum) = (Vec3::ZERO, 0.0f64);
         for b in blocks {
-            if reach + b.half < std::f64::consts::PI && fp.dir.dot(b.axis) < (reach + b.half).cos()
+            // cos(reach + half), by the angle sum.
+            if reach + b.half < std::f64::consts::PI
+                && fp.dir.dot(b.axis) < cos_r * b.cos_half - sin_r * b.sin_half
             {
                 continue;
             }
@@ -185,12 +190,15 @@ fn sphere_texels(level: &Level) -> (Vec<SphereTexel>, Vec<TexelBlock>) {
                     .iter()
                     .map(|t| axis.dot(t.dir).clamp(-1.0, 1.0).acos())
                     .fold(0.0, f64::max);
+                // Rounding of the directions aside, nothing of the block is further.
+                let half = half + 1e-9;
                 blocks.push(TexelBlock {
                     start: start as u32,
                     end: out.len() as u32,
                     axis,
-                    // Rounding of the directions aside, nothing of the block is further.
-                    half: half + 1e-9,
+                    half,
+                    cos_half: half.cos(),
+                    sin_half: half.sin(),
                 });
             }
         }

@@ -15,6 +15,8 @@
 //!   from open to close and shaded over that path ([`Material::shade_swept`]: the
 //!   reflection filtered over the region its footprint sweeps, as the background's swept
 //!   EWA does);
+//! - with motion, a pixel covered all through the shutter but not simple (a crease, where
+//!   two objects meet) is followed so at four points of its disc;
 //! - anything else (a silhouette, a crease, something crossing the pixel) is supersampled
 //!   over the pixel filter's disc ([`crate::filter::kernel`]) on a jittered `grid x grid`
 //!   pattern weighted by the kernel, each sample at its own shutter time with its own poses
@@ -653,7 +655,14 @@ pub fn render_objects(
         1 => (opts.grid.max(1), opts.cover_grid.max(1)),
         _ => (opts.moving_grid.max(1), opts.moving_cover_grid.max(1)),
     };
-    let spacing = 2.0 / grid as f64;
+    // A shaded sample's footprint: its share of the pixel's disc; with motion, the whole disc
+    // (a sample stands for a share of the exposure as well, whose motion blurs it anyway, and
+    // a wider footprint is a steadier estimate).
+    let spacing = if states.len() > 1 {
+        2.0
+    } else {
+        2.0 / grid as f64
+    };
     let pixel_rays = |k: usize, x: usize, y: usize| -> Option<PixelRays> {
         let st = &states[k];
         let j = match st.centres {
@@ -762,35 +771,57 @@ pub fn render_objects(
     // pixel's centre, followed from the shutter's open to its close and shaded over that
     // path (the reflection filtered over the region its footprint sweeps, the paper's rule
     // for the background), split into stretches that turn little.
-    let swept = |x: usize, y: usize, id: usize| -> Option<Px> {
+    //
+    // `o` (pixels) moves the point followed off the pixel's centre, with a footprint of
+    // `spread` pixels; without an `id` the nearest object is followed, and the path fails
+    // (`None`) where that changes or nothing is hit.
+    let all_ids: Vec<u32> = (0..objects.len() as u32).collect();
+    let swept_at = |x: usize, y: usize, o: DVec2, spread: f64, id: Option<usize>| -> Option<Px> {
+        // A point off the centre is one of several that share the pixel: its stretches may
+        // be longer (the shortest a quarter of the exposure).
+        let min_steps = if o == DVec2::ZERO { 1 } else { PATH_STEPS / 4 };
         let mut cache = [None; PATH_STEPS + 1];
+        let mut followed = id;
         let mut at = |i: usize| -> Option<(SurfaceHit, RayCone)> {
             if cache[i].is_none() {
                 let p = &poses[i];
-                let j = match p.centres {
-                    Some(c) => c.at(x, y)?.rotated(p.cam.view.world_from_view),
-                    None => p.rays.dir_jacobian(centre_uv(x, y))?,
+                let j = match (p.centres, o == DVec2::ZERO) {
+                    (Some(c), true) => c.at(x, y)?.rotated(p.cam.view.world_from_view),
+                    _ => p
+                        .rays
+                        .dir_jacobian(centre_uv(x, y) + o * DVec2::new(sx, sy))?,
                 };
                 let ray = RayCone {
                     dir: j.dir,
-                    dx: j.d_du * sx,
-                    dy: j.d_dv * sy,
+                    dx: j.d_du * (sx * spread),
+                    dy: j.d_dv * (sy * spread),
                 };
-                let hit = p.inst[id].intersect(p.cam.eye, ray.dir, f64::INFINITY)?;
+                let hit = match followed {
+                    Some(id) => p.inst[id].intersect(p.cam.eye, ray.dir, f64::INFINITY)?,
+                    None => {
+                        let h = closest_of(&p.inst, &all_ids, p.cam.eye, ray.dir)?;
+                        followed = Some(h.id);
+                        h
+                    }
+                };
+                if Some(hit.id) != followed {
+                    return None;
+                }
                 cache[i] = Some((hit, ray));
             }
             cache[i]
         };
-        let material = &objects[id].material;
-        let (mut c, mut stack) = (Vec3::ZERO, vec![(0, PATH_STEPS)]);
+        let mut c = Vec3::ZERO;
+        let mut stack = vec![(0, PATH_STEPS)];
         while let Some((i, j)) = stack.pop() {
             let k = (i + j) / 2;
             let (a, m, b) = (at(i)?, at(k)?, at(j)?);
-            if j - i > 1 && !gentle(&a, &m, &b) {
+            if j - i > min_steps && !gentle(&a, &m, &b) {
                 stack.extend([(k, j), (i, k)]);
                 continue;
             }
             let share = (j - i) as f32 / PATH_STEPS as f32;
+            let material = &objects[a.0.id].material;
             c += material.shade_swept(env, (&a.0, &a.1), (&m.0, &m.1), (&b.0, &b.1)) * share;
         }
         let mid = at(PATH_STEPS / 2)?.0;
@@ -800,6 +831,21 @@ pub fn render_objects(
             depth: mid.t as f32,
             normal: mid.normal.as_vec3(),
         })
+    };
+    let swept = |x: usize, y: usize, id: usize| swept_at(x, y, DVec2::ZERO, 1.0, Some(id));
+    // A moving pixel covered all through the shutter but not simple (a crease, two objects):
+    // four points of it, each followed over the exposure, a quarter of the disc each.
+    let swept_quad = |x: usize, y: usize| -> Option<Px> {
+        let mut sum = EMPTY;
+        (sum.alpha, sum.depth) = (1.0, f32::INFINITY);
+        for (ox, oy) in [(-0.5, -0.5), (0.5, -0.5), (-0.5, 0.5), (0.5, 0.5)] {
+            let px = swept_at(x, y, DVec2::new(ox, oy), 1.0, None)?;
+            sum.colour += px.colour * 0.25;
+            sum.depth = sum.depth.min(px.depth);
+            sum.normal += px.normal;
+        }
+        sum.normal = sum.normal.normalize_or_zero();
+        Some(sum)
     };
     let supersampled: usize = colour
         .par_chunks_mut(width)
@@ -815,6 +861,14 @@ pub fn render_objects(
                     Kind::Simple(_) if np == 1 => continue,
                     Kind::Simple(id) => {
                         if let Some(px) = swept(x, y, id as usize) {
+                            (colour[x], alpha[x], depth[x], normal[x]) =
+                                (px.colour, px.alpha, px.depth, px.normal);
+                            continue;
+                        }
+                        false
+                    }
+                    Kind::Complex { miss: false } if np > 1 => {
+                        if let Some(px) = swept_quad(x, y) {
                             (colour[x], alpha[x], depth[x], normal[x]) =
                                 (px.colour, px.alpha, px.depth, px.normal);
                             continue;
