@@ -273,12 +273,49 @@ impl PixelRays {
 /// Steps of the exposure the swept shading of a moving pixel can split its path into.
 const PATH_STEPS: usize = 16;
 
-/// The camera and the objects at one time of the exposure, for following a pixel.
+/// The camera and the objects at one time of the exposure.
 struct Pose<'a> {
     cam: FrameCamera,
     rays: RayView,
+    /// The lens's pixel-centre Jacobians, when they are this view's.
     centres: Option<&'a LensFootprints>,
     inst: Vec<Instance>,
+}
+
+impl<'a> Pose<'a> {
+    fn new(
+        cam: FrameCamera,
+        inst: Vec<Instance>,
+        centres: Option<&'a LensFootprints>,
+        width: usize,
+        height: usize,
+    ) -> Pose<'a> {
+        Pose {
+            cam,
+            rays: RayView::new(cam.view),
+            centres: centres.filter(|c| c.serves(&cam.view.flat, width, height)),
+            inst,
+        }
+    }
+
+    /// The ray through pixel (x, y)'s centre `uv` and its change per unit of uv: from the
+    /// lens's table where it serves, else differentiated.
+    #[inline]
+    fn centre_jacobian(&self, x: usize, y: usize, uv: DVec2) -> Option<DirJacobian> {
+        match self.centres {
+            Some(c) => Some(c.at(x, y)?.rotated(self.cam.view.world_from_view)),
+            None => self.rays.dir_jacobian(uv),
+        }
+    }
+
+    /// The direction of [`Pose::centre_jacobian`] alone.
+    #[inline]
+    fn centre_dir(&self, x: usize, y: usize, uv: DVec2) -> Option<DVec3> {
+        match self.centres {
+            Some(c) => Some(self.cam.view.world_from_view * c.at(x, y)?.dir),
+            None => self.rays.dir_from_uv(uv),
+        }
+    }
 }
 
 /// Whether a stretch of a pixel's path (its hits and rays at the stretch's start, middle and
@@ -309,15 +346,18 @@ type Probe = Option<(u32, Vec3)>;
 /// Pixels per side of the tiles objects are culled by.
 const TILE: usize = 16;
 
-/// The frame at one shutter time: the camera, its rays, and the objects where they stand,
-/// with the objects each tile of pixels can see.
+/// The frame at one shutter time: its pose, with the objects each tile of pixels can see.
 struct State<'a> {
-    cam: FrameCamera,
-    rays: RayView,
-    /// The lens's pixel-centre Jacobians, when they are this view's.
-    centres: Option<&'a LensFootprints>,
-    inst: Vec<Instance>,
+    pose: Pose<'a>,
     tiles: Tiles,
+}
+
+impl<'a> std::ops::Deref for State<'a> {
+    type Target = Pose<'a>;
+
+    fn deref(&self) -> &Pose<'a> {
+        &self.pose
+    }
 }
 
 /// Per tile of [`TILE`] x [`TILE`] pixels, the instances whose bounding spheres meet the cone
@@ -513,11 +553,8 @@ pub fn render_objects(
             .find(|c| c.flat == cam.view.flat)
             .expect("made above");
         states.push(State {
-            cam,
-            rays: RayView::new(cam.view),
-            centres: centres.filter(|c| c.serves(&cam.view.flat, width, height)),
             tiles: Tiles::new(cone, cam.view.world_from_view, cam.eye, &inst),
-            inst,
+            pose: Pose::new(cam, inst, centres, width, height),
         });
     }
     // With motion, the poses the swept shading follows a pixel through: evenly spread
@@ -526,12 +563,7 @@ pub fn render_objects(
         Some(s) if states.len() > 1 => (0..=PATH_STEPS)
             .map(|i| {
                 let (cam, inst) = place(frame + s.time_at(i as f64 / PATH_STEPS as f64))?;
-                Ok(Pose {
-                    cam,
-                    rays: RayView::new(cam.view),
-                    centres: centres.filter(|c| c.serves(&cam.view.flat, width, height)),
-                    inst,
-                })
+                Ok(Pose::new(cam, inst, centres, width, height))
             })
             .collect::<Result<_>>()?,
         _ => vec![],
@@ -546,24 +578,14 @@ pub fn render_objects(
     let centre_uv = |x: usize, y: usize| DVec2::new((x as f64 + 0.5) * sx, (y as f64 + 0.5) * sy);
     // The ray through pixel (x, y)'s centre at time k, with its change per pixel.
     let centre_ray = |k: usize, x: usize, y: usize| -> Option<RayCone> {
-        let st = &states[k];
-        let j = match st.centres {
-            Some(c) => c.at(x, y)?.rotated(st.cam.view.world_from_view),
-            None => st.rays.dir_jacobian(centre_uv(x, y))?,
-        };
+        let j = states[k].centre_jacobian(x, y, centre_uv(x, y))?;
         Some(RayCone {
             dir: j.dir,
             dx: j.d_du * sx,
             dy: j.d_dv * sy,
         })
     };
-    let centre_dir = |k: usize, x: usize, y: usize| -> Option<DVec3> {
-        let st = &states[k];
-        match st.centres {
-            Some(c) => Some(st.cam.view.world_from_view * c.at(x, y)?.dir),
-            None => st.rays.dir_from_uv(centre_uv(x, y)),
-        }
-    };
+    let centre_dir = |k: usize, x: usize, y: usize| states[k].centre_dir(x, y, centre_uv(x, y));
     let shade = |hit: &SurfaceHit, ray: &RayCone| objects[hit.id].material.shade(env, hit, ray);
 
     let mut times = [clock.elapsed(); 3];
@@ -664,12 +686,8 @@ pub fn render_objects(
         2.0 / grid as f64
     };
     let pixel_rays = |k: usize, x: usize, y: usize| -> Option<PixelRays> {
-        let st = &states[k];
-        let j = match st.centres {
-            Some(c) => c.at(x, y)?.rotated(st.cam.view.world_from_view),
-            None => st.rays.dir_jacobian(centre_uv(x, y))?,
-        };
-        Some(PixelRays::new(&st.rays, j, centre_uv(x, y), sx, sy))
+        let j = states[k].centre_jacobian(x, y, centre_uv(x, y))?;
+        Some(PixelRays::new(&states[k].rays, j, centre_uv(x, y), sx, sy))
     };
     // A complex pixel: (whether the lens shows its centre, its values).
     let supersample = |x: usize, y: usize, miss: bool| -> (bool, Px) {
@@ -785,11 +803,11 @@ pub fn render_objects(
         let mut at = |i: usize| -> Option<(SurfaceHit, RayCone)> {
             if cache[i].is_none() {
                 let p = &poses[i];
-                let j = match (p.centres, o == DVec2::ZERO) {
-                    (Some(c), true) => c.at(x, y)?.rotated(p.cam.view.world_from_view),
-                    _ => p
-                        .rays
-                        .dir_jacobian(centre_uv(x, y) + o * DVec2::new(sx, sy))?,
+                let j = if o == DVec2::ZERO {
+                    p.centre_jacobian(x, y, centre_uv(x, y))?
+                } else {
+                    p.rays
+                        .dir_jacobian(centre_uv(x, y) + o * DVec2::new(sx, sy))?
                 };
                 let ray = RayCone {
                     dir: j.dir,

@@ -321,7 +321,9 @@ impl Instance {
     }
 }
 
-/// [`ray_sphere`] for a unit `d`: the same roots with one division.
+/// The nearer positive root of |o + t d| = r below `t_max`, for a unit `d`. The
+/// discriminant is taken from the foot of the perpendicular, which keeps precision far from
+/// the sphere, and the roots as q and c / q, which keeps it near.
 #[inline]
 fn ray_unit_sphere(o: DVec3, d: DVec3, r: f64, t_max: f64) -> Option<f64> {
     let b = o.dot(d);
@@ -348,26 +350,11 @@ fn ray_unit_sphere(o: DVec3, d: DVec3, r: f64, t_max: f64) -> Option<f64> {
     }
 }
 
-/// The nearer positive root of |o + t d| = r below `t_max` (`d` need not be unit).
+/// The nearer positive root of |o + t d| = r below `t_max` (`d` need not be unit): that of
+/// the unit direction, rescaled.
 fn ray_sphere(o: DVec3, d: DVec3, r: f64, t_max: f64) -> Option<f64> {
-    let a = d.length_squared();
-    let b = o.dot(d);
-    // The discriminant in the form that keeps precision far from the sphere:
-    // (b^2 - a c) = a (r^2 - |o - (b/a) d|^2).
-    let foot = o - d * (b / a);
-    let disc = a * (r * r - foot.length_squared());
-    if disc < 0.0 {
-        return None;
-    }
-    let q = -(b + b.signum() * disc.sqrt());
-    let c = o.length_squared() - r * r;
-    let (t0, t1) = if q == 0.0 {
-        (0.0, 0.0)
-    } else {
-        let (x, y) = (q / a, c / q);
-        (x.min(y), x.max(y))
-    };
-    [t0, t1].into_iter().find(|&t| t > 0.0 && t < t_max)
+    let len = d.length();
+    Some(ray_unit_sphere(o, d / len, r, t_max * len)? / len)
 }
 
 impl SurfaceHit {
