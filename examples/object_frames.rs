@@ -37,6 +37,8 @@ fn main() {
         let shot = Shot::load(Path::new(path))?;
         let job = Job::new(shot, &[frame], true)?;
         let (mut bg, mut all) = (0.0, 0.0);
+        let (mut bg_min, mut all_min, mut p1_min, mut p2_min) =
+            (f64::INFINITY, f64::INFINITY, f64::INFINITY, f64::INFINITY);
         for _ in 0..n {
             let t0 = Instant::now();
             job.render_background(frame, true)?;
@@ -45,8 +47,12 @@ fn main() {
             let t2 = Instant::now();
             bg += (t1 - t0).as_secs_f64();
             all += (t2 - t1).as_secs_f64();
+            bg_min = bg_min.min((t1 - t0).as_secs_f64() * 1e3);
+            all_min = all_min.min((t2 - t1).as_secs_f64() * 1e3);
             if let Some(l) = f.layers {
                 let ms = l.objects.times.map(|t| t.as_secs_f64() * 1e3);
+                p1_min = p1_min.min(ms[1]);
+                p2_min = p2_min.min(ms[2]);
                 eprintln!(
                     "objects: {} px supersampled; setup {:.1} ms, pass 1 {:.1} ms, pass 2 {:.1} ms",
                     l.objects.supersampled, ms[0], ms[1], ms[2]
@@ -59,6 +65,10 @@ fn main() {
             bg * k,
             all * k,
             all / bg
+        );
+        println!(
+            "fastest: background {bg_min:.1} ms, frame with objects {all_min:.1} ms, ratio {:.2}; pass 1 {p1_min:.1} ms, pass 2 {p2_min:.1} ms",
+            all_min / bg_min
         );
         Ok(())
     };

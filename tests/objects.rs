@@ -82,7 +82,7 @@ fn render(
     w: usize,
     h: usize,
 ) -> ObjectLayers {
-    let env = Environment { sampler, diffuse };
+    let env = Environment::new(sampler, diffuse);
     let cam = move |_t: f64| {
         Ok(FrameCamera {
             view,
@@ -743,10 +743,7 @@ fn reflections_are_blurred_over_the_shutter() {
         )
     };
     let (sampler, diffuse) = prepared(f, 256);
-    let env = Environment {
-        sampler: &sampler,
-        diffuse: &diffuse,
-    };
+    let env = Environment::new(&sampler, &diffuse);
     let (w, h) = (64, 64);
     let c = DVec3::new(0.0, 0.0, -4.0);
     let ball = object(

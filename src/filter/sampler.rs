@@ -163,6 +163,11 @@ impl Sampler {
     /// policy refuses a look below its horizon. A direction that is no direction (zero, NaN or
     /// infinite) reads black, as [`World::sample`] does.
     pub fn sample(&self, fp: &Footprint) -> Option<Vec3> {
+        self.sample_with(fp, &self.opts)
+    }
+
+    /// [`Sampler::sample`] with the kernels tuned by `opts` instead of the sampler's own.
+    pub fn sample_with(&self, fp: &Footprint, opts: &FilterOptions) -> Option<Vec3> {
         if !fp.dir.is_finite() || fp.dir == glam::DVec3::ZERO {
             return Some(Vec3::ZERO);
         }
@@ -183,59 +188,65 @@ impl Sampler {
             Lookup::At(p) => p,
         };
         Some(match self.filter {
-            Filter::Trilinear => self.trilinear(mip, p, fp),
-            _ => self.ewa(mip, sphere, p, fp),
+            Filter::Trilinear => trilinear(mip, p, fp, opts),
+            _ => ewa(mip, sphere, p, fp, opts),
         })
     }
+}
 
-    fn trilinear(&self, mip: &Pyramid, p: FaceUv, fp: &Footprint) -> Vec3 {
-        let Some(ax) = texel_spread(p, fp, mip.n0, self.opts.max_anisotropy) else {
-            return mip.base().bilinear(p);
-        };
-        blend_levels(mip, lod(Filter::Trilinear, &ax, &self.opts), 1.0, |l| {
-            l.bilinear(p)
-        })
+fn trilinear(mip: &Pyramid, p: FaceUv, fp: &Footprint, opts: &FilterOptions) -> Vec3 {
+    let Some(ax) = texel_spread(p, fp, mip.n0, opts.max_anisotropy) else {
+        return mip.base().bilinear(p);
+    };
+    blend_levels(mip, lod(Filter::Trilinear, &ax, opts), 1.0, |l| {
+        l.bilinear(p)
+    })
+}
+
+fn ewa(
+    mip: &Pyramid,
+    sphere: &SphereTables,
+    p: FaceUv,
+    fp: &Footprint,
+    opts: &FilterOptions,
+) -> Vec3 {
+    // The major semi-axis is at most the Frobenius norm: most footprints skip the test.
+    let bound = (fp.dx.length_squared() + fp.dy.length_squared()).sqrt();
+    if bound.is_nan() || fp.dir.is_nan() {
+        return mip.base().bilinear(p);
     }
-
-    fn ewa(&self, mip: &Pyramid, sphere: &SphereTables, p: FaceUv, fp: &Footprint) -> Vec3 {
-        // The major semi-axis is at most the Frobenius norm: most footprints skip the test.
-        let bound = (fp.dx.length_squared() + fp.dy.length_squared()).sqrt();
-        if bound.is_nan() || fp.dir.is_nan() {
-            return mip.base().bilinear(p);
+    if bound > SPHERE_RADIUS {
+        match angular_axes(fp, opts.max_anisotropy) {
+            Some(a) if a.major > SPHERE_RADIUS => return sphere.sample(mip, fp, a),
+            Some(_) => {}
+            // An infinite footprint sees everything: the world's mean.
+            None => return sphere.sample(mip, fp, Axes::infinite()),
         }
-        if bound > SPHERE_RADIUS {
-            match angular_axes(fp, self.opts.max_anisotropy) {
-                Some(a) if a.major > SPHERE_RADIUS => return sphere.sample(mip, fp, a),
-                Some(_) => {}
-                // An infinite footprint sees everything: the world's mean.
-                None => return sphere.sample(mip, fp, Axes::infinite()),
-            }
-        }
-        let Some(ax) = texel_spread(p, fp, mip.n0, self.opts.max_anisotropy) else {
-            return mip.base().bilinear(p);
-        };
-        let n0 = mip.n0 as f64;
-        let correction = self.opts.box_correction;
-        let ewa = || {
-            let zone = self.opts.level_blend;
-            blend_levels(mip, lod(Filter::Ewa, &ax, &self.opts), zone, |l| {
-                ewa_on_level(l, p, &ax, l.edge / n0, correction)
-            })
-        };
-        if !magnified(&ax) {
-            return ewa();
-        }
-        // Magnified (the whole footprint within a texel): reconstruction, not the pixel filter,
-        // decides the value, and a one-texel Gaussian is no interpolator; hand over to
-        // bilinear smoothly as the footprint shrinks below a texel.
-        let t = ax.major2 as f32;
-        if t >= 1.0 {
-            ewa()
-        } else if t <= 1e-4 {
-            mip.base().bilinear(p)
-        } else {
-            mip.base().bilinear(p) * (1.0 - t) + ewa() * t
-        }
+    }
+    let Some(ax) = texel_spread(p, fp, mip.n0, opts.max_anisotropy) else {
+        return mip.base().bilinear(p);
+    };
+    let n0 = mip.n0 as f64;
+    let correction = opts.box_correction;
+    let ewa = || {
+        let zone = opts.level_blend;
+        blend_levels(mip, lod(Filter::Ewa, &ax, opts), zone, |l| {
+            ewa_on_level(l, p, &ax, l.edge / n0, correction)
+        })
+    };
+    if !magnified(&ax) {
+        return ewa();
+    }
+    // Magnified (the whole footprint within a texel): reconstruction, not the pixel filter,
+    // decides the value, and a one-texel Gaussian is no interpolator; hand over to
+    // bilinear smoothly as the footprint shrinks below a texel.
+    let t = ax.major2 as f32;
+    if t >= 1.0 {
+        ewa()
+    } else if t <= 1e-4 {
+        mip.base().bilinear(p)
+    } else {
+        mip.base().bilinear(p) * (1.0 - t) + ewa() * t
     }
 }
 

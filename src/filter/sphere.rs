@@ -94,6 +94,7 @@ impl SphereTables {
         let e2 = eb * ax.c - ea * ax.s;
         let m2 = ax.major * ax.major + texel_angle * texel_angle;
         let n2 = ax.minor * ax.minor + texel_angle * texel_angle;
+        let (inv_m2, inv_n2) = (1.0 / m2, 1.0 / n2);
         // A texel further than the major semi-axis from the centre lies outside the ellipse
         // (its offset's quadratic form is at least angle^2 / m2): skip its block when the whole
         // block is that far, and it before any trigonometry.
@@ -119,13 +120,21 @@ impl SphereTables {
                     continue;
                 }
                 let tangent = t.dir - fp.dir * cosang;
+                // The offset is the tangent lengthened by angle / sin(angle) >= 1: where the
+                // tangent alone is outside the ellipse, so is the offset (most texels of a
+                // long, thin footprint's reach), and no arc cosine is needed.
+                let r2_tangent =
+                    tangent.dot(e1).powi(2) * inv_m2 + tangent.dot(e2).powi(2) * inv_n2;
+                if r2_tangent >= 1.0 {
+                    continue;
+                }
                 let sinang = tangent.length();
-                let off = if sinang > 1e-12 {
-                    tangent * (cosang.acos() / sinang)
+                let stretch = if sinang > 1e-12 {
+                    cosang.acos() / sinang
                 } else {
-                    DVec3::ZERO
+                    1.0
                 };
-                let r2 = off.dot(e1).powi(2) / m2 + off.dot(e2).powi(2) / n2;
+                let r2 = r2_tangent * stretch * stretch;
                 if r2 < 1.0 {
                     let w = weight(r2 as f32) as f64 * t.omega;
                     sum += level.get(t.face, t.x, t.y) * w as f32;
@@ -204,4 +213,89 @@ fn sphere_texels(level: &Level) -> (Vec<SphereTexel>, Vec<TexelBlock>) {
         }
     }
     (out, blocks)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::world::{CubeMap, MipCube};
+
+    /// Whole-sphere filtering, with its block and texel rejections, equals the plain sum over
+    /// every texel of the level it reads (the azimuthal-equidistant offset by its arc cosine,
+    /// nothing skipped), for round and thin footprints up to 16:1 in every direction,
+    /// centred anywhere (cube edges and corners among them).
+    #[test]
+    fn culled_sum_is_the_sum_over_every_texel() {
+        let n = 64;
+        let mut rng = crate::math::Rng(5);
+        let mut cube = CubeMap::new(n, false);
+        for f in cube.faces.iter_mut() {
+            for y in 0..n {
+                for x in 0..n {
+                    let v = rng.next_f64() as f32;
+                    f.set(x, y, Vec3::new(v, 1.0 - v, 0.25 + v * v));
+                }
+            }
+        }
+        let mip = Pyramid::from_mip(MipCube::build(cube));
+        let tables = SphereTables::new(&mip);
+        let mut dirs: Vec<DVec3> = vec![DVec3::X, DVec3::new(1.0, 1.0, 1.0).normalize()];
+        dirs.extend([DVec3::new(1.0, 1.0, 0.0).normalize(), DVec3::NEG_Y]);
+        for _ in 0..40 {
+            let d = DVec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64()) * 2.0 - 1.0;
+            dirs.push(d.normalize());
+        }
+        for (i, &dir) in dirs.iter().enumerate() {
+            let theta = rng.next_f64() * std::f64::consts::TAU;
+            let major = 0.36 + 1.6 * rng.next_f64();
+            let aniso = [1.0, 3.0, 16.0][i % 3];
+            let ax = Axes {
+                c: theta.cos(),
+                s: theta.sin(),
+                major,
+                minor: major / aniso,
+            };
+            let fp = Footprint {
+                dir,
+                dx: DVec3::ZERO,
+                dy: DVec3::ZERO,
+            };
+            let got = tables.sample(&mip, &fp, ax);
+            // The same level, every texel, the offset's quadratic form straight from its angle.
+            let want = (std::f64::consts::FRAC_PI_2 / ax.minor).ceil() as usize;
+            let (k, texels, _) = tables
+                .levels
+                .iter()
+                .find(|(k, _, _)| mip.levels[*k].size <= want)
+                .or(tables.levels.last())
+                .unwrap();
+            let level = &mip.levels[*k];
+            let texel_angle = std::f64::consts::FRAC_PI_2 / level.size as f64;
+            let (ea, eb) = dir.any_orthonormal_pair();
+            let (e1, e2) = (ea * ax.c + eb * ax.s, eb * ax.c - ea * ax.s);
+            let m2 = ax.major * ax.major + texel_angle * texel_angle;
+            let n2 = ax.minor * ax.minor + texel_angle * texel_angle;
+            let (mut sum, mut wsum) = (DVec3::ZERO, 0.0f64);
+            for t in texels {
+                let c = dir.dot(t.dir).clamp(-1.0, 1.0);
+                let tangent = t.dir - dir * c;
+                let s = tangent.length();
+                let off = if s > 1e-12 {
+                    tangent * (c.acos() / s)
+                } else {
+                    DVec3::ZERO
+                };
+                let r2 = off.dot(e1).powi(2) / m2 + off.dot(e2).powi(2) / n2;
+                if r2 < 1.0 {
+                    let w = weight(r2 as f32) as f64 * t.omega;
+                    sum += level.get(t.face, t.x, t.y).as_dvec3() * w;
+                    wsum += w;
+                }
+            }
+            assert!(wsum > 0.0, "case {i}: nothing under the footprint");
+            let want = sum / wsum;
+            let err = (got.as_dvec3() - want).abs().max_element();
+            assert!(err < 1e-4, "case {i} at {dir}: {got} against {want}");
+        }
+    }
 }

@@ -23,7 +23,7 @@ use super::ewa::{ewa_on_level, MAX_TAPS};
 use super::kernel::{level_semi2, KERNEL_FLOOR, KERNEL_VARIANCE};
 use super::sphere::SPHERE_RADIUS;
 use super::texels::{Level, BORDER};
-use super::{Filter, Footprint, Sampler};
+use super::{Filter, FilterOptions, Footprint, Sampler};
 use crate::math::geom::{CubeFace, FaceUv};
 use crate::math::numeric::{ceil_i, floor_i, floor_log2, sym2_eigen};
 use crate::world::Lookup;
@@ -57,10 +57,21 @@ impl Sampler {
     /// Gaussian with the segment's variance ([`swept_footprint`]); a footprint and motion
     /// within a texel, to the still lookup.
     pub fn sample_swept(&self, fp: &Footprint, from: DVec3, to: DVec3) -> Option<Vec3> {
+        self.sample_swept_with(fp, from, to, &self.opts)
+    }
+
+    /// [`Sampler::sample_swept`] with the kernels tuned by `opts` instead of the sampler's own.
+    pub fn sample_swept_with(
+        &self,
+        fp: &Footprint,
+        from: DVec3,
+        to: DVec3,
+        opts: &FilterOptions,
+    ) -> Option<Vec3> {
         let (Some((mip, below)), Filter::Ewa) = (self.pyramid_and_policy(), self.filter) else {
-            return self.sample(fp);
+            return self.sample_with(fp, opts);
         };
-        let gaussian = || self.sample(&swept_footprint(fp, to - from));
+        let gaussian = || self.sample_with(&swept_footprint(fp, to - from), opts);
         let bound = (fp.dx.length_squared() + fp.dy.length_squared()).sqrt();
         if bound.is_nan() || bound > SPHERE_RADIUS || !(from - to).is_finite() {
             return gaussian();
@@ -85,8 +96,8 @@ impl Sampler {
         let (Some(a), Some(b), Some(c)) = (plane(from), plane(to), plane(fp.dir)) else {
             return gaussian();
         };
-        let Some(still) = texel_axes(p, fp, mip.n0, self.opts.max_anisotropy) else {
-            return self.sample(fp);
+        let Some(still) = texel_axes(p, fp, mip.n0, opts.max_anisotropy) else {
+            return self.sample_with(fp, opts);
         };
         let motion = b - a;
         let centre = (a + b) * 0.5;
@@ -97,12 +108,11 @@ impl Sampler {
         let length = 0.5 * motion.length() + bow.length() + still.major;
         if !length.is_finite() || length < 1.0 || motion.length() < 0.01 {
             // Within a texel, motion included, or hardly moving: the still lookup is as good.
-            return self.sample(fp);
+            return self.sample_with(fp, opts);
         }
-        let lod = floor_log2(
-            still.minor.max(length / self.opts.max_swept_anisotropy) * self.opts.lod_bias.exp2(),
-        )
-        .max(0) as usize;
+        let lod =
+            floor_log2(still.minor.max(length / opts.max_swept_anisotropy) * opts.lod_bias.exp2())
+                .max(0) as usize;
         let centre_uv = FaceUv {
             face,
             uv: centre / n0,
@@ -114,7 +124,7 @@ impl Sampler {
         // A level where the region would take more than `MAX_TAPS` (a long path across a
         // wide ellipse) passes to the next coarser one.
         let last = mip.last();
-        let correction = self.opts.box_correction;
+        let correction = opts.box_correction;
         Some(
             (lod.clamp(mip.first, last)..=last)
                 .find_map(|k| {

@@ -201,18 +201,8 @@ struct PixelRays {
 
 impl PixelRays {
     fn new(rays: &RayView, j: DirJacobian, uv: DVec2, sx: f64, sy: f64) -> PixelRays {
-        let j = DirJacobian {
-            dir: j.dir,
-            d_du: j.d_du * sx,
-            d_dv: j.d_dv * sy,
-        };
-        let mut p = PixelRays {
-            j,
-            uv,
-            step: DVec2::new(sx, sy),
-            linear: true,
-        };
-        let tol = 0.01 * j.d_du.length().min(j.d_dv.length());
+        let mut p = PixelRays::unchecked(j, uv, sx, sy, true);
+        let tol = 0.01 * p.j.d_du.length().min(p.j.d_dv.length());
         p.linear = [
             (-1.0, -1.0),
             (0.0, -1.0),
@@ -230,6 +220,22 @@ impl PixelRays {
                 .is_some_and(|d| (p.first_order(o) - d).length() <= tol)
         });
         p
+    }
+
+    /// The pixel's rays from `j` (per unit of uv) with `linear` given: the check of
+    /// [`PixelRays::new`] depends only on the lens and the pixel, not on how the view is
+    /// turned, so the times of a shutter that share a lens share its answer.
+    fn unchecked(j: DirJacobian, uv: DVec2, sx: f64, sy: f64, linear: bool) -> PixelRays {
+        PixelRays {
+            j: DirJacobian {
+                dir: j.dir,
+                d_du: j.d_du * sx,
+                d_dv: j.d_dv * sy,
+            },
+            uv,
+            step: DVec2::new(sx, sy),
+            linear,
+        }
     }
 
     fn first_order(&self, o: DVec2) -> DVec3 {
@@ -685,18 +691,28 @@ pub fn render_objects(
     } else {
         2.0 / grid as f64
     };
-    let pixel_rays = |k: usize, x: usize, y: usize| -> Option<PixelRays> {
-        let j = states[k].centre_jacobian(x, y, centre_uv(x, y))?;
-        Some(PixelRays::new(&states[k].rays, j, centre_uv(x, y), sx, sy))
+    // The pixel's rays at time k; `linear` is the mid-shutter answer of `PixelRays::new`,
+    // which holds at every time with the same lens.
+    let pixel_rays = |k: usize, x: usize, y: usize, linear: Option<bool>| -> Option<PixelRays> {
+        let (st, uv) = (&states[k], centre_uv(x, y));
+        let j = st.centre_jacobian(x, y, uv)?;
+        Some(match linear {
+            Some(l) if st.cam.view.flat == states[k_mid].cam.view.flat => {
+                PixelRays::unchecked(j, uv, sx, sy, l)
+            }
+            _ => PixelRays::new(&st.rays, j, uv, sx, sy),
+        })
     };
     // A complex pixel: (whether the lens shows its centre, its values).
     let supersample = |x: usize, y: usize, miss: bool| -> (bool, Px) {
-        let mut rays: Vec<Option<Option<PixelRays>>> = vec![None; states.len()];
-        let mut rays_at = |k: usize| *rays[k].get_or_insert_with(|| pixel_rays(k, x, y));
-        if rays_at(k_mid).is_none() {
+        let Some(mid) = pixel_rays(k_mid, x, y, None) else {
             // A pixel the lens does not show at its centre stays empty, like the background's.
             return (false, EMPTY);
-        }
+        };
+        let mut rays: Vec<Option<Option<PixelRays>>> = vec![None; states.len()];
+        rays[k_mid] = Some(Some(mid));
+        let mut rays_at =
+            |k: usize| *rays[k].get_or_insert_with(|| pixel_rays(k, x, y, Some(mid.linear)));
         let mut rng = Rng(opts.seed
             ^ (frame.to_bits()).wrapping_mul(0x9e37_79b9_7f4a_7c15)
             ^ ((y * width + x) as u64).wrapping_mul(0x2545_f491_4f6c_dd1d));

@@ -262,10 +262,7 @@ impl Job {
                 layers: None,
             });
         };
-        let env = Environment {
-            sampler: &self.sampler,
-            diffuse,
-        };
+        let env = Environment::new(&self.sampler, diffuse);
         let camera_at = |t: f64| -> Result<FrameCamera> {
             Ok(FrameCamera {
                 view: self.view_at(t)?,

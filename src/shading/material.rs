@@ -6,7 +6,8 @@
 //! cone (section 7, Figure 1). The cone comes from ray differentials (Igehy 1999): the
 //! camera ray's change across the pixel, carried to the surface, and the normal's change
 //! there, give the reflected direction's Jacobian, which is a [`Footprint`] for the world's
-//! [`Sampler`]: the reflection is filtered by EWA like any background pixel.
+//! [`Sampler`]: the reflection is filtered by EWA like any background pixel, with the
+//! anisotropy bounded by [`REFLECTION_MAX_ANISOTROPY`] ([`Environment::reflection`]).
 //!
 //! Roughness `r` widens the cone: the reflection is the world filtered by the pixel filter's
 //! kernel over a cone of radius `r * 90` degrees around the mirror direction, combined with
@@ -16,7 +17,7 @@
 use glam::{DVec3, Vec3};
 
 use super::diffuse::DiffuseMap;
-use crate::filter::{Footprint, Sampler};
+use crate::filter::{FilterOptions, Footprint, Sampler};
 use crate::scene::SurfaceHit;
 
 /// How a near object's surface is coloured.
@@ -31,10 +32,38 @@ pub enum Material {
     },
 }
 
-/// What materials read: the world prepared for filtered lookups, and its diffuse map.
+/// What materials read: the world prepared for filtered lookups, its diffuse map, and the
+/// kernels' tuning for reflections ([`Environment::new`]).
 pub struct Environment<'a> {
     pub sampler: &'a Sampler,
     pub diffuse: &'a DiffuseMap,
+    pub reflection: FilterOptions,
+}
+
+/// The largest ratio of a reflection's EWA ellipse, and of its swept region, before it is
+/// widened (the background's are 16 and 32). A curved mirror's footprints are minified and
+/// stretch towards its rim (by 1 / cos^2 of the angle of incidence on a sphere), and a
+/// motion-blurred reflection sweeps far across the world in a small sphere, so the
+/// background's bounds make its lookups long and costly. 8 is pbrt's default; the mirror
+/// sphere stays more accurate than the background against its reference (the report's mirror
+/// row, `worldproj report --only objects`), and the report's speed table has the cost.
+pub const REFLECTION_MAX_ANISOTROPY: f64 = 8.0;
+
+impl<'a> Environment<'a> {
+    /// The environment of `sampler` and `diffuse`, reflections filtered with the sampler's
+    /// options and anisotropy bounded by [`REFLECTION_MAX_ANISOTROPY`].
+    pub fn new(sampler: &'a Sampler, diffuse: &'a DiffuseMap) -> Environment<'a> {
+        let own = sampler.options();
+        Environment {
+            sampler,
+            diffuse,
+            reflection: FilterOptions {
+                max_anisotropy: own.max_anisotropy.min(REFLECTION_MAX_ANISOTROPY),
+                max_swept_anisotropy: own.max_swept_anisotropy.min(REFLECTION_MAX_ANISOTROPY),
+                ..*own
+            },
+        }
+    }
 }
 
 /// A camera ray and its change per output pixel along x and y (origin fixed: a pinhole).
@@ -68,7 +97,11 @@ impl Material {
                     let fp = widen(reflection_footprint(hit, n, ray), roughness);
                     // Below a half-cube's horizon under the `error` policy a reflection reads
                     // black: the policy guards the camera's view, not what surfaces reflect.
-                    c += specular * env.sampler.sample(&fp).unwrap_or(Vec3::ZERO);
+                    c += specular
+                        * env
+                            .sampler
+                            .sample_with(&fp, &env.reflection)
+                            .unwrap_or(Vec3::ZERO);
                 }
                 c
             }
@@ -109,9 +142,12 @@ impl Material {
                     let fp = widen(reflection_footprint(hm, nm, rm), roughness);
                     let mirror =
                         |r: &RayCone, n: DVec3| (r.dir - n * (2.0 * r.dir.dot(n))).normalize();
-                    let s = env
-                        .sampler
-                        .sample_swept(&fp, mirror(r0, n0), mirror(r1, n1));
+                    let s = env.sampler.sample_swept_with(
+                        &fp,
+                        mirror(r0, n0),
+                        mirror(r1, n1),
+                        &env.reflection,
+                    );
                     c += specular * s.unwrap_or(Vec3::ZERO);
                 }
                 c

@@ -226,10 +226,7 @@ fn spheres(opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
     )?;
     let base = sampler.pyramid().expect("EWA has a pyramid").base();
     let diffuse = DiffuseMap::compute(base, DiffuseMethod::default(), 32);
-    let e = Environment {
-        sampler: &sampler,
-        diffuse: &diffuse,
-    };
+    let e = Environment::new(&sampler, &diffuse);
     let lens = LensOptions {
         fov: Some(30.0),
         ..LensOptions::default()
