@@ -653,28 +653,77 @@ pub fn render_objects(
     // with the same normal in a still frame: `Simple`. Anything else (an edge, a crease,
     // something crossing the pixel during the shutter) is supersampled, with `miss` when a
     // probe around missed (an edge may cross the pixel's disc).
-    let classify = |x: usize, y: usize| -> Kind {
-        let c = probe(x, y, 0);
-        let mut miss = false;
-        let mut simple = (0..np).all(|slot| match (c, probe(x, y, slot)) {
-            (None, None) => true,
-            (Some((i, _)), Some((j, _))) => i == j,
-            _ => false,
-        });
-        for slot in 0..np {
-            let c = probe(x, y, slot);
-            for ny in y.saturating_sub(1)..(y + 2).min(height) {
-                for nx in x.saturating_sub(1)..(x + 2).min(width) {
-                    let p = probe(nx, ny, slot);
-                    simple &= agrees(c, p);
-                    miss |= p.is_none();
+    //
+    // Each pair of neighbours is compared once: a pixel's byte holds whether it disagrees
+    // with its neighbours right, down-left, down and down-right (at any probe time), and
+    // whether its centre changes object between probe times.
+    const RIGHT: u8 = 1;
+    const DOWN_LEFT: u8 = 2;
+    const DOWN: u8 = 4;
+    const DOWN_RIGHT: u8 = 8;
+    const CHANGES: u8 = 16;
+    let mut edges = vec![0u8; n];
+    edges
+        .par_chunks_mut(width)
+        .enumerate()
+        .for_each(|(y, row)| {
+            for (x, e) in row.iter_mut().enumerate() {
+                let c0 = probe(x, y, 0);
+                let mut bits = 0;
+                for slot in 0..np {
+                    let c = probe(x, y, slot);
+                    let mut differs = |nx: usize, ny: usize, bit: u8| {
+                        if !agrees(c, probe(nx, ny, slot)) {
+                            bits |= bit;
+                        }
+                    };
+                    if x + 1 < width {
+                        differs(x + 1, y, RIGHT);
+                    }
+                    if y + 1 < height {
+                        if x > 0 {
+                            differs(x - 1, y + 1, DOWN_LEFT);
+                        }
+                        differs(x, y + 1, DOWN);
+                        if x + 1 < width {
+                            differs(x + 1, y + 1, DOWN_RIGHT);
+                        }
+                    }
+                    let same = match (c0, c) {
+                        (None, None) => true,
+                        (Some((i, _)), Some((j, _))) => i == j,
+                        _ => false,
+                    };
+                    if !same {
+                        bits |= CHANGES;
+                    }
                 }
+                *e = bits;
             }
+        });
+    let classify = |x: usize, y: usize| -> Kind {
+        let at = |x: usize, y: usize| edges[y * width + x];
+        let mut simple = at(x, y) == 0;
+        if simple && x > 0 {
+            simple = at(x - 1, y) & RIGHT == 0;
         }
-        match (simple, c) {
+        if simple && y > 0 {
+            simple = at(x, y - 1) & DOWN == 0
+                && (x + 1 >= width || at(x + 1, y - 1) & DOWN_LEFT == 0)
+                && (x == 0 || at(x - 1, y - 1) & DOWN_RIGHT == 0);
+        }
+        match (simple, probe(x, y, 0)) {
             (true, None) => Kind::Empty,
             (true, Some((id, _))) => Kind::Simple(id),
-            (false, _) => Kind::Complex { miss },
+            (false, _) => {
+                let mut miss = false;
+                for ny in y.saturating_sub(1)..(y + 2).min(height) {
+                    for nx in x.saturating_sub(1)..(x + 2).min(width) {
+                        miss |= (0..np).any(|slot| probe(nx, ny, slot).is_none());
+                    }
+                }
+                Kind::Complex { miss }
+            }
         }
     };
 
