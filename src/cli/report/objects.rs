@@ -386,12 +386,15 @@ fn speed(_opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
         ("diffuse only (every specular 0)", cut(true, false)),
         ("surfaces only (every material black)", cut(false, false)),
     ];
+    // A frame takes a few tenths of a second: many interleaved runs, so that the fastest of
+    // each is the machine's, not its neighbours' (runs of 5 drifted by 10% between reports).
+    let runs = (3 * reps).clamp(1, 15);
     let mut rows = vec![];
     for (name, materials) in &variants {
         for (o, &m) in job.objects.iter_mut().zip(materials) {
             o.material = m;
         }
-        let (times, layers) = timed_together(reps.min(5), 2, |k| {
+        let (times, layers) = timed_together(runs, 2, |k| {
             if k == 0 {
                 job.render_background(1, true).map(|_| None)
             } else {
@@ -409,7 +412,7 @@ fn speed(_opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
          job rendering the background alone and the whole frame, interleaved, fastest of {} \
          runs each (the objects' two passes: from the last run); then the same with the \
          materials cut down, to show what shading costs:\n",
-        reps.clamp(1, 5)
+        runs
     )?;
     writeln!(
         md,
