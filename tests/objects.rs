@@ -10,6 +10,7 @@ use glam::{DMat3, DQuat, DVec2, DVec3, Vec3};
 use worldproj::filter::{BuildOptions, Filter, FilterOptions, Sampler};
 use worldproj::io::shot::Shot;
 use worldproj::io::spec::{flat_projection, LensOptions, ProjectionKind};
+use worldproj::named::Named;
 use worldproj::pipeline::objects::{
     composite, render_objects, FrameCamera, ObjectKey, ObjectLayers, ObjectOptions, ObjectPath,
     SceneObject,
@@ -624,6 +625,93 @@ fn objects_line_up_through_a_fisheye() {
                 );
             }
         }
+    }
+}
+
+/// Every lens sees a sphere where geometry puts it: through perspective, fisheye, dome,
+/// Omnimax and lat-long views, a pixel whose centre ray passes well inside the sphere's
+/// silhouette (by more than 1.5 pixels' angle) is covered, at the analytic distance along
+/// its ray, and a pixel whose ray passes well outside is empty; the sphere is seen in each.
+#[test]
+fn objects_line_up_through_every_lens() {
+    let (sampler, diffuse) = prepared(|d| Vec3::splat(0.5 + 0.5 * d.y as f32), 32);
+    let centre = DVec3::new(0.9, 1.2, -5.0);
+    let (radius, dist) = (1.0, centre.length());
+    let half = (radius / dist).asin();
+    let axis = centre / dist;
+    let ball = object(
+        Shape::Sphere { radius },
+        env_material(0.3, 0.6, 0.0),
+        centre,
+        DQuat::IDENTITY,
+    );
+    let lenses = [
+        (ProjectionKind::Perspective, Some(70.0), 80, 60),
+        (ProjectionKind::Fisheye, Some(200.0), 72, 72),
+        (ProjectionKind::Dome, None, 72, 72),
+        (ProjectionKind::Omnimax, None, 96, 72),
+        (ProjectionKind::Equirect, None, 128, 64),
+    ];
+    for (kind, fov, w, h) in lenses {
+        let o = LensOptions {
+            fov,
+            ..LensOptions::default()
+        };
+        let view = View::new(
+            flat_projection(kind, &o, w as f64 / h as f64).unwrap(),
+            DMat3::IDENTITY,
+        );
+        let layers = render(&[ball.clone()], &sampler, &diffuse, view, w, h);
+        assert_finite(&layers);
+        let ray = |x: f64, y: f64| view.dir_from_uv(DVec2::new(x / w as f64, y / h as f64));
+        let (mut inside, mut outside) = (0, 0);
+        for y in 0..h {
+            for x in 0..w {
+                let (cx, cy) = (x as f64 + 0.5, y as f64 + 0.5);
+                let Some(d) = ray(cx, cy) else {
+                    continue;
+                };
+                // The pixel's angular size: the largest angle to a neighbouring centre ray.
+                let spread = [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)]
+                    .iter()
+                    .filter_map(|&(ox, oy)| ray(cx + ox, cy + oy))
+                    .map(|n| angle_between(d, n))
+                    .fold(0.0, f64::max);
+                let off = angle_between(d, axis);
+                let (i, what) = (y * w + x, format!("{} pixel {x},{y}", kind.name()));
+                if off < half - 1.5 * spread {
+                    // |t d - c| = r, the nearer root; a pixel its edge or a steep slope makes
+                    // supersampled keeps the nearest distance over its disc (one pixel round).
+                    let t_of = |d: DVec3| {
+                        let b = d.dot(centre);
+                        b - (b * b - (dist * dist - radius * radius)).sqrt()
+                    };
+                    let t = t_of(d);
+                    let nearest = (0..32)
+                        .filter_map(|k| {
+                            let a = k as f64 * std::f64::consts::TAU / 32.0;
+                            ray(cx + a.cos(), cy + a.sin())
+                        })
+                        .map(t_of)
+                        .fold(t, f64::min);
+                    assert_eq!(layers.alpha[i], 1.0, "{what}: inside");
+                    let z = layers.depth[i] as f64;
+                    assert!(
+                        z <= t * (1.0 + 1e-5) && z >= nearest - 0.02 * (t - nearest) - 1e-5 * t,
+                        "{what}: depth {z} for {t} (nearest in the disc {nearest})"
+                    );
+                    inside += 1;
+                } else if off > half + 1.5 * spread {
+                    assert_eq!(layers.alpha[i], 0.0, "{what}: outside");
+                    outside += 1;
+                }
+            }
+        }
+        assert!(
+            inside >= 4 && outside >= 100,
+            "{}: {inside} in, {outside} out",
+            kind.name()
+        );
     }
 }
 
