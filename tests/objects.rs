@@ -661,7 +661,7 @@ fn objects_line_up_through_every_lens() {
             flat_projection(kind, &o, w as f64 / h as f64).unwrap(),
             DMat3::IDENTITY,
         );
-        let layers = render(&[ball.clone()], &sampler, &diffuse, view, w, h);
+        let layers = render(std::slice::from_ref(&ball), &sampler, &diffuse, view, w, h);
         assert_finite(&layers);
         let ray = |x: f64, y: f64| view.dir_from_uv(DVec2::new(x / w as f64, y / h as f64));
         let (mut inside, mut outside) = (0, 0);
