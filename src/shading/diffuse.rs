@@ -26,7 +26,9 @@
 //!    radiance [`DiffuseOptions::source_contrast`] times the world's mean, the brightest
 //!    [`DiffuseOptions::max_sources`] at most. Blocks are grouped into clusters whose cones
 //!    a lookup tests first: a cluster wholly on one side of the normal's horizon costs one
-//!    3x3 product or nothing, and only near its terminator are blocks and texels visited.
+//!    3x3 product or nothing, and only near its terminator are blocks visited; a block across
+//!    the horizon tests its four quarters the same way, and sums texel by texel only those
+//!    across it too (a fifth less time a lookup on the studio, `diffuse_error --quick`).
 //! 2. **Bands 0 and 1** of the rest of the world, exactly: `E / (4 pi) + M . n / (2 pi)` per
 //!    channel, from its total `E = sum L dW` and first moment `M = sum L w dW`.
 //! 3. **The smooth remainder**: D of the rest less bands 0 and 1, stored per face at
@@ -877,10 +879,21 @@ impl SourceTexels {
     }
 }
 
-/// A source block: its sums and cone, and its texels.
+/// A source block: its sums and cone, and its quarters ([`Sources::quarters`]).
 #[derive(Clone, Copy, Debug)]
 struct SourceBlock {
     node: Node,
+    quarters: (u32, u32),
+}
+
+/// A quarter of a source block ([`LEAF`] / 2 texels a side): its first moment `m` (so that
+/// `m n` is its texels' `sum e (n . w)`), its cone, and its texels. A block across a normal's
+/// horizon tests its quarters, and sums texel by texel only those across it too.
+#[derive(Clone, Copy, Debug)]
+struct Quarter {
+    m: DMat3,
+    axis: DVec3,
+    sin: f64,
     texels: (u32, u32),
 }
 
@@ -898,6 +911,7 @@ struct Cluster {
 struct Sources {
     clusters: Vec<Cluster>,
     blocks: Vec<SourceBlock>,
+    quarters: Vec<Quarter>,
     texels: SourceTexels,
 }
 
@@ -919,7 +933,17 @@ impl Sources {
                     match b.node.side(n) {
                         Side::Above => t += b.node.m * n,
                         Side::Below => {}
-                        Side::Across(_) => t += self.texels.sum(b.texels, n),
+                        Side::Across(_) => {
+                            let (lo, hi) = (b.quarters.0 as usize, b.quarters.1 as usize);
+                            for q in &self.quarters[lo..hi] {
+                                let d = n.dot(q.axis);
+                                if d >= q.sin {
+                                    t += q.m * n;
+                                } else if d > -q.sin {
+                                    t += self.texels.sum(q.texels, n);
+                                }
+                            }
+                        }
                     }
                 }
             }
@@ -978,18 +1002,40 @@ fn take_sources<T: FaceTexels>(
             let node = leaves.nodes[i];
             let face = CubeFace::from_index(i / (g * g));
             let (by, bx) = ((i % (g * g)) / g, i % g);
-            let t0 = sources.texels.len() as u32;
-            for y in by * LEAF..((by + 1) * LEAF).min(n).min(world.rows(face)) {
-                let (omega, _) = grid.rows(y);
-                for x in bx * LEAF..((bx + 1) * LEAF).min(n) {
-                    let e = world.stored(face, x, y).as_dvec3() * omega[grid.mirror(x)];
-                    sources.texels.push(grid.dir(face, x, y), e);
+            let q0 = sources.quarters.len() as u32;
+            let half = LEAF / 2;
+            for (qy, qx) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+                let ys = by * LEAF + qy * half
+                    ..(by * LEAF + (qy + 1) * half).min(n).min(world.rows(face));
+                let xs = bx * LEAF + qx * half..(bx * LEAF + (qx + 1) * half).min(n);
+                if ys.is_empty() || xs.is_empty() {
+                    continue;
                 }
+                let t0 = sources.texels.len() as u32;
+                let mut cols = [DVec3::ZERO; 3];
+                for y in ys.clone() {
+                    let (omega, _) = grid.rows(y);
+                    for x in xs.clone() {
+                        let e = world.stored(face, x, y).as_dvec3() * omega[grid.mirror(x)];
+                        let w = grid.dir(face, x, y);
+                        sources.texels.push(w, e);
+                        cols[0] += e * w.x;
+                        cols[1] += e * w.y;
+                        cols[2] += e * w.z;
+                    }
+                }
+                sources.texels.pad();
+                let (axis, sin, _) = block_cone(face, n, xs, ys);
+                sources.quarters.push(Quarter {
+                    m: DMat3::from_cols(cols[0], cols[1], cols[2]),
+                    axis,
+                    sin,
+                    texels: (t0, sources.texels.len() as u32),
+                });
             }
-            sources.texels.pad();
             sources.blocks.push(SourceBlock {
                 node,
-                texels: (t0, sources.texels.len() as u32),
+                quarters: (q0, sources.quarters.len() as u32),
             });
             m += node.m;
             reach = reach.max(axis.dot(node.axis).clamp(-1.0, 1.0).acos() + node.cos.acos());
