@@ -162,23 +162,28 @@ fn timed<T>(
 /// each method runs twice in a row, only the second run timed, so that it finds the caches
 /// as a shot's frame finds them after the frame before (timing each method straight after
 /// another one's run charged the cheapest filters with the others' cache misses).
-/// The fastest timed run of each, and each one's last result.
+/// The fastest timed run of each, and that run's result (so that the times a result
+/// carries, such as an objects level's passes, are the fastest run's too).
 fn timed_together<T>(
     reps: usize,
     n: usize,
     f: impl Fn(usize) -> worldproj::error::Result<T>,
 ) -> worldproj::error::Result<(Vec<f64>, Vec<T>)> {
     let mut fastest = vec![f64::INFINITY; n];
-    let mut last: Vec<T> = (0..n).map(&f).collect::<worldproj::error::Result<_>>()?;
+    let mut kept: Vec<T> = (0..n).map(&f).collect::<worldproj::error::Result<_>>()?;
     for _ in 0..reps.max(1) {
-        for (k, out) in last.iter_mut().enumerate() {
+        for (k, out) in kept.iter_mut().enumerate() {
             f(k)?;
             let t0 = Instant::now();
-            *out = f(k)?;
-            fastest[k] = fastest[k].min(t0.elapsed().as_secs_f64() * 1e3);
+            let result = f(k)?;
+            let ms = t0.elapsed().as_secs_f64() * 1e3;
+            if ms < fastest[k] {
+                fastest[k] = ms;
+                *out = result;
+            }
         }
     }
-    Ok((fastest, last))
+    Ok((fastest, kept))
 }
 
 /// `world_from_camera` for a yaw and pitch in degrees.

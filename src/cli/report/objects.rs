@@ -410,7 +410,7 @@ fn speed(_opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
         md,
         "shots/plate4_spheres.ron, frame 1 at {w}x{h} (EWA background, three spheres): the same \
          job rendering the background alone and the whole frame, interleaved, fastest of {} \
-         runs each (the objects' two passes: from the last run); then the same with the \
+         runs each (the objects' two passes: from the fastest run); then the same with the \
          materials cut down, to show what shading costs:\n",
         runs
     )?;
