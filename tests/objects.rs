@@ -680,19 +680,16 @@ fn objects_line_up_through_every_lens() {
                 let off = angle_between(d, axis);
                 let (i, what) = (y * w + x, format!("{} pixel {x},{y}", kind.name()));
                 if off < half - 1.5 * spread {
-                    // |t d - c| = r, the nearer root; a pixel its edge or a steep slope makes
+                    // The textbook hit (d is unit, so its length is t); a pixel its edge or a steep slope makes
                     // supersampled keeps the nearest distance over its disc (one pixel round).
-                    let t_of = |d: DVec3| {
-                        let b = d.dot(centre);
-                        b - (b * b - (dist * dist - radius * radius)).sqrt()
-                    };
-                    let t = t_of(d);
+                    let t_of = |d: DVec3| sphere_hit(d, centre, radius).map(|p| p.length());
+                    let t = t_of(d).expect("a ray inside the silhouette hits");
                     let nearest = (0..32)
                         .filter_map(|k| {
                             let a = k as f64 * std::f64::consts::TAU / 32.0;
                             ray(cx + a.cos(), cy + a.sin())
                         })
-                        .map(t_of)
+                        .filter_map(t_of)
                         .fold(t, f64::min);
                     assert_eq!(layers.alpha[i], 1.0, "{what}: inside");
                     let z = layers.depth[i] as f64;
