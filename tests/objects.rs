@@ -680,8 +680,9 @@ fn objects_line_up_through_every_lens() {
                 let off = angle_between(d, axis);
                 let (i, what) = (y * w + x, format!("{} pixel {x},{y}", kind.name()));
                 if off < half - 1.5 * spread {
-                    // The textbook hit (d is unit, so its length is t); a pixel its edge or a steep slope makes
-                    // supersampled keeps the nearest distance over its disc (one pixel round).
+                    // The textbook hit (d is unit, so its length is t). A pixel its edge or
+                    // a steep slope makes supersampled keeps the nearest distance over its
+                    // disc (one pixel round).
                     let t_of = |d: DVec3| sphere_hit(d, centre, radius).map(|p| p.length());
                     let t = t_of(d).expect("a ray inside the silhouette hits");
                     let nearest = (0..32)
