@@ -911,3 +911,87 @@ fn reflections_are_blurred_over_the_shutter() {
         "blurred within {err} of the exposure's average; the still frame {moved}"
     );
 }
+
+#[test]
+fn moving_objects_match_the_brute_force_reference() {
+    // A mirror ball crossing the view and a matte ball nearer, while the camera pans, with a
+    // 180-degree shutter: the renderer (paths followed over the exposure, swept lookups,
+    // adaptive supersampling) against `objects_reference` (every sample at its own time, its
+    // own poses and a lookup of the samples' spacing). The still frame is far from both, so
+    // the test sees whether the motion is rendered at all.
+    use worldproj::pipeline::motion::{Shutter, ShutterCurve};
+    use worldproj::validation::objects::objects_reference;
+    let f = |d: DVec3| {
+        let lon = d.x.atan2(-d.z);
+        Vec3::new(
+            1.0 + 0.8 * d.x as f32 + 0.3 * (6.0 * lon).sin() as f32,
+            1.0 + 0.5 * d.y as f32,
+            1.0 - 0.6 * d.z as f32 + 0.2 * (9.0 * d.y).cos() as f32,
+        )
+    };
+    let (sampler, diffuse) = prepared(f, 128);
+    let env = Environment::new(&sampler, &diffuse);
+    let (w, h) = (64, 48);
+    let key = |frame: f64, x: f64, z: f64| ObjectKey {
+        frame,
+        position: DVec3::new(x, 0.0, z),
+        rotation: DQuat::IDENTITY,
+        scale: DVec3::ONE,
+    };
+    let mut mirror = object(
+        Shape::Sphere { radius: 0.8 },
+        env_material(0.0, 1.0, 0.0),
+        DVec3::ZERO,
+        DQuat::IDENTITY,
+    );
+    mirror.path = ObjectPath::new(&[key(0.0, -0.8, -5.0), key(2.0, 0.8, -5.0)]);
+    let matte = object(
+        Shape::Sphere { radius: 0.5 },
+        env_material(0.8, 0.0, 0.0),
+        DVec3::new(1.0, -0.4, -3.5),
+        DQuat::IDENTITY,
+    );
+    let objects = [mirror, matte];
+    let pan = 5f64.to_radians();
+    let cam = |t: f64| {
+        Ok(FrameCamera {
+            view: perspective(50.0, w, h, DMat3::from_rotation_y(pan * (t - 1.0))),
+            eye: DVec3::ZERO,
+        })
+    };
+    let shutter = Shutter::centred(180.0, ShutterCurve::Box);
+    let opts = ObjectOptions::default();
+    let ours =
+        render_objects(&objects, &env, &cam, 1.0, Some(&shutter), w, h, None, &opts).unwrap();
+    let still = render_objects(&objects, &env, &cam, 1.0, None, w, h, None, &opts).unwrap();
+    let reference = objects_reference(&objects, &env, &cam, 1.0, Some(&shutter), w, h, 16).unwrap();
+    assert_finite(&ours);
+    let tone = |c: f32| c / (1.0 + c);
+    let judge = |l: &ObjectLayers| {
+        let (mut se, mut n, mut ae, mut edges) = (0.0f64, 0, 0.0f64, 0);
+        for i in 0..w * h {
+            if reference.alpha[i] == 0.0 && l.alpha[i] == 0.0 {
+                continue;
+            }
+            se += (0..3)
+                .map(|c| ((tone(l.colour[i][c]) - tone(reference.colour[i][c])) as f64).powi(2))
+                .sum::<f64>()
+                / 3.0;
+            n += 1;
+            if !reference.interior[i] {
+                ae += (l.alpha[i] - reference.alpha[i]).abs() as f64;
+                edges += 1;
+            }
+        }
+        (10.0 * (n as f64 / se).log10(), ae / edges as f64)
+    };
+    let (psnr, alpha) = judge(&ours);
+    let (psnr_still, alpha_still) = judge(&still);
+    // On this code the test sees 33.6 dB and 0.029 moving, 21.1 dB and 0.147 still (its
+    // failure message prints them).
+    let figures = format!(
+        "moving {psnr:.2} dB, alpha {alpha:.4}; still {psnr_still:.2} dB, {alpha_still:.4}"
+    );
+    assert!(psnr >= 30.0 && psnr >= psnr_still + 8.0, "{figures}");
+    assert!(alpha <= 0.05 && alpha < 0.5 * alpha_still, "{figures}");
+}

@@ -15,8 +15,10 @@
 //!   from open to close and shaded over that path ([`Material::shade_swept`]: the
 //!   reflection filtered over the region its footprint sweeps, as the background's swept
 //!   EWA does);
-//! - with motion, a pixel covered all through the shutter but not simple (a crease, where
-//!   two objects meet) is followed so at four points of its disc;
+//! - with motion, a pixel that sees one object all around but whose normal turns fast (a
+//!   curved or creased surface) is followed so too, its footprint the whole pixel's; one
+//!   covered all through the shutter where two objects meet is followed so at four points of
+//!   its disc;
 //! - anything else (a silhouette, a crease, something crossing the pixel) is supersampled
 //!   over the pixel filter's disc ([`crate::filter::kernel`]) on a jittered `grid x grid`
 //!   pattern weighted by the kernel, each sample at its own shutter time with its own poses
@@ -343,7 +345,12 @@ fn gentle(a: &(SurfaceHit, RayCone), m: &(SurfaceHit, RayCone), b: &(SurfaceHit,
 enum Kind {
     Empty,
     Simple(u32),
-    Complex { miss: bool },
+    /// Not simple, but every probe around sees this one object at every probe time: only
+    /// the normal turns fast (a curved surface, or a crease within a mesh).
+    Curved(u32),
+    Complex {
+        miss: bool,
+    },
 }
 
 /// What the centre probe of a pixel saw: the object and its normal.
@@ -715,14 +722,23 @@ pub fn render_objects(
         match (simple, probe(x, y, 0)) {
             (true, None) => Kind::Empty,
             (true, Some((id, _))) => Kind::Simple(id),
-            (false, _) => {
-                let mut miss = false;
+            (false, centre) => {
+                let (mut miss, mut one) = (false, centre.map(|(id, _)| id));
                 for ny in y.saturating_sub(1)..(y + 2).min(height) {
                     for nx in x.saturating_sub(1)..(x + 2).min(width) {
-                        miss |= (0..np).any(|slot| probe(nx, ny, slot).is_none());
+                        for slot in 0..np {
+                            match probe(nx, ny, slot) {
+                                None => miss = true,
+                                Some((id, _)) if Some(id) != one => one = None,
+                                Some(_) => {}
+                            }
+                        }
                     }
                 }
-                Kind::Complex { miss }
+                match one {
+                    Some(id) if !miss => Kind::Curved(id),
+                    _ => Kind::Complex { miss },
+                }
             }
         }
     };
@@ -916,8 +932,8 @@ pub fn render_objects(
         })
     };
     let swept = |x: usize, y: usize, id: usize| swept_at(x, y, DVec2::ZERO, 1.0, Some(id));
-    // A moving pixel covered all through the shutter but not simple (a crease, two objects):
-    // four points of it, each followed over the exposure, a quarter of the disc each.
+    // A moving pixel covered all through the shutter where two objects meet (no probe around
+    // misses): four points of it, each followed over the exposure, a quarter of the disc each.
     let swept_quad = |x: usize, y: usize| -> Option<Px> {
         let mut sum = EMPTY;
         (sum.alpha, sum.depth) = (1.0, f32::INFINITY);
@@ -942,7 +958,13 @@ pub fn render_objects(
                 let miss = match classify(x, y) {
                     Kind::Empty => continue,
                     Kind::Simple(_) if np == 1 => continue,
-                    Kind::Simple(id) => {
+                    // In a still frame a curved pixel is supersampled: its samples' footprints
+                    // follow the turning normal better than one footprint of the whole pixel.
+                    Kind::Curved(_) if np == 1 => false,
+                    // With motion, one path from the pixel's centre, its footprint the whole
+                    // pixel's: against `objects_reference` on the default shot it is both
+                    // faster and closer than following four points of the disc.
+                    Kind::Simple(id) | Kind::Curved(id) => {
                         if let Some(px) = swept(x, y, id as usize) {
                             (colour[x], alpha[x], depth[x], normal[x]) =
                                 (px.colour, px.alpha, px.depth, px.normal);

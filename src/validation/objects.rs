@@ -7,9 +7,14 @@
 use glam::{DVec2, DVec3, Vec3};
 use rayon::prelude::*;
 
+use crate::error::Result;
 use crate::filter::kernel;
 use crate::math::Rng;
-use crate::projection::View;
+use crate::pipeline::motion::Shutter;
+use crate::pipeline::objects::{FrameCamera, SceneObject};
+use crate::projection::{RayView, View};
+use crate::scene::{Instance, SurfaceHit};
+use crate::shading::{Environment, RayCone};
 
 /// A sphere in world space.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -142,4 +147,103 @@ pub fn lobe_integral(
     } else {
         world(r)
     }
+}
+
+/// The foreground level of a frame by brute force: per pixel `n x n` stratified jittered
+/// samples over the pixel filter's disc (weighted by the kernel), each at its own time of the
+/// exposure (`shutter`, stratified over the pixel's samples in a shuffled order) with the
+/// camera and every object placed at that time, and each hit shaded by the object's material
+/// with a footprint of the samples' spacing. No path following, no swept lookups, no
+/// adaptive sampling: what the renderer's motion blur and antialiasing estimate, judged
+/// with many samples. Colour is premultiplied; `interior` marks pixels every sample of
+/// which hit.
+#[allow(clippy::too_many_arguments)]
+pub fn objects_reference(
+    objects: &[SceneObject],
+    env: &Environment,
+    camera_at: &(dyn Fn(f64) -> Result<FrameCamera> + Sync),
+    frame: f64,
+    shutter: Option<&Shutter>,
+    w: usize,
+    h: usize,
+    n: usize,
+) -> Result<RefLayers> {
+    let samples = n * n;
+    // A time per sample slot: `samples` strata of the exposure.
+    let time_of = |u: f64| match shutter {
+        Some(s) => frame + s.time_at(u),
+        None => frame,
+    };
+    let px = (0..w * h)
+        .into_par_iter()
+        .map(|i| -> Result<(Vec3, f32, bool)> {
+            let (x, y) = (i % w, i / w);
+            let mut rng = Rng(0x0b1e_5eed ^ (i as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
+            // Which time stratum each spatial stratum takes: a random permutation.
+            let mut order: Vec<usize> = (0..samples).collect();
+            for k in (1..samples).rev() {
+                order.swap(k, (rng.next_f64() * (k + 1) as f64) as usize % (k + 1));
+            }
+            let (mut wsum, mut cover, mut colour) = (0.0f64, 0.0f64, DVec3::ZERO);
+            let mut all = true;
+            for j in 0..n {
+                for k in 0..n {
+                    let o = DVec2::new(
+                        2.0 * (k as f64 + rng.next_f64()) / n as f64 - 1.0,
+                        2.0 * (j as f64 + rng.next_f64()) / n as f64 - 1.0,
+                    );
+                    let wt = kernel::pixel_weight(o.length_squared());
+                    if wt <= 0.0 {
+                        continue;
+                    }
+                    let t = time_of((order[j * n + k] as f64 + rng.next_f64()) / samples as f64);
+                    let cam = camera_at(t)?;
+                    let rays = RayView::new(cam.view);
+                    let uv = DVec2::new(
+                        (x as f64 + 0.5 + o.x) / w as f64,
+                        (y as f64 + 0.5 + o.y) / h as f64,
+                    );
+                    let Some(jac) = rays.dir_jacobian(uv) else {
+                        continue;
+                    };
+                    wsum += wt;
+                    let spacing = 2.0 / n as f64;
+                    let ray = RayCone {
+                        dir: jac.dir,
+                        dx: jac.d_du * (spacing / w as f64),
+                        dy: jac.d_dv * (spacing / h as f64),
+                    };
+                    let mut best: Option<SurfaceHit> = None;
+                    for (id, o) in objects.iter().enumerate() {
+                        let inst = Instance::new(o.shape.clone(), id, &o.path.at(t));
+                        let t_max = best.map_or(f64::INFINITY, |b| b.t);
+                        if let Some(hit) = inst.intersect(cam.eye, ray.dir, t_max) {
+                            best = Some(hit);
+                        }
+                    }
+                    match best {
+                        Some(hit) => {
+                            cover += wt;
+                            let c = objects[hit.id].material.shade(env, &hit, &ray);
+                            colour += c.as_dvec3() * wt;
+                        }
+                        None => all = false,
+                    }
+                }
+            }
+            if wsum == 0.0 {
+                return Ok((Vec3::ZERO, 0.0, false));
+            }
+            Ok((
+                (colour / wsum).as_vec3(),
+                (cover / wsum) as f32,
+                all && cover > 0.0,
+            ))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok(RefLayers {
+        colour: px.iter().map(|p| p.0).collect(),
+        alpha: px.iter().map(|p| p.1).collect(),
+        interior: px.iter().map(|p| p.2).collect(),
+    })
 }
