@@ -13,8 +13,9 @@ use rayon::prelude::*;
 
 use super::image::Image;
 use super::mip::{halvings, level_sizes, MipCube};
-use super::{CubeMap, Interp, World};
+use super::{flat_lookup, CubeMap, Interp, World};
 use crate::math::geom::{CubeFace, FaceSet, FaceUv};
+use crate::math::numeric::fast_atan2;
 use crate::projection::cube::{dir_from_face_uv, face_components};
 use crate::projection::{equirect_dir, Flat};
 
@@ -28,9 +29,19 @@ pub fn bake(world: &World, n: usize, faces: FaceSet) -> CubeMap {
         img.pixels
             .par_chunks_mut(n)
             .enumerate()
-            .for_each(|(y, row)| {
-                for (x, px) in row.iter_mut().enumerate() {
-                    *px = pulled_texel(world, face, x, y, n);
+            .for_each(|(y, row)| match world {
+                World::Flat {
+                    image,
+                    view:
+                        crate::projection::View {
+                            flat: Flat::Equirect,
+                            world_from_view,
+                        },
+                } => pulled_equirect_row(image, *world_from_view, face, y, row),
+                _ => {
+                    for (x, px) in row.iter_mut().enumerate() {
+                        *px = pulled_texel(world, face, x, y, n);
+                    }
                 }
             });
     }
@@ -46,6 +57,64 @@ fn pulled_texel(world: &World, face: CubeFace, x: usize, y: usize, n: usize) -> 
         sum += world.sample(d, Interp::Bilinear).unwrap_or(Vec3::ZERO);
     }
     sum * 0.25
+}
+
+/// Row `y` of `face` of a lat-long image's bake: [`pulled_texel`]'s four bilinear lookups a
+/// texel, with the face's axes turned into the image's frame once a row and the image's
+/// rows read directly (the lookups near a pole, whose rows reach over it, go through
+/// [`flat_lookup`], as [`World::sample`] does), longitude and latitude by [`fast_atan2`].
+/// The values are `pulled_texel`'s but for rounding.
+fn pulled_equirect_row(
+    image: &Image,
+    world_from_view: DMat3,
+    face: CubeFace,
+    y: usize,
+    row: &mut [Vec3],
+) {
+    let n = row.len() as f64;
+    let m = world_from_view.transpose();
+    let (normal, right, down) = (m * face.normal(), m * face.right(), m * face.down());
+    let (w, h) = (image.width, image.height);
+    let lookup = |d: DVec3| -> Vec3 {
+        let lon = fast_atan2(d.x, -d.z);
+        let lat = fast_atan2(d.y, (d.x * d.x + d.z * d.z).sqrt());
+        let uv = DVec2::new(
+            lon * (1.0 / std::f64::consts::TAU) + 0.5,
+            0.5 - lat * (1.0 / std::f64::consts::PI),
+        );
+        // `bilinear`'s arithmetic, rows iy and iy + 1 within the image.
+        let (fx, fy) = (uv.x * w as f64 - 0.5, uv.y * h as f64 - 0.5);
+        let (x0, y0) = (fx.floor(), fy.floor());
+        let (iy, ix) = (y0 as isize, x0 as isize);
+        if iy < 0 || iy + 1 >= h as isize || !(-1..w as isize).contains(&ix) {
+            return flat_lookup(image, &Flat::Equirect, uv, Interp::Bilinear);
+        }
+        let (tx, ty) = ((fx - x0) as f32, (fy - y0) as f32);
+        let wrap = |x: isize| {
+            if x < 0 {
+                w - 1
+            } else if x >= w as isize {
+                0
+            } else {
+                x as usize
+            }
+        };
+        let (a, b) = (wrap(ix), wrap(ix + 1));
+        let (r0, r1) = (iy as usize * w, (iy as usize + 1) * w);
+        let p = &image.pixels;
+        let top = p[r0 + a] * (1.0 - tx) + p[r0 + b] * tx;
+        let bottom = p[r1 + a] * (1.0 - tx) + p[r1 + b] * tx;
+        top * (1.0 - ty) + bottom * ty
+    };
+    for (x, px) in row.iter_mut().enumerate() {
+        let mut sum = Vec3::ZERO;
+        for (sx, sy) in [(0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75)] {
+            let a = (x as f64 + sx) / n * 2.0 - 1.0;
+            let b = (y as f64 + sy) / n * 2.0 - 1.0;
+            sum += lookup(normal + right * a + down * b);
+        }
+        *px = sum * 0.25;
+    }
 }
 
 /// The pyramid of `world` for the filters, level 0 of face edge `n`, holding levels `first`
@@ -201,6 +270,38 @@ pub fn splat(world: &World, n: usize, faces: FaceSet) -> CubeMap {
 mod tests {
     use super::*;
     use crate::projection::View;
+
+    /// The lat-long rows read their lookups directly; `pulled_texel` goes through the world's
+    /// generic lookup. On a noisy image (every texel its own value, so any misplaced lookup
+    /// shows), turned, and odd-sized so that no lookup lands on a texel centre, and at a
+    /// texel size that puts lookups over both poles and the wrap, they agree.
+    #[test]
+    fn lat_long_rows_are_the_generic_lookups() {
+        let (w, h) = (37, 19);
+        let mut rng = crate::math::Rng(7);
+        let image = Image::from_fn(w, h, |_, _| {
+            Vec3::new(rng.next_f64() as f32, rng.next_f64() as f32 * 4.0, 0.5)
+        });
+        let world_from_view = DMat3::from_rotation_y(0.3) * DMat3::from_rotation_x(0.2);
+        let world = World::Flat {
+            image: image.clone(),
+            view: View::new(Flat::Equirect, world_from_view),
+        };
+        let n = 24;
+        for face in CubeFace::ALL {
+            for y in 0..n {
+                let mut row = vec![Vec3::ZERO; n];
+                pulled_equirect_row(&image, world_from_view, face, y, &mut row);
+                for (x, got) in row.iter().enumerate() {
+                    let want = pulled_texel(&world, face, x, y, n);
+                    assert!(
+                        (*got - want).abs().max_element() <= 1e-5,
+                        "{face:?} ({x}, {y}): {got} vs {want}"
+                    );
+                }
+            }
+        }
+    }
 
     /// A lat-long map of a smooth function, splatted, against the function's mean over each
     /// texel (by 8x8 quadrature weighted by solid angle): the splat is the area average.
