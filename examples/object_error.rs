@@ -16,7 +16,7 @@ use worldproj::io::shot::Shot;
 use worldproj::pipeline::objects::{render_objects, FrameCamera, ObjectOptions};
 use worldproj::scheduler::Job;
 use worldproj::shading::Environment;
-use worldproj::validation::objects::objects_reference;
+use worldproj::validation::objects::{level_error, objects_reference};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -79,27 +79,6 @@ fn run(path: &Path, frame: i64, n: usize) -> Result<()> {
     )?;
     let tref = t0.elapsed().as_secs_f64();
     let tone = |c: f32| c / (1.0 + c);
-    let (mut se_all, mut n_all, mut se_in, mut n_in) = (0.0f64, 0usize, 0.0f64, 0usize);
-    let (mut ae, mut n_edge) = (0.0f64, 0usize);
-    for i in 0..w * h {
-        if r.alpha[i] == 0.0 && ours.alpha[i] == 0.0 {
-            continue;
-        }
-        let e: f64 = (0..3)
-            .map(|c| (tone(ours.colour[i][c]) - tone(r.colour[i][c])) as f64)
-            .map(|d| d * d)
-            .sum::<f64>()
-            / 3.0;
-        se_all += e;
-        n_all += 1;
-        if r.interior[i] {
-            se_in += e;
-            n_in += 1;
-        } else {
-            ae += (ours.alpha[i] - r.alpha[i]).abs() as f64;
-            n_edge += 1;
-        }
-    }
     if let Some(dir) = std::env::var_os("DUMP") {
         let write = |name: &str, c: &[glam::Vec3]| {
             let mut b = format!("P6 {w} {h} 255\n").into_bytes();
@@ -126,17 +105,15 @@ fn run(path: &Path, frame: i64, n: usize) -> Result<()> {
             .collect();
         write("diff.ppm", &diff);
     }
-    let psnr = |se: f64, n: usize| 10.0 * (n as f64 / se).log10();
+    let e = level_error(&ours.colour, &ours.alpha, &r);
     println!(
         "objects level {:.1} ms (fastest of 3), reference {:.1} s ({n}x{n} samples a pixel)",
         best * 1e3,
         tref
     );
     println!(
-        "PSNR (Reinhard) {:.2} dB over {n_all} pixels, {:.2} dB over {n_in} interior; alpha MAE {:.4} over {n_edge} edge pixels",
-        psnr(se_all, n_all),
-        psnr(se_in, n_in),
-        ae / n_edge.max(1) as f64
+        "PSNR (Reinhard) {:.2} dB over {} pixels, {:.2} dB over {} interior; alpha MAE {:.4} over {} edge pixels",
+        e.psnr, e.pixels, e.interior_psnr, e.interior, e.alpha_mae, e.edges
     );
     Ok(())
 }

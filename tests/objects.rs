@@ -920,7 +920,7 @@ fn moving_objects_match_the_brute_force_reference() {
     // own poses and a lookup of the samples' spacing). The still frame is far from both, so
     // the test sees whether the motion is rendered at all.
     use worldproj::pipeline::motion::{Shutter, ShutterCurve};
-    use worldproj::validation::objects::objects_reference;
+    use worldproj::validation::objects::{level_error, objects_reference};
     let f = |d: DVec3| {
         let lon = d.x.atan2(-d.z);
         Vec3::new(
@@ -966,24 +966,9 @@ fn moving_objects_match_the_brute_force_reference() {
     let still = render_objects(&objects, &env, &cam, 1.0, None, w, h, None, &opts).unwrap();
     let reference = objects_reference(&objects, &env, &cam, 1.0, Some(&shutter), w, h, 16).unwrap();
     assert_finite(&ours);
-    let tone = |c: f32| c / (1.0 + c);
     let judge = |l: &ObjectLayers| {
-        let (mut se, mut n, mut ae, mut edges) = (0.0f64, 0, 0.0f64, 0);
-        for i in 0..w * h {
-            if reference.alpha[i] == 0.0 && l.alpha[i] == 0.0 {
-                continue;
-            }
-            se += (0..3)
-                .map(|c| ((tone(l.colour[i][c]) - tone(reference.colour[i][c])) as f64).powi(2))
-                .sum::<f64>()
-                / 3.0;
-            n += 1;
-            if !reference.interior[i] {
-                ae += (l.alpha[i] - reference.alpha[i]).abs() as f64;
-                edges += 1;
-            }
-        }
-        (10.0 * (n as f64 / se).log10(), ae / edges as f64)
+        let e = level_error(&l.colour, &l.alpha, &reference);
+        (e.psnr, e.alpha_mae)
     };
     let (psnr, alpha) = judge(&ours);
     let (psnr_still, alpha_still) = judge(&still);

@@ -24,6 +24,66 @@ pub fn pixel_weight(r2: f64) -> f64 {
     }
 }
 
+/// Steps of [`edge_coverage`]'s table over s in [-1, 1].
+const EDGE_STEPS: usize = 256;
+
+/// The share of the pixel filter's weight on one side of a straight line at signed distance
+/// `s` (in units of the disc's radius) from its centre, `s > 0` when the centre is on that
+/// side: 0 at -1, 1/2 at 0, 1 at 1. A half-plane's coverage of a pixel, exactly; an edge
+/// that curves over the disc by d (its radius of curvature R gives d = 1 / (2 R)) moves it by
+/// at most the kernel's marginal density (0.64 at the centre) times d. From a table of the
+/// kernel's marginal integrated by Simpson's rule (made once), linear between steps of
+/// 1/128 (within 1e-5).
+pub fn edge_coverage(s: f64) -> f64 {
+    static TABLE: std::sync::OnceLock<Vec<f64>> = std::sync::OnceLock::new();
+    let table = TABLE.get_or_init(|| {
+        // The marginal m(x) = integral over y of the kernel, by Simpson's rule on its chord;
+        // its running integral by the trapezoid rule on 16 sub-steps a step.
+        let simpson = |f: &dyn Fn(f64) -> f64, a: f64, b: f64, n: usize| {
+            let h = (b - a) / n as f64;
+            (0..=n)
+                .map(|i| {
+                    let c = if i == 0 || i == n {
+                        1.0
+                    } else if i % 2 == 1 {
+                        4.0
+                    } else {
+                        2.0
+                    };
+                    c * f(a + h * i as f64)
+                })
+                .sum::<f64>()
+                * h
+                / 3.0
+        };
+        let marginal = |x: f64| {
+            let half = (1.0 - x * x).max(0.0).sqrt();
+            simpson(&|y: f64| pixel_weight(x * x + y * y), -half, half, 64)
+        };
+        let sub = 16;
+        let h = 2.0 / (EDGE_STEPS * sub) as f64;
+        let mut cdf = vec![0.0; EDGE_STEPS + 1];
+        let mut sum = 0.0;
+        let mut prev = marginal(-1.0);
+        for k in 1..=EDGE_STEPS * sub {
+            let m = marginal(-1.0 + h * k as f64);
+            sum += 0.5 * (prev + m) * h;
+            prev = m;
+            if k % sub == 0 {
+                cdf[k / sub] = sum;
+            }
+        }
+        cdf.iter().map(|c| c / sum).collect()
+    });
+    if s.is_nan() {
+        return 0.5;
+    }
+    let f = (s.clamp(-1.0, 1.0) + 1.0) * 0.5 * EDGE_STEPS as f64;
+    let i = (f as usize).min(EDGE_STEPS - 1);
+    let t = f - i as f64;
+    table[i] * (1.0 - t) + table[i + 1] * t
+}
+
 /// The default squared semi-axis (in texels^2) by which a texel's box is taken off an
 /// ellipse's ([`crate::filter::FilterOptions::box_correction`]): a mip level's texels are
 /// already box averages (1/12 texel^2 of variance per axis), so the kernel run on them is
@@ -79,6 +139,29 @@ pub fn weight(r2: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The edge's coverage against the kernel summed over a fine grid of the disc on one side
+    /// of the line, and its symmetries.
+    #[test]
+    fn edge_coverage_is_the_kernel_on_one_side() {
+        let n = 1000;
+        let cell = |i: usize| 2.0 * (i as f64 + 0.5) / n as f64 - 1.0;
+        let total: f64 = (0..n * n)
+            .map(|k| pixel_weight(cell(k % n).powi(2) + cell(k / n).powi(2)))
+            .sum();
+        for s in [-0.9, -0.5, -0.13, 0.0, 0.21, 0.6, 0.95] {
+            let side: f64 = (0..n * n)
+                .filter(|k| cell(k % n) < s)
+                .map(|k| pixel_weight(cell(k % n).powi(2) + cell(k / n).powi(2)))
+                .sum();
+            let (got, want) = (edge_coverage(s), side / total);
+            assert!((got - want).abs() < 2e-4, "s = {s}: {got} vs {want}");
+            assert!((got + edge_coverage(-s) - 1.0).abs() < 1e-9, "s = {s}");
+        }
+        assert_eq!((edge_coverage(-1.0), edge_coverage(1.0)), (0.0, 1.0));
+        assert_eq!((edge_coverage(-7.0), edge_coverage(7.0)), (0.0, 1.0));
+        assert!((edge_coverage(0.0) - 0.5).abs() < 1e-12);
+    }
 
     /// KERNEL_VARIANCE is the kernel's marginal variance over the unit disc, by quadrature.
     #[test]

@@ -32,7 +32,7 @@ use rayon::prelude::*;
 use super::camera::{CameraPath, Keyframe, RotationInterp};
 use super::motion::Shutter;
 use crate::error::Result;
-use crate::filter::kernel::weight;
+use crate::filter::kernel::{edge_coverage, weight};
 use crate::filter::LensFootprints;
 use crate::math::Rng;
 use crate::projection::{DirJacobian, Flat, RayView, View};
@@ -277,6 +277,11 @@ impl PixelRays {
         })
     }
 }
+
+/// The smallest radius (pixels) of a sphere's silhouette whose coverage of a pixel is taken
+/// from the edge as a straight line: it bows over the filter's disc by 1 / (2 R) pixel at
+/// most, which moves the coverage by under 0.01 here.
+const MIN_EDGE_RADIUS: f64 = 32.0;
 
 /// Steps of the exposure the swept shading of a moving pixel can split its path into.
 const PATH_STEPS: usize = 16;
@@ -768,6 +773,50 @@ pub fn render_objects(
             _ => PixelRays::new(&st.rays, j, uv, sx, sy),
         })
     };
+    // The pixel filter's coverage by a sphere whose silhouette crosses the pixel's disc with
+    // no other object near it, at every time of the frame, averaged over them: the edge
+    // taken straight across the disc ([`edge_coverage`]), so only for a silhouette of at
+    // least `MIN_EDGE_RADIUS` pixels; `None` elsewhere.
+    let sphere_edge = |x: usize, y: usize| -> Option<f64> {
+        let mut sum = 0.0;
+        for st in &states {
+            let j = st.centre_jacobian(x, y, centre_uv(x, y))?;
+            let (du, dv) = (j.d_du * sx, j.d_dv * sy);
+            // The disc's directions lie within this cone (the margin covers the turn of the
+            // directions over the disc).
+            let half = 1.1 * (du.length() + dv.length());
+            let mut near = st
+                .tiles
+                .of(x, y)
+                .iter()
+                .map(|&i| &st.inst[i as usize])
+                .filter(|i| cone_meets_sphere(j.dir, half, st.cam.eye, i));
+            let (Some(inst), None) = (near.next(), near.next()) else {
+                return None;
+            };
+            let (c, r) = inst.round_sphere()?;
+            let to = c - st.cam.eye;
+            let dist = to.length();
+            if dist <= r {
+                return None;
+            }
+            let (axis, alpha) = (to / dist, (r / dist).asin());
+            let cos = j.dir.dot(axis).clamp(-1.0, 1.0);
+            let sin = (1.0 - cos * cos).sqrt();
+            if sin < 1e-9 {
+                return None;
+            }
+            // The angle from the sphere's centre, and its change per pixel.
+            let theta = cos.acos();
+            let grad = DVec2::new(-axis.dot(du), -axis.dot(dv)) / sin;
+            let g = grad.length();
+            if g.is_nan() || g <= 0.0 || alpha < MIN_EDGE_RADIUS * g {
+                return None;
+            }
+            sum += edge_coverage((alpha - theta) / g);
+        }
+        Some(sum / states.len() as f64)
+    };
     // A complex pixel: (whether the lens shows its centre, its values).
     let supersample = |x: usize, y: usize, miss: bool| -> (bool, Px) {
         let Some(mid) = pixel_rays(k_mid, x, y, None) else {
@@ -809,7 +858,14 @@ pub fn render_objects(
             }
         });
         let mut cover = if wsum > 0.0 { shaded / wsum } else { 0.0 };
-        if miss || shaded < wsum {
+        // One large sphere's silhouette crossing the disc, alone: its coverage exactly (a
+        // shaded sample landed, for the colour and depth).
+        if let Some(c) = (landed > 0 && (miss || shaded < wsum))
+            .then(|| sphere_edge(x, y))
+            .flatten()
+        {
+            cover = c;
+        } else if miss || shaded < wsum {
             // An edge may cross the pixel: coverage and depth from many cheap probes (a
             // distance each, no shading).
             let (mut psum, mut hit) = (0.0f64, 0.0f64);

@@ -170,6 +170,12 @@ impl Instance {
         }
     }
 
+    /// The sphere itself (world-space centre and radius) when this is a sphere under a
+    /// uniform scale.
+    pub fn round_sphere(&self) -> Option<(DVec3, f64)> {
+        self.round.map(|_| (self.centre, self.radius))
+    }
+
     /// Whether `other` stands exactly where this one does.
     pub fn same_placement(&self, other: &Instance) -> bool {
         self.position == other.position && self.object_from_world == other.object_from_world

@@ -247,3 +247,52 @@ pub fn objects_reference(
         interior: px.iter().map(|p| p.2).collect(),
     })
 }
+
+/// How a rendered objects level compares with a reference: PSNR of the premultiplied colour
+/// after Reinhard's `c / (1 + c)` per channel, over the pixels either covers and over the
+/// reference's interior ones, and the coverage's mean absolute error over the rest (the
+/// silhouettes).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LevelError {
+    pub psnr: f64,
+    pub pixels: usize,
+    pub interior_psnr: f64,
+    pub interior: usize,
+    pub alpha_mae: f64,
+    pub edges: usize,
+}
+
+/// [`LevelError`] of `colour` and `alpha` (an objects level's) against `reference`.
+pub fn level_error(colour: &[Vec3], alpha: &[f32], reference: &RefLayers) -> LevelError {
+    let tone = |c: f32| (c / (1.0 + c)) as f64;
+    let (mut se, mut pixels, mut se_in, mut interior) = (0.0f64, 0, 0.0f64, 0);
+    let (mut ae, mut edges) = (0.0f64, 0);
+    for i in 0..colour.len() {
+        if reference.alpha[i] == 0.0 && alpha[i] == 0.0 {
+            continue;
+        }
+        let (a, b) = (colour[i], reference.colour[i]);
+        let e = (0..3)
+            .map(|c| (tone(a[c]) - tone(b[c])).powi(2))
+            .sum::<f64>()
+            / 3.0;
+        se += e;
+        pixels += 1;
+        if reference.interior[i] {
+            se_in += e;
+            interior += 1;
+        } else {
+            ae += (alpha[i] - reference.alpha[i]).abs() as f64;
+            edges += 1;
+        }
+    }
+    let psnr = |se: f64, n: usize| 10.0 * (n as f64 / se).log10();
+    LevelError {
+        psnr: psnr(se, pixels),
+        pixels,
+        interior_psnr: psnr(se_in, interior),
+        interior,
+        alpha_mae: ae / edges.max(1) as f64,
+        edges,
+    }
+}

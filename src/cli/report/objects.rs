@@ -27,7 +27,9 @@ use worldproj::scheduler::Job;
 use worldproj::shading::diffuse::{irradiance_brute, DiffuseMap, DiffuseMethod};
 use worldproj::shading::{Environment, Material};
 use worldproj::validation::metrics::compare;
-use worldproj::validation::objects::{lobe_integral, reflect, sphere_reference, RefSphere};
+use worldproj::validation::objects::{
+    level_error, lobe_integral, objects_reference, reflect, sphere_reference, RefSphere,
+};
 use worldproj::validation::reference::render_supersampled;
 use worldproj::world::bake::pyramid;
 use worldproj::world::sky::Sky;
@@ -133,6 +135,7 @@ pub(super) fn section(opts: &ReportOptions, reps: usize) -> Result<String> {
     )?;
     diffuse_table(opts, reps, &mut md)?;
     spheres(opts, reps, &mut md)?;
+    moving(opts, reps, &mut md)?;
     speed(opts, reps, &mut md)?;
     Ok(md)
 }
@@ -346,6 +349,70 @@ fn spheres(opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
         )?;
     }
     writeln!(md)?;
+    Ok(())
+}
+
+/// A frame of the default shot, moving, against brute force: what the objects' motion blur
+/// and antialiasing (paths followed over the shutter, swept lookups, adaptive samples) get
+/// wrong, and what they save.
+fn moving(opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
+    let frame = 9;
+    let path = Path::new(REPO).join("shots/courtyard_objects.ron");
+    let job = Job::new(Shot::load(&path)?, &[frame], true)?;
+    let (w, h) = (job.shot.width, job.shot.height);
+    let diffuse = job.diffuse.as_ref().expect("the shot has objects");
+    let env = Environment::new(&job.sampler, diffuse);
+    let camera_at = |t: f64| -> worldproj::error::Result<FrameCamera> {
+        Ok(FrameCamera {
+            view: job.view_at(t)?,
+            eye: job.camera.pose(t).position,
+        })
+    };
+    let shutter = job.shot.shutter.as_ref();
+    let f = frame as f64;
+    let render = |shutter| {
+        let o = ObjectOptions::default();
+        render_objects(&job.objects, &env, &camera_at, f, shutter, w, h, None, &o)
+    };
+    let (ours_ms, ours) = timed(reps.min(3), || render(shutter))?;
+    let (still_ms, still) = timed(reps.min(3), || render(None))?;
+    let n = if opts.quick { 8 } else { 16 };
+    let t0 = Instant::now();
+    let reference = objects_reference(&job.objects, &env, &camera_at, f, shutter, w, h, n)?;
+    let ref_ms = t0.elapsed().as_secs_f64() * 1e3;
+    writeln!(md, "## Moving objects against brute force\n")?;
+    writeln!(
+        md,
+        "shots/courtyard_objects.ron (the default shot), frame {frame} at {w}x{h}: the camera \
+         walks and pans, Suzanne turns, 180-degree shutter. The reference \
+         (`validation::objects::objects_reference`) takes {n}x{n} jittered samples a pixel over \
+         the pixel filter, each at its own time of the exposure with the camera and objects \
+         placed then, each hit shaded by its material with a footprint of the samples' \
+         spacing. PSNR is of the objects level's premultiplied colour after Reinhard, over the \
+         pixels either covers, and over the reference's interior pixels (every sample on an \
+         object); alpha over the other covered pixels.\n"
+    )?;
+    writeln!(
+        md,
+        "| objects level | PSNR | interior PSNR | alpha mean abs. error | time |\n\
+         | --- | ---: | ---: | ---: | ---: |"
+    )?;
+    for (name, l, ms) in [
+        ("the renderer", &ours, ours_ms),
+        (
+            "the same, without the shutter (not blurred)",
+            &still,
+            still_ms,
+        ),
+    ] {
+        let e = level_error(&l.colour, &l.alpha, &reference);
+        writeln!(
+            md,
+            "| {name} | {:.1} dB ({} px) | {:.1} dB ({} px) | {:.4} ({} px) | {ms:.1} ms |",
+            e.psnr, e.pixels, e.interior_psnr, e.interior, e.alpha_mae, e.edges
+        )?;
+    }
+    writeln!(md, "| the reference | | | | {:.1} s |\n", ref_ms / 1e3)?;
     Ok(())
 }
 
