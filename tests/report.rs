@@ -74,7 +74,8 @@ fn quick_report_writes_table_and_plots() {
         }
     }
     assert!(md.contains("Motion goals, as measured"));
-    // Step 6's figures: the diffuse map's methods per world, the spheres and the frame cost.
+    // Step 6's figures: the diffuse map's methods per world, the spheres, moving objects
+    // against brute force and the frame cost.
     let md = std::fs::read_to_string(out.join("objects.md")).unwrap();
     for world in ["courtyard.exr", "sunset.exr", "procedural sky with sun"] {
         for method in ["brute force", "SH9", "direct (default)"] {
@@ -91,6 +92,7 @@ fn quick_report_writes_table_and_plots() {
         "| Lambertian sphere",
         "| rough sphere, roughness 0.4",
         "| the shot's materials",
+        "| the renderer",
     ] {
         assert!(md.lines().any(|l| l.starts_with(row)), "no row {row}");
     }
