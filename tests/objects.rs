@@ -72,6 +72,7 @@ fn env_material(dc: f32, sc: f32, roughness: f64) -> Material {
         diffuse: Vec3::splat(dc),
         specular: Vec3::splat(sc),
         roughness,
+        ior: None,
     }
 }
 
@@ -205,6 +206,68 @@ fn furnace_shows_dc_plus_sc_times_l_everywhere() {
         for i in 0..w * h {
             let want = l * (1.0 + layers.alpha[i] * (k - 1.0));
             assert!((comp.pixels[i] - want).abs().max_element() < 2e-3 * want.max_element());
+        }
+    }
+}
+
+#[test]
+fn fresnel_weights_the_reflection_by_the_view_angle() {
+    // Under a constant world L a sphere of `Env(ior: n)` shows F(theta) L, where theta is the
+    // angle between the pixel's ray and the sphere's normal there (both from the textbook
+    // hit), F the dielectric reflectance by Fresnel's equations written out here: ((n - 1) /
+    // (n + 1))^2 face on, rising to 1 at the rim. `ior: 1` reflects nothing.
+    use worldproj::io::shot::Shot;
+    let l = Vec3::new(0.5, 1.0, 2.0);
+    let (sampler, diffuse) = prepared(move |_| l, 64);
+    let (w, h) = (96, 96);
+    let view = perspective(40.0, w, h, DMat3::IDENTITY);
+    let c = DVec3::new(0.0, 0.0, -4.0);
+    let fresnel = |cos_i: f64, n: f64| {
+        let cos_t = (1.0 - (1.0 - cos_i * cos_i) / (n * n)).sqrt();
+        let rs = (cos_i - n * cos_t) / (cos_i + n * cos_t);
+        let rp = (n * cos_i - cos_t) / (n * cos_i + cos_t);
+        0.5 * (rs * rs + rp * rp)
+    };
+    for n in [1.0, 1.5, 2.4] {
+        // The shot file's spelling: `specular` is white unless given.
+        let text = shot_with_objects(&format!(
+            r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(ior: {n:?}), keys: [(frame: 1)]),"#
+        ));
+        let shot = Shot::parse(&common::repo().join("shots/t.ron"), &text).unwrap();
+        let m = shot.objects[0].material;
+        let ball = object(Shape::Sphere { radius: 1.0 }, m, c, DQuat::IDENTITY);
+        let layers = render(std::slice::from_ref(&ball), &sampler, &diffuse, view, w, h);
+        assert_finite(&layers);
+        let (mut checked, mut rim) = (0, 0.0f64);
+        for y in 0..h {
+            for x in 0..w {
+                let uv = DVec2::new((x as f64 + 0.5) / w as f64, (y as f64 + 0.5) / h as f64);
+                let d = view.dir_from_uv(uv).unwrap();
+                let Some(p) = sphere_hit(d, c, 1.0) else {
+                    continue;
+                };
+                let cos = (p - c).normalize().dot(-d);
+                // Away from the rim, where the view angle is nearly one over the pixel.
+                if cos < 0.3 || layers.alpha[y * w + x] < 1.0 {
+                    continue;
+                }
+                let want = l * fresnel(cos, n) as f32;
+                let got = layers.colour[y * w + x];
+                assert!(
+                    (got - want).abs().max_element() <= 2e-3 * l.max_element(),
+                    "ior {n}, cos {cos:.3}: {got} vs {want}"
+                );
+                checked += 1;
+                rim = rim.max(fresnel(cos, n));
+            }
+        }
+        assert!(checked > 1000, "{checked} pixels checked");
+        if n > 1.0 {
+            // The check spans the rise: face on ((n-1)/(n+1))^2, near the rim far more.
+            assert!(
+                rim > 1.5 * ((n - 1.0) / (n + 1.0)).powi(2),
+                "ior {n}: {rim}"
+            );
         }
     }
 }
@@ -442,6 +505,14 @@ fn bad_objects_are_refused_at_their_place() {
         (
             r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(specular: (1.0, -1.0, 1.0)), keys: [(frame: 1)]),"#.into(),
             "must not be negative",
+        ),
+        (
+            r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(ior: 0.5), keys: [(frame: 1)]),"#.into(),
+            "ior (a refractive index) must be from 1 to 4",
+        ),
+        (
+            r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(ior: NaN), keys: [(frame: 1)]),"#.into(),
+            "finite",
         ),
         (
             r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(), keys: []),"#.into(),

@@ -28,6 +28,11 @@ use crate::world::image::check_size;
 use crate::world::sky::Sky;
 use crate::world::BelowHorizon;
 
+/// The refractive indices a material's `ior` may take: from air's own (1: no reflection)
+/// to beyond diamond's 2.42 and the densest optical glasses.
+pub const MIN_IOR: f64 = 1.0;
+pub const MAX_IOR: f64 = 4.0;
+
 /// A finite number.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Deserialize)]
 #[serde(try_from = "f64")]
@@ -146,9 +151,11 @@ pub mod raw {
             #[serde(default)]
             diffuse: (Finite, Finite, Finite),
             #[serde(default)]
-            specular: (Finite, Finite, Finite),
+            specular: Option<(Finite, Finite, Finite)>,
             #[serde(default)]
             roughness: Finite,
+            #[serde(default)]
+            ior: Option<Finite>,
         },
     }
 
@@ -834,6 +841,7 @@ impl Resolver<'_> {
                     diffuse,
                     specular,
                     roughness,
+                    ior,
                 } => {
                     let rgb = |c: (Finite, Finite, Finite), what: &str| {
                         let v = [c.0 .0, c.1 .0, c.2 .0];
@@ -854,10 +862,27 @@ impl Resolver<'_> {
                             format!("roughness must be from 0 to 1, got {}", roughness.0),
                         ));
                     }
+                    if let Some(n) = ior {
+                        if !(MIN_IOR..=MAX_IOR).contains(&n.0) {
+                            return Err(here(
+                                "ior",
+                                format!(
+                                    "ior (a refractive index) must be from {MIN_IOR} to {MAX_IOR}, got {}",
+                                    n.0
+                                ),
+                            ));
+                        }
+                    }
+                    // With an ior the Fresnel term weights the reflection; `specular` tints it
+                    // and is white unless given.
+                    let one = (Finite(1.0), Finite(1.0), Finite(1.0));
+                    let zero = (Finite(0.0), Finite(0.0), Finite(0.0));
+                    let specular = specular.unwrap_or(if ior.is_some() { one } else { zero });
                     Material::Env {
                         diffuse: rgb(diffuse, "diffuse")?,
                         specular: rgb(specular, "specular")?,
                         roughness: roughness.0,
+                        ior: ior.map(|n| n.0),
                     }
                 }
             };

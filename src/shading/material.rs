@@ -13,10 +13,14 @@
 //! kernel over a cone of radius `r * 90` degrees around the mirror direction, combined with
 //! the pixel's own cone by adding the two ellipses' second moments (the covariance of two
 //! Gaussians convolved). `r = 0` adds nothing: exactly the mirror.
+//!
+//! An `ior` weights S by the dielectric Fresnel reflectance at the pixel's view angle
+//! ([`super::fresnel`]), times `sc`.
 
 use glam::{DVec3, Vec3};
 
 use super::diffuse::DiffuseMap;
+use super::fresnel::fresnel_dielectric;
 use crate::filter::{FilterOptions, Footprint, Sampler};
 use crate::scene::SurfaceHit;
 
@@ -29,6 +33,11 @@ pub enum Material {
         specular: Vec3,
         /// 0 (a mirror) to 1 (a cone of 90 degrees' radius).
         roughness: f64,
+        /// With a refractive index, the specular part is weighted by the dielectric Fresnel
+        /// reflectance at the view's angle to the normal ([`fresnel_dielectric`], from air
+        /// into the surface) times `specular`: a coated surface that reflects little face on
+        /// and everything at grazing. Without one, `specular` alone, as the paper.
+        ior: Option<f64>,
     },
 }
 
@@ -87,12 +96,14 @@ impl Material {
                 diffuse,
                 specular,
                 roughness,
+                ior,
             } => {
                 let n = facing_normal(hit.normal, -ray.dir);
                 let mut c = Vec3::ZERO;
                 if diffuse != Vec3::ZERO {
                     c += diffuse * env.diffuse.eval(n);
                 }
+                let specular = specular * fresnel_weight(ior, n, ray.dir);
                 if specular != Vec3::ZERO {
                     let fp = widen(reflection_footprint(hit, n, ray), roughness);
                     // Below a half-cube's horizon under the `error` policy a reflection reads
@@ -129,6 +140,7 @@ impl Material {
                 diffuse,
                 specular,
                 roughness,
+                ior,
             } => {
                 let n = |h: &SurfaceHit, r: &RayCone| facing_normal(h.normal, -r.dir);
                 let (n0, nm, n1) = (n(h0, r0), n(hm, rm), n(h1, r1));
@@ -138,6 +150,12 @@ impl Material {
                         env.diffuse.eval(n0) + env.diffuse.eval(nm) * 4.0 + env.diffuse.eval(n1);
                     c += diffuse * d / 6.0;
                 }
+                // Fresnel by Simpson's rule over the stretch, as D.
+                let specular = specular
+                    * ((fresnel_weight(ior, n0, r0.dir)
+                        + fresnel_weight(ior, nm, rm.dir) * 4.0
+                        + fresnel_weight(ior, n1, r1.dir))
+                        / 6.0);
                 if specular != Vec3::ZERO {
                     let fp = widen(reflection_footprint(hm, nm, rm), roughness);
                     let mirror =
@@ -153,6 +171,15 @@ impl Material {
                 c
             }
         }
+    }
+}
+
+/// The Fresnel weight of a surface of refractive index `ior` (1 without one) seen along unit
+/// `dir` with unit normal `n` facing the viewer.
+fn fresnel_weight(ior: Option<f64>, n: DVec3, dir: DVec3) -> f32 {
+    match ior {
+        Some(eta) => fresnel_dielectric(-n.dot(dir), eta).reflected as f32,
+        None => 1.0,
     }
 }
 

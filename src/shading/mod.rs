@@ -3,6 +3,7 @@
 //! pixel's reflection cone by the world's [`crate::filter::Sampler`].
 
 pub mod diffuse;
+pub mod fresnel;
 pub mod material;
 
 pub use material::{Environment, Material, RayCone};

@@ -77,6 +77,7 @@ fn env(dc: f32, sc: f32, roughness: f64) -> Material {
         diffuse: Vec3::splat(dc),
         specular: Vec3::splat(sc),
         roughness,
+        ior: None,
     }
 }
 
@@ -440,10 +441,12 @@ fn speed(_opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
                     diffuse,
                     specular,
                     roughness,
+                    ior,
                 } => Material::Env {
                     diffuse: if keep_diffuse { diffuse } else { Vec3::ZERO },
                     specular: if keep_specular { specular } else { Vec3::ZERO },
                     roughness,
+                    ior,
                 },
             })
             .collect()
