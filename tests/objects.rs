@@ -167,7 +167,7 @@ fn furnace_shows_dc_plus_sc_times_l_everywhere() {
         let objects = vec![
             object(
                 Shape::Sphere { radius: 1.0 },
-                m,
+                m.clone(),
                 DVec3::new(-1.2, 0.3, -5.0),
                 DQuat::IDENTITY,
             ),
@@ -175,13 +175,13 @@ fn furnace_shows_dc_plus_sc_times_l_everywhere() {
                 Shape::Plane {
                     size: DVec2::new(40.0, 40.0),
                 },
-                m,
+                m.clone(),
                 DVec3::new(0.0, -0.6, -20.0),
                 DQuat::IDENTITY,
             ),
             object(
                 Shape::Mesh(Arc::new(MeshShape::new(awkward_mesh()))),
-                m,
+                m.clone(),
                 DVec3::new(1.5, 0.4, -6.0),
                 DQuat::from_rotation_y(0.3),
             ),
@@ -234,7 +234,7 @@ fn fresnel_weights_the_reflection_by_the_view_angle() {
             r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(ior: {n:?}), keys: [(frame: 1)]),"#
         ));
         let shot = Shot::parse(&common::repo().join("shots/t.ron"), &text).unwrap();
-        let m = shot.objects[0].material;
+        let m = shot.objects[0].material.clone();
         let ball = object(Shape::Sphere { radius: 1.0 }, m, c, DQuat::IDENTITY);
         let layers = render(std::slice::from_ref(&ball), &sampler, &diffuse, view, w, h);
         assert_finite(&layers);
@@ -267,6 +267,148 @@ fn fresnel_weights_the_reflection_by_the_view_angle() {
             assert!(
                 rim > 1.5 * ((n - 1.0) / (n + 1.0)).powi(2),
                 "ior {n}: {rim}"
+            );
+        }
+    }
+}
+
+#[test]
+fn chrome_parses_with_and_without_its_table() {
+    use worldproj::shading::chrome::ChromeTable;
+    let parse = |m: &str| {
+        let text = shot_with_objects(&format!(
+            r#"        (name: "b", shape: Sphere(radius: 1.0), material: {m}, keys: [(frame: 1)]),"#
+        ));
+        Shot::parse(&common::repo().join("shots/t.ron"), &text)
+            .unwrap()
+            .objects[0]
+            .material
+            .clone()
+    };
+    match parse("Chrome()") {
+        Material::Chrome { table, highlights } => {
+            assert_eq!(*table, ChromeTable::preset());
+            assert!(highlights);
+        }
+        m => panic!("{m:?}"),
+    }
+    match parse(
+        "Chrome(table: [(-10.0, (0.1, 0.2, 0.3)), (30.0, (1.0, 2.0, 3.0))], highlights: false)",
+    ) {
+        Material::Chrome { table, highlights } => {
+            assert!(!highlights);
+            assert!(
+                (table.at(10.0) - Vec3::new(0.55, 1.1, 1.65))
+                    .abs()
+                    .max_element()
+                    < 1e-6
+            );
+            assert_eq!(table.at(-50.0), Vec3::new(0.1, 0.2, 0.3));
+        }
+        m => panic!("{m:?}"),
+    }
+}
+
+#[test]
+fn chrome_of_one_colour_is_that_colour_everywhere() {
+    // Whatever the shape, the curvature or the angle, a one-entry table reads its colour:
+    // premultiplied, colour = c alpha at every pixel, edges included.
+    use worldproj::shading::chrome::ChromeTable;
+    let (sampler, diffuse) = prepared(|d| Vec3::splat(1.0 + d.y as f32), 64);
+    let c = Vec3::new(0.9, 0.4, 1.7);
+    let chrome = Material::Chrome {
+        table: Arc::new(ChromeTable::new(&[(20.0, c)]).unwrap()),
+        highlights: false,
+    };
+    let (w, h) = (96, 64);
+    let view = perspective(60.0, w, h, DMat3::from_rotation_x(-0.05));
+    let objects = vec![
+        object(
+            Shape::Sphere { radius: 1.0 },
+            chrome.clone(),
+            DVec3::new(-1.2, 0.3, -5.0),
+            DQuat::IDENTITY,
+        ),
+        object(
+            Shape::Plane {
+                size: DVec2::new(40.0, 40.0),
+            },
+            chrome.clone(),
+            DVec3::new(0.0, -0.6, -20.0),
+            DQuat::IDENTITY,
+        ),
+        object(
+            Shape::Mesh(Arc::new(MeshShape::new(awkward_mesh()))),
+            chrome,
+            DVec3::new(1.5, 0.4, -6.0),
+            DQuat::from_rotation_y(0.3),
+        ),
+    ];
+    let layers = render(&objects, &sampler, &diffuse, view, w, h);
+    assert_finite(&layers);
+    let mut covered = 0;
+    for i in 0..w * h {
+        let want = c * layers.alpha[i];
+        assert!(
+            (layers.colour[i] - want).abs().max_element() <= 1e-4,
+            "pixel {i}: {} vs {want}",
+            layers.colour[i]
+        );
+        covered += (layers.alpha[i] > 0.0) as usize;
+    }
+    assert!(covered > w * h / 4, "{covered}");
+}
+
+#[test]
+fn chrome_splits_at_the_reflected_horizon_of_a_mirror_wall() {
+    // A wall facing the camera reflects each ray with its elevation unchanged, so a table that
+    // steps from A to B at elevation 0 shows A below the camera's horizon and B above it. The
+    // two rows beside the horizon (their centres half a pixel from it) are the same blend,
+    // mirrored, and every row further than the filter's radius is A or B exactly.
+    use worldproj::shading::chrome::ChromeTable;
+    let (sampler, diffuse) = prepared(|_| Vec3::ONE, 64);
+    let (a, b) = (Vec3::new(0.2, 0.1, 0.0), Vec3::new(0.5, 0.8, 2.0));
+    let table = ChromeTable::new(&[(-1e-6, a), (1e-6, b)]).unwrap();
+    let wall = object(
+        Shape::Plane {
+            size: DVec2::new(60.0, 60.0),
+        },
+        Material::Chrome {
+            table: Arc::new(table),
+            highlights: false,
+        },
+        DVec3::new(0.0, 0.0, -5.0),
+        DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2),
+    );
+    let (w, h) = (40, 32);
+    let view = perspective(50.0, w, h, DMat3::IDENTITY);
+    let layers = render(std::slice::from_ref(&wall), &sampler, &diffuse, view, w, h);
+    let at = |x: usize, y: usize| layers.colour[y * w + x];
+    for x in 0..w {
+        for y in 0..h {
+            assert_eq!(layers.alpha[y * w + x], 1.0);
+            let want = match y {
+                y if y + 2 < h / 2 => b,
+                y if y > h / 2 + 1 => a,
+                _ => continue,
+            };
+            assert!(
+                (at(x, y) - want).abs().max_element() < 1e-5,
+                "({x}, {y}): {}",
+                at(x, y)
+            );
+        }
+        let (above, below) = (at(x, h / 2 - 1), at(x, h / 2));
+        // above = t b + (1 - t) a and below = t a + (1 - t) b, with one t in (1/2, 1).
+        let t = (above - a).x / (b - a).x;
+        assert!(t > 0.55 && t < 0.999, "({x}): t {t}");
+        for (got, want) in [
+            (above, b * t + a * (1.0 - t)),
+            (below, a * t + b * (1.0 - t)),
+        ] {
+            assert!(
+                (got - want).abs().max_element() < 1e-4,
+                "({x}): {got} vs {want}"
             );
         }
     }
@@ -513,6 +655,22 @@ fn bad_objects_are_refused_at_their_place() {
         (
             r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(ior: NaN), keys: [(frame: 1)]),"#.into(),
             "finite",
+        ),
+        (
+            r#"        (name: "b", shape: Sphere(radius: 1.0), material: Chrome(table: [(10.0, (1.0, 1.0, 1.0)), (5.0, (1.0, 1.0, 1.0))]), keys: [(frame: 1)]),"#.into(),
+            "chrome table: entry 1: elevation 5 does not increase from 10",
+        ),
+        (
+            r#"        (name: "b", shape: Sphere(radius: 1.0), material: Chrome(table: []), keys: [(frame: 1)]),"#.into(),
+            "needs at least one",
+        ),
+        (
+            r#"        (name: "b", shape: Sphere(radius: 1.0), material: Chrome(table: [(100.0, (1.0, 1.0, 1.0))]), keys: [(frame: 1)]),"#.into(),
+            "not from -90 to 90",
+        ),
+        (
+            r#"        (name: "b", shape: Sphere(radius: 1.0), material: Chrome(gloss: 1.0), keys: [(frame: 1)]),"#.into(),
+            "gloss",
         ),
         (
             r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(), keys: []),"#.into(),

@@ -23,6 +23,7 @@ use crate::pipeline::frames::MAX_FRAMES;
 use crate::pipeline::motion::{Shutter, ShutterCurve};
 use crate::pipeline::objects::ObjectKey;
 use crate::projection::LensModel;
+use crate::shading::chrome::ChromeTable;
 use crate::shading::Material;
 use crate::world::image::check_size;
 use crate::world::sky::Sky;
@@ -157,7 +158,20 @@ pub mod raw {
             #[serde(default)]
             ior: Option<Finite>,
         },
+        Chrome {
+            #[serde(default)]
+            table: Option<Vec<ChromeEntry>>,
+            #[serde(default = "yes")]
+            highlights: bool,
+        },
     }
+
+    fn yes() -> bool {
+        true
+    }
+
+    /// A chrome table's entry: elevation in degrees, colour.
+    pub type ChromeEntry = (Finite, (Finite, Finite, Finite));
 
     #[derive(Debug, Deserialize)]
     #[serde(deny_unknown_fields)]
@@ -883,6 +897,25 @@ impl Resolver<'_> {
                         specular: rgb(specular, "specular")?,
                         roughness: roughness.0,
                         ior: ior.map(|n| n.0),
+                    }
+                }
+                raw::Material::Chrome { table, highlights } => {
+                    let table = match table {
+                        None => ChromeTable::preset(),
+                        Some(t) => {
+                            let entries: Vec<(f64, glam::Vec3)> = t
+                                .iter()
+                                .map(|(e, c)| {
+                                    (e.0, glam::DVec3::new(c.0 .0, c.1 .0, c.2 .0).as_vec3())
+                                })
+                                .collect();
+                            ChromeTable::new(&entries)
+                                .map_err(|why| here("table", format!("chrome table: {why}")))?
+                        }
+                    };
+                    Material::Chrome {
+                        table: std::sync::Arc::new(table),
+                        highlights,
                     }
                 }
             };

@@ -91,7 +91,7 @@ pub fn load_objects(shot: &Shot) -> Result<Vec<SceneObject>> {
         out.push(SceneObject {
             name: o.name.clone(),
             shape,
-            material: o.material,
+            material: o.material.clone(),
             path: ObjectPath::new(&o.keys),
         });
     }

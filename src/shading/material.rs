@@ -19,13 +19,16 @@
 
 use glam::{DVec3, Vec3};
 
+use std::sync::Arc;
+
+use super::chrome::ChromeTable;
 use super::diffuse::DiffuseMap;
 use super::fresnel::fresnel_dielectric;
 use crate::filter::{FilterOptions, Footprint, Sampler};
 use crate::scene::SurfaceHit;
 
 /// How a near object's surface is coloured.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum Material {
     /// The paper's environment-mapped reflector: `diffuse * D(n) + specular * S`.
     Env {
@@ -38,6 +41,13 @@ pub enum Material {
         /// into the surface) times `specular`: a coated surface that reflects little face on
         /// and everything at grazing. Without one, `specular` alone, as the paper.
         ior: Option<f64>,
+    },
+    /// Cheap chrome (section 8): the colour of a 1-D table by the elevation of the reflected
+    /// direction, filtered over the pixel's reflection cone in 1-D ([`ChromeTable::filtered`]).
+    /// `highlights` asks for the lights' highlights on top (the shot's lights; none yet).
+    Chrome {
+        table: Arc<ChromeTable>,
+        highlights: bool,
     },
 }
 
@@ -92,6 +102,11 @@ impl Material {
     /// The colour of `hit` seen along `ray`.
     pub fn shade(&self, env: &Environment, hit: &SurfaceHit, ray: &RayCone) -> Vec3 {
         match *self {
+            Material::Chrome { ref table, .. } => {
+                let n = facing_normal(hit.normal, -ray.dir);
+                let (e, spread) = elevation_spread(&reflection_footprint(hit, n, ray));
+                table.filtered(e, spread, 0.0)
+            }
             Material::Env {
                 diffuse,
                 specular,
@@ -136,6 +151,17 @@ impl Material {
     ) -> Vec3 {
         let [(h0, r0), (hm, rm), (h1, r1)] = [a, m, b];
         match *self {
+            Material::Chrome { ref table, .. } => {
+                // The middle's cone, swept from the start's elevation to the end's (through
+                // the middle's: a stretch turns little).
+                let elevation = |h: &SurfaceHit, r: &RayCone| {
+                    let n = facing_normal(h.normal, -r.dir);
+                    elevation_spread(&reflection_footprint(h, n, r))
+                };
+                let ((e0, _), (_, spread), (e1, _)) =
+                    (elevation(h0, r0), elevation(hm, rm), elevation(h1, r1));
+                table.filtered(e0, spread, e1 - e0)
+            }
             Material::Env {
                 diffuse,
                 specular,
@@ -172,6 +198,24 @@ impl Material {
             }
         }
     }
+}
+
+/// The elevation (degrees) of a footprint's direction and its change per pixel-filter radius:
+/// the length of the elevation's gradient over the pixel, from the footprint's two axes. At
+/// the poles, where elevation turns a corner, the footprint's angular size.
+fn elevation_spread(fp: &Footprint) -> (f64, f64) {
+    let r = fp.dir;
+    let e = r.y.clamp(-1.0, 1.0).asin();
+    let cos = (1.0 - r.y * r.y).max(0.0).sqrt();
+    let size = fp.dx.length() + fp.dy.length();
+    // d(asin y) = dy / cos, of the unit direction's change (its part across r).
+    let along = |d: DVec3| (d.y - r.y * r.dot(d)) / cos.max(1e-12);
+    let spread = if cos > size {
+        along(fp.dx).hypot(along(fp.dy))
+    } else {
+        size
+    };
+    (e.to_degrees(), spread.to_degrees())
 }
 
 /// The Fresnel weight of a surface of refractive index `ior` (1 without one) seen along unit

@@ -2,6 +2,7 @@
 //! illumination map D indexed by the normal, and specular illumination S filtered over each
 //! pixel's reflection cone by the world's [`crate::filter::Sampler`].
 
+pub mod chrome;
 pub mod diffuse;
 pub mod fresnel;
 pub mod material;

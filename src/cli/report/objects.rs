@@ -432,11 +432,11 @@ fn speed(_opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
     })?;
     // The shot as it is, and with its materials cut down: what shading costs on top of
     // finding the surfaces.
-    let shot_materials: Vec<Material> = job.objects.iter().map(|o| o.material).collect();
+    let shot_materials: Vec<Material> = job.objects.iter().map(|o| o.material.clone()).collect();
     let cut = |keep_diffuse: bool, keep_specular: bool| -> Vec<Material> {
         shot_materials
             .iter()
-            .map(|&m| match m {
+            .map(|m| match m.clone() {
                 Material::Env {
                     diffuse,
                     specular,
@@ -447,6 +447,14 @@ fn speed(_opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
                     specular: if keep_specular { specular } else { Vec3::ZERO },
                     roughness,
                     ior,
+                },
+                // A reflection: kept with the specular parts, else black.
+                c @ Material::Chrome { .. } if keep_specular => c,
+                Material::Chrome { .. } => Material::Env {
+                    diffuse: Vec3::ZERO,
+                    specular: Vec3::ZERO,
+                    roughness: 0.0,
+                    ior: None,
                 },
             })
             .collect()
@@ -461,8 +469,8 @@ fn speed(_opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
     let runs = (3 * reps).clamp(1, 15);
     let mut rows = vec![];
     for (name, materials) in &variants {
-        for (o, &m) in job.objects.iter_mut().zip(materials) {
-            o.material = m;
+        for (o, m) in job.objects.iter_mut().zip(materials) {
+            o.material = m.clone();
         }
         let (times, layers) = timed_together(runs, 2, |k| {
             if k == 0 {
@@ -517,8 +525,8 @@ fn speed(_opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
         t[2].as_secs_f64() * 1e3,
         w * h
     )?;
-    for (o, &m) in job.objects.iter_mut().zip(&shot_materials) {
-        o.material = m;
+    for (o, m) in job.objects.iter_mut().zip(&shot_materials) {
+        o.material = m.clone();
     }
     // BVH primary rays, one thread.
     let mesh =
