@@ -13,7 +13,7 @@ use std::time::Instant;
 
 use worldproj::error::Result;
 use worldproj::io::shot::Shot;
-use worldproj::pipeline::objects::{render_objects, FrameCamera, ObjectOptions};
+use worldproj::pipeline::objects::{render_objects, ObjectOptions};
 use worldproj::scheduler::Job;
 use worldproj::shading::Environment;
 use worldproj::validation::objects::{level_error, objects_reference};
@@ -35,12 +35,7 @@ fn run(path: &Path, frame: i64, n: usize) -> Result<()> {
     let job = Job::new(shot, &[frame], true)?;
     let diffuse = job.diffuse.as_ref().expect("a shot with objects");
     let env = Environment::new(&job.sampler, diffuse);
-    let camera_at = |t: f64| -> Result<FrameCamera> {
-        Ok(FrameCamera {
-            view: job.view_at(t)?,
-            eye: job.camera.pose(t).position,
-        })
-    };
+    let camera_at = |t: f64| job.frame_camera(t);
     let (w, h) = (job.shot.width, job.shot.height);
     let shutter = job
         .shot

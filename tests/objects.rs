@@ -147,6 +147,34 @@ fn awkward_mesh() -> TriMesh {
     }
 }
 
+/// A sphere, a plane seen almost edge on and the awkward mesh, all of material `m`, for the
+/// view `perspective(60.0, 96, 64, DMat3::from_rotation_x(-0.05))`: grazing hits, degenerate
+/// triangles and silhouettes.
+fn three_shapes(m: &Material) -> Vec<SceneObject> {
+    vec![
+        object(
+            Shape::Sphere { radius: 1.0 },
+            m.clone(),
+            DVec3::new(-1.2, 0.3, -5.0),
+            DQuat::IDENTITY,
+        ),
+        object(
+            Shape::Plane {
+                size: DVec2::new(40.0, 40.0),
+            },
+            m.clone(),
+            DVec3::new(0.0, -0.6, -20.0),
+            DQuat::IDENTITY,
+        ),
+        object(
+            Shape::Mesh(Arc::new(MeshShape::new(awkward_mesh()))),
+            m.clone(),
+            DVec3::new(1.5, 0.4, -6.0),
+            DQuat::from_rotation_y(0.3),
+        ),
+    ]
+}
+
 #[test]
 fn furnace_shows_dc_plus_sc_times_l_everywhere() {
     // Under a constant world of radiance L, D = L and S = L for every cone: an Env material
@@ -164,28 +192,7 @@ fn furnace_shows_dc_plus_sc_times_l_everywhere() {
         (0.1, 0.7, 1.0),
     ] {
         let m = env_material(dc, sc, rough);
-        let objects = vec![
-            object(
-                Shape::Sphere { radius: 1.0 },
-                m.clone(),
-                DVec3::new(-1.2, 0.3, -5.0),
-                DQuat::IDENTITY,
-            ),
-            object(
-                Shape::Plane {
-                    size: DVec2::new(40.0, 40.0),
-                },
-                m.clone(),
-                DVec3::new(0.0, -0.6, -20.0),
-                DQuat::IDENTITY,
-            ),
-            object(
-                Shape::Mesh(Arc::new(MeshShape::new(awkward_mesh()))),
-                m.clone(),
-                DVec3::new(1.5, 0.4, -6.0),
-                DQuat::from_rotation_y(0.3),
-            ),
-        ];
+        let objects = three_shapes(&m);
         let layers = render(&objects, &sampler, &diffuse, view, w, h);
         assert_finite(&layers);
         let k = dc + sc;
@@ -322,28 +329,7 @@ fn chrome_of_one_colour_is_that_colour_everywhere() {
     };
     let (w, h) = (96, 64);
     let view = perspective(60.0, w, h, DMat3::from_rotation_x(-0.05));
-    let objects = vec![
-        object(
-            Shape::Sphere { radius: 1.0 },
-            chrome.clone(),
-            DVec3::new(-1.2, 0.3, -5.0),
-            DQuat::IDENTITY,
-        ),
-        object(
-            Shape::Plane {
-                size: DVec2::new(40.0, 40.0),
-            },
-            chrome.clone(),
-            DVec3::new(0.0, -0.6, -20.0),
-            DQuat::IDENTITY,
-        ),
-        object(
-            Shape::Mesh(Arc::new(MeshShape::new(awkward_mesh()))),
-            chrome,
-            DVec3::new(1.5, 0.4, -6.0),
-            DQuat::from_rotation_y(0.3),
-        ),
-    ];
+    let objects = three_shapes(&chrome);
     let layers = render(&objects, &sampler, &diffuse, view, w, h);
     assert_finite(&layers);
     let mut covered = 0;

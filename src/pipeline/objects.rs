@@ -858,14 +858,12 @@ pub fn render_objects(
             }
         });
         let mut cover = if wsum > 0.0 { shaded / wsum } else { 0.0 };
+        let edge = miss || shaded < wsum;
         // One large sphere's silhouette crossing the disc, alone: its coverage exactly (a
         // shaded sample landed, for the colour and depth).
-        if let Some(c) = (landed > 0 && (miss || shaded < wsum))
-            .then(|| sphere_edge(x, y))
-            .flatten()
-        {
+        if let Some(c) = (edge && landed > 0).then(|| sphere_edge(x, y)).flatten() {
             cover = c;
-        } else if miss || shaded < wsum {
+        } else if edge {
             // An edge may cross the pixel: coverage and depth from many cheap probes (a
             // distance each, no shading).
             let (mut psum, mut hit) = (0.0f64, 0.0f64);

@@ -263,12 +263,7 @@ impl Job {
             });
         };
         let env = Environment::new(&self.sampler, diffuse);
-        let camera_at = |t: f64| -> Result<FrameCamera> {
-            Ok(FrameCamera {
-                view: self.view_at(t)?,
-                eye: self.camera.pose(t).position,
-            })
-        };
+        let camera_at = |t: f64| self.frame_camera(t);
         let shutter = self.shot.shutter.as_ref().filter(|_| motion_blur);
         let objects = render_objects(
             &self.objects,
@@ -287,6 +282,14 @@ impl Job {
                 background,
                 objects,
             }),
+        })
+    }
+
+    /// The camera at frame time `t`: its view and its position, as the objects see it.
+    pub fn frame_camera(&self, t: f64) -> Result<FrameCamera> {
+        Ok(FrameCamera {
+            view: self.view_at(t)?,
+            eye: self.camera.pose(t).position,
         })
     }
 

@@ -13,7 +13,7 @@ use crate::math::Rng;
 use crate::pipeline::motion::Shutter;
 use crate::pipeline::objects::{FrameCamera, SceneObject};
 use crate::projection::{RayView, View};
-use crate::scene::{Instance, SurfaceHit};
+use crate::scene::{closest_hit, Instance};
 use crate::shading::{Environment, RayCone};
 
 /// A sphere in world space.
@@ -57,11 +57,54 @@ pub fn sphere_reference(
     sphere: RefSphere,
     shade: &(dyn Fn(DVec3, DVec3) -> Vec3 + Sync),
 ) -> RefLayers {
-    let px: Vec<(Vec3, f32, bool)> = (0..w * h)
+    let seen = supersample(
+        w,
+        h,
+        n,
+        0x5eed,
+        |_| (),
+        |_, _, uv, _| -> std::result::Result<Seen, std::convert::Infallible> {
+            let Some(d) = view.dir_from_uv(uv) else {
+                return Ok(Seen::Outside);
+            };
+            Ok(match sphere.hit_normal(eye, d) {
+                Some(nrm) => Seen::Hit(shade(d, nrm)),
+                None => Seen::Miss,
+            })
+        },
+    );
+    match seen {
+        Ok(layers) => layers,
+        Err(never) => match never {},
+    }
+}
+
+/// What one sample of a reference pixel sees.
+enum Seen {
+    /// The lens shows nothing there: the sample does not count.
+    Outside,
+    Miss,
+    Hit(Vec3),
+}
+
+/// The layers of `w x h` pixels, each from `n x n` stratified jittered samples over the pixel
+/// filter's disc weighted by the kernel: `sample(state, rng, uv, slot)` says what the sample
+/// at image point `uv` (stratum `slot`) sees, `state` made once a pixel by `start` from the
+/// pixel's generator (seeded by `seed` and the pixel) before any sample draws from it.
+fn supersample<S, E: Send>(
+    w: usize,
+    h: usize,
+    n: usize,
+    seed: u64,
+    start: impl Fn(&mut Rng) -> S + Sync,
+    sample: impl Fn(&mut S, &mut Rng, DVec2, usize) -> std::result::Result<Seen, E> + Sync,
+) -> std::result::Result<RefLayers, E> {
+    let px = (0..w * h)
         .into_par_iter()
-        .map(|i| {
+        .map(|i| -> std::result::Result<(Vec3, f32, bool), E> {
             let (x, y) = (i % w, i / w);
-            let mut rng = Rng(0x5eed ^ (i as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
+            let mut rng = Rng(seed ^ (i as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
+            let mut state = start(&mut rng);
             let (mut wsum, mut cover, mut colour) = (0.0f64, 0.0f64, DVec3::ZERO);
             let mut all = true;
             for j in 0..n {
@@ -78,34 +121,32 @@ pub fn sphere_reference(
                         (x as f64 + 0.5 + o.x) / w as f64,
                         (y as f64 + 0.5 + o.y) / h as f64,
                     );
-                    let Some(d) = view.dir_from_uv(uv) else {
-                        continue;
-                    };
-                    wsum += wt;
-                    match sphere.hit_normal(eye, d) {
-                        Some(nrm) => {
+                    match sample(&mut state, &mut rng, uv, j * n + k)? {
+                        Seen::Outside => continue,
+                        Seen::Miss => all = false,
+                        Seen::Hit(c) => {
                             cover += wt;
-                            colour += shade(d, nrm).as_dvec3() * wt;
+                            colour += c.as_dvec3() * wt;
                         }
-                        None => all = false,
                     }
+                    wsum += wt;
                 }
             }
             if wsum == 0.0 {
-                return (Vec3::ZERO, 0.0, false);
+                return Ok((Vec3::ZERO, 0.0, false));
             }
-            (
+            Ok((
                 (colour / wsum).as_vec3(),
                 (cover / wsum) as f32,
                 all && cover > 0.0,
-            )
+            ))
         })
-        .collect();
-    RefLayers {
+        .collect::<std::result::Result<Vec<_>, E>>()?;
+    Ok(RefLayers {
         colour: px.iter().map(|p| p.0).collect(),
         alpha: px.iter().map(|p| p.1).collect(),
         interior: px.iter().map(|p| p.2).collect(),
-    }
+    })
 }
 
 /// The mirror direction of unit `d` about unit `n`.
@@ -174,78 +215,42 @@ pub fn objects_reference(
         Some(s) => frame + s.time_at(u),
         None => frame,
     };
-    let px = (0..w * h)
-        .into_par_iter()
-        .map(|i| -> Result<(Vec3, f32, bool)> {
-            let (x, y) = (i % w, i / w);
-            let mut rng = Rng(0x0b1e_5eed ^ (i as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
-            // Which time stratum each spatial stratum takes: a random permutation.
+    let spacing = 2.0 / n as f64;
+    supersample(
+        w,
+        h,
+        n,
+        0x0b1e_5eed,
+        // Which time stratum each spatial stratum takes: a random permutation.
+        |rng| {
             let mut order: Vec<usize> = (0..samples).collect();
             for k in (1..samples).rev() {
                 order.swap(k, (rng.next_f64() * (k + 1) as f64) as usize % (k + 1));
             }
-            let (mut wsum, mut cover, mut colour) = (0.0f64, 0.0f64, DVec3::ZERO);
-            let mut all = true;
-            for j in 0..n {
-                for k in 0..n {
-                    let o = DVec2::new(
-                        2.0 * (k as f64 + rng.next_f64()) / n as f64 - 1.0,
-                        2.0 * (j as f64 + rng.next_f64()) / n as f64 - 1.0,
-                    );
-                    let wt = kernel::pixel_weight(o.length_squared());
-                    if wt <= 0.0 {
-                        continue;
-                    }
-                    let t = time_of((order[j * n + k] as f64 + rng.next_f64()) / samples as f64);
-                    let cam = camera_at(t)?;
-                    let rays = RayView::new(cam.view);
-                    let uv = DVec2::new(
-                        (x as f64 + 0.5 + o.x) / w as f64,
-                        (y as f64 + 0.5 + o.y) / h as f64,
-                    );
-                    let Some(jac) = rays.dir_jacobian(uv) else {
-                        continue;
-                    };
-                    wsum += wt;
-                    let spacing = 2.0 / n as f64;
-                    let ray = RayCone {
-                        dir: jac.dir,
-                        dx: jac.d_du * (spacing / w as f64),
-                        dy: jac.d_dv * (spacing / h as f64),
-                    };
-                    let mut best: Option<SurfaceHit> = None;
-                    for (id, o) in objects.iter().enumerate() {
-                        let inst = Instance::new(o.shape.clone(), id, &o.path.at(t));
-                        let t_max = best.map_or(f64::INFINITY, |b| b.t);
-                        if let Some(hit) = inst.intersect(cam.eye, ray.dir, t_max) {
-                            best = Some(hit);
-                        }
-                    }
-                    match best {
-                        Some(hit) => {
-                            cover += wt;
-                            let c = objects[hit.id].material.shade(env, &hit, &ray);
-                            colour += c.as_dvec3() * wt;
-                        }
-                        None => all = false,
-                    }
-                }
-            }
-            if wsum == 0.0 {
-                return Ok((Vec3::ZERO, 0.0, false));
-            }
-            Ok((
-                (colour / wsum).as_vec3(),
-                (cover / wsum) as f32,
-                all && cover > 0.0,
-            ))
-        })
-        .collect::<Result<Vec<_>>>()?;
-    Ok(RefLayers {
-        colour: px.iter().map(|p| p.0).collect(),
-        alpha: px.iter().map(|p| p.1).collect(),
-        interior: px.iter().map(|p| p.2).collect(),
-    })
+            order
+        },
+        |order, rng, uv, slot| {
+            let t = time_of((order[slot] as f64 + rng.next_f64()) / samples as f64);
+            let cam = camera_at(t)?;
+            let Some(jac) = RayView::new(cam.view).dir_jacobian(uv) else {
+                return Ok(Seen::Outside);
+            };
+            let ray = RayCone {
+                dir: jac.dir,
+                dx: jac.d_du * (spacing / w as f64),
+                dy: jac.d_dv * (spacing / h as f64),
+            };
+            let placed: Vec<Instance> = objects
+                .iter()
+                .enumerate()
+                .map(|(id, o)| Instance::new(o.shape.clone(), id, &o.path.at(t)))
+                .collect();
+            Ok(match closest_hit(&placed, cam.eye, ray.dir) {
+                Some(hit) => Seen::Hit(objects[hit.id].material.shade(env, &hit, &ray)),
+                None => Seen::Miss,
+            })
+        },
+    )
 }
 
 /// How a rendered objects level compares with a reference: PSNR of the premultiplied colour

@@ -11,7 +11,7 @@
 use glam::{DMat3, DVec2, DVec3, Vec3, Vec4};
 use rayon::prelude::*;
 
-use super::image::Image;
+use super::image::{bilinear, Image};
 use super::mip::{halvings, level_sizes, MipCube};
 use super::{flat_lookup, CubeMap, Interp, World};
 use crate::math::geom::{CubeFace, FaceSet, FaceUv};
@@ -82,29 +82,23 @@ fn pulled_equirect_row(
             lon * (1.0 / std::f64::consts::TAU) + 0.5,
             0.5 - lat * (1.0 / std::f64::consts::PI),
         );
-        // `bilinear`'s arithmetic, rows iy and iy + 1 within the image.
-        let (fx, fy) = (uv.x * w as f64 - 0.5, uv.y * h as f64 - 0.5);
-        let (x0, y0) = (fx.floor(), fy.floor());
-        let (iy, ix) = (y0 as isize, x0 as isize);
+        // Rows iy and iy + 1 within the image: `bilinear` with the rows read directly and
+        // columns wrapped by a step (a lookup reaches at most one column past either side).
+        let (x, y) = (uv.x * w as f64, uv.y * h as f64);
+        let (ix, iy) = ((x - 0.5).floor() as isize, (y - 0.5).floor() as isize);
         if iy < 0 || iy + 1 >= h as isize || !(-1..w as isize).contains(&ix) {
             return flat_lookup(image, &Flat::Equirect, uv, Interp::Bilinear);
         }
-        let (tx, ty) = ((fx - x0) as f32, (fy - y0) as f32);
-        let wrap = |x: isize| {
-            if x < 0 {
+        bilinear(x, y, |tx, ty| {
+            let tx = if tx < 0 {
                 w - 1
-            } else if x >= w as isize {
+            } else if tx >= w as isize {
                 0
             } else {
-                x as usize
-            }
-        };
-        let (a, b) = (wrap(ix), wrap(ix + 1));
-        let (r0, r1) = (iy as usize * w, (iy as usize + 1) * w);
-        let p = &image.pixels;
-        let top = p[r0 + a] * (1.0 - tx) + p[r0 + b] * tx;
-        let bottom = p[r1 + a] * (1.0 - tx) + p[r1 + b] * tx;
-        top * (1.0 - ty) + bottom * ty
+                tx as usize
+            };
+            image.pixels[ty as usize * w + tx]
+        })
     };
     for (x, px) in row.iter_mut().enumerate() {
         let mut sum = Vec3::ZERO;

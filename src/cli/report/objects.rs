@@ -363,12 +363,7 @@ fn moving(opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
     let (w, h) = (job.shot.width, job.shot.height);
     let diffuse = job.diffuse.as_ref().expect("the shot has objects");
     let env = Environment::new(&job.sampler, diffuse);
-    let camera_at = |t: f64| -> worldproj::error::Result<FrameCamera> {
-        Ok(FrameCamera {
-            view: job.view_at(t)?,
-            eye: job.camera.pose(t).position,
-        })
-    };
+    let camera_at = |t: f64| job.frame_camera(t);
     let shutter = job.shot.shutter.as_ref();
     let f = frame as f64;
     let render = |shutter| {
