@@ -15,7 +15,6 @@ use worldproj::error::Result;
 use worldproj::io::shot::Shot;
 use worldproj::pipeline::objects::{render_objects, ObjectOptions};
 use worldproj::scheduler::Job;
-use worldproj::shading::Environment;
 use worldproj::validation::objects::{level_error, objects_reference};
 
 fn main() {
@@ -33,8 +32,7 @@ fn main() {
 fn run(path: &Path, frame: i64, n: usize) -> Result<()> {
     let shot = Shot::load(path)?;
     let job = Job::new(shot, &[frame], true)?;
-    let diffuse = job.diffuse.as_ref().expect("a shot with objects");
-    let env = Environment::new(&job.sampler, diffuse);
+    let env = job.environment().expect("a shot with objects");
     let camera_at = |t: f64| job.frame_camera(t);
     let (w, h) = (job.shot.width, job.shot.height);
     let shutter = job

@@ -73,5 +73,6 @@ mod tests {
         agrees_with_serde::<crate::io::layout::FaceConvention>();
         agrees_with_serde::<crate::io::spec::ProjectionKind>();
         agrees_with_serde::<crate::io::spec::NanPolicy>();
+        agrees_with_serde::<crate::shading::GlassMode>();
     }
 }

@@ -17,9 +17,12 @@ use worldproj::pipeline::objects::{
 };
 use worldproj::projection::View;
 use worldproj::scene::mesh::TriMesh;
-use worldproj::scene::{MeshShape, Shape};
+use worldproj::scene::{Instance, MeshShape, Placement, Shape};
+use worldproj::shading::chrome::ChromeTable;
 use worldproj::shading::diffuse::{DiffuseMap, DiffuseMethod};
-use worldproj::shading::{Environment, Material};
+use worldproj::shading::glass::{glass_lookups, MAX_INTERNAL_BOUNCES};
+use worldproj::shading::{Environment, GlassMode, Light, Material, RayCone};
+use worldproj::validation::objects::{glass_sphere_radiance, sphere_reference, RefSphere};
 use worldproj::world::{Image, World};
 
 /// A world from a function of direction, prepared for EWA at a modest bake size.
@@ -659,6 +662,18 @@ fn bad_objects_are_refused_at_their_place() {
             "gloss",
         ),
         (
+            r#"        (name: "g", shape: Sphere(radius: 1.0), material: Glass(ior: 0.8), keys: [(frame: 1)]),"#.into(),
+            "ior (a refractive index) must be from 1 to 4",
+        ),
+        (
+            r#"        (name: "g", shape: Sphere(radius: 1.0), material: Glass(tint: (1.0, 2.0, 1.0)), keys: [(frame: 1)]),"#.into(),
+            "tint (1, 2, 1) must be from 0 to 1",
+        ),
+        (
+            r#"        (name: "g", shape: Sphere(radius: 1.0), material: Glass(mode: curved), keys: [(frame: 1)]),"#.into(),
+            "curved",
+        ),
+        (
             r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(), keys: []),"#.into(),
             "needs at least one key",
         ),
@@ -1194,4 +1209,384 @@ fn moving_objects_match_the_brute_force_reference() {
     );
     assert!(psnr >= 30.0 && psnr >= psnr_still + 8.0, "{figures}");
     assert!(alpha <= 0.05 && alpha < 0.5 * alpha_still, "{figures}");
+}
+
+fn glass(ior: f64, mode: GlassMode) -> Material {
+    Material::Glass {
+        ior,
+        tint: Vec3::ONE,
+        mode,
+    }
+}
+
+/// A world that changes smoothly in every direction: filtered over a small footprint it is
+/// its value at the footprint's centre, to well under the tolerances here.
+fn smooth_world(d: DVec3) -> Vec3 {
+    Vec3::new(
+        1.0 + 0.5 * d.x as f32,
+        1.0 + 0.4 * d.y as f32,
+        1.2 - 0.3 * d.z as f32,
+    )
+}
+
+#[test]
+fn a_traced_glass_sphere_shows_the_world_along_descartes_rays() {
+    // The reference turns each pixel's ray by the sphere's symmetry (every inner chord at
+    // the refraction angle), not by tracing it.
+    let (sampler, diffuse) = prepared(smooth_world, 256);
+    let (w, h) = (80, 80);
+    let view = perspective(30.0, w, h, DMat3::IDENTITY);
+    let c = DVec3::new(0.2, -0.1, -5.0);
+    let ior = 1.5;
+    let max_error = |mode: GlassMode| {
+        let objects = vec![object(
+            Shape::Sphere { radius: 1.0 },
+            glass(ior, mode),
+            c,
+            DQuat::IDENTITY,
+        )];
+        let layers = render(&objects, &sampler, &diffuse, view, w, h);
+        let (mut worst, mut checked) = (0.0f32, 0);
+        for y in 0..h {
+            for x in 0..w {
+                let uv = DVec2::new((x as f64 + 0.5) / w as f64, (y as f64 + 0.5) / h as f64);
+                let d = view.dir_from_uv(uv).unwrap();
+                let Some(p) = sphere_hit(d, c, 1.0) else {
+                    continue;
+                };
+                let n = (p - c).normalize();
+                if n.dot(-d) < 0.5 || layers.alpha[y * w + x] < 1.0 {
+                    continue;
+                }
+                let want =
+                    glass_sphere_radiance(d, n, ior, Vec3::ONE, MAX_INTERNAL_BOUNCES, &|r| {
+                        smooth_world(r)
+                    });
+                worst = worst.max((layers.colour[y * w + x] - want).abs().max_element());
+                checked += 1;
+            }
+        }
+        assert!(checked > 1000, "{checked} interior pixels checked");
+        worst
+    };
+    let traced = max_error(GlassMode::Traced);
+    assert!(traced < 5e-3, "traced: {traced}");
+    // One refraction is the paper's impression of glass, not the sphere's image.
+    let bent = max_error(GlassMode::Bent);
+    assert!(bent > 0.05, "bent: {bent}");
+}
+
+/// A box of half-extents `half` with one normal per face (its corners split per face), a
+/// closed surface.
+fn faceted_box(half: Vec3) -> TriMesh {
+    let mut m = TriMesh::default();
+    for axis in 0..3 {
+        for sign in [-1.0f32, 1.0] {
+            let mut n = Vec3::ZERO;
+            n[axis] = sign;
+            let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+            let base = m.positions.len() as u32;
+            for (a, b) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
+                let mut p = Vec3::ZERO;
+                p[axis] = sign * half[axis];
+                p[u] = a * half[u];
+                p[v] = b * half[v];
+                m.positions.push(p);
+                m.normals.push(n);
+            }
+            let quad = if sign > 0.0 {
+                [0, 1, 2, 3]
+            } else {
+                [0, 3, 2, 1]
+            };
+            m.triangles
+                .push([quad[0], quad[1], quad[2]].map(|i| base + i));
+            m.triangles
+                .push([quad[0], quad[2], quad[3]].map(|i| base + i));
+        }
+    }
+    m
+}
+
+#[test]
+fn a_glass_slab_shifts_the_view_but_does_not_bend_it() {
+    let slab = faceted_box(Vec3::new(3.0, 3.0, 0.1));
+    assert_eq!(slab.open_edges(), 0);
+    let inst = Instance::new(
+        Shape::Mesh(Arc::new(MeshShape::new(slab))),
+        0,
+        &Placement {
+            position: DVec3::new(0.0, 0.0, -4.0),
+            ..Placement::IDENTITY
+        },
+    );
+    for d in [
+        DVec3::new(0.0, 0.0, -1.0),
+        DVec3::new(0.3, -0.2, -1.0).normalize(),
+        DVec3::new(-0.5, 0.1, -0.8).normalize(),
+    ] {
+        let ray = RayCone {
+            dir: d,
+            dx: d.any_orthonormal_vector() * 1e-3,
+            dy: d.cross(d.any_orthonormal_vector()) * 1e-3,
+        };
+        let hit = inst.intersect(DVec3::ZERO, d, f64::INFINITY).unwrap();
+        let mut out = vec![];
+        glass_lookups(
+            &hit,
+            &ray,
+            &inst,
+            1.5,
+            Vec3::ONE,
+            GlassMode::Traced,
+            &mut out,
+        );
+        // The reflection, then the exits after 0, 1, 2, ... inner reflections: forward
+        // after an even number, back along the mirror direction after an odd one.
+        assert!(out.len() >= 3, "{d}: {} lookups", out.len());
+        let mirror = d - DVec3::Z * (2.0 * d.z);
+        for (k, l) in out.iter().enumerate().skip(1) {
+            let want = if k % 2 == 1 { d } else { mirror };
+            assert!(
+                (l.fp.dir - want).length() < 1e-9,
+                "{d} exit {k}: {}",
+                l.fp.dir
+            );
+        }
+        // Nor does it magnify: the forward exit's footprint is the ray's own.
+        let fp = out[1].fp;
+        assert!((fp.dx - ray.dx).length() < 1e-9 && (fp.dy - ray.dy).length() < 1e-9);
+        // Fresnel at both faces: the straight-through share is (1 - R)^2 of the light.
+        let r = worldproj::shading::fresnel::fresnel_dielectric(-d.z, 1.5).reflected;
+        assert!((out[0].weight.x as f64 - r).abs() < 1e-6);
+        assert!((out[1].weight.x as f64 - (1.0 - r) * (1.0 - r)).abs() < 1e-6);
+    }
+}
+
+#[test]
+fn glass_of_index_one_is_invisible() {
+    // No reflection and no bend. Under a constant world nothing may be lost or added: the
+    // composite is the background to float rounding, silhouettes included. Under a smooth
+    // world the directions must be the background's: a bend of one degree would move a
+    // pixel by 0.5 x 0.017; what is allowed is the objects level's own sampling of a pixel
+    // that is supersampled (its jittered samples' mean offset, and at a silhouette the
+    // covered part's mean), a fraction of the world's change over a pixel (0.5 x 0.011).
+    let (w, h) = (96, 64);
+    let view = perspective(60.0, w, h, DMat3::from_rotation_x(-0.05));
+    let check = |world: fn(DVec3) -> Vec3, tol: f32| {
+        let (sampler, diffuse) = prepared(world, 256);
+        let bg = worldproj::filter::render_flat_with(&sampler, &view, w, h).unwrap();
+        for mode in [GlassMode::Traced, GlassMode::Bent] {
+            let layers = render(
+                &three_shapes(&glass(1.0, mode)),
+                &sampler,
+                &diffuse,
+                view,
+                w,
+                h,
+            );
+            assert!(layers.alpha.iter().filter(|&&a| a == 1.0).count() > 1000);
+            let out = composite(&bg, &layers);
+            let worst = (0..w * h)
+                .map(|i| {
+                    (out.pixels[i] - bg.pixels[i]).abs().max_element() / bg.pixels[i].max_element()
+                })
+                .fold(0.0f32, f32::max);
+            assert!(worst < tol, "{mode:?}: {worst} (tolerance {tol})");
+        }
+    };
+    check(|_| Vec3::new(0.7, 1.3, 2.1), 1e-6);
+    check(smooth_world, 3e-3);
+}
+
+#[test]
+fn glass_stays_finite_at_grazing_hits_inside_out_normals_and_degenerate_triangles() {
+    let (sampler, diffuse) = prepared(smooth_world, 64);
+    let view = perspective(60.0, 96, 64, DMat3::from_rotation_x(-0.05));
+    for mode in [GlassMode::Traced, GlassMode::Bent] {
+        for ior in [1.0, 1.5, 4.0] {
+            let layers = render(
+                &three_shapes(&glass(ior, mode)),
+                &sampler,
+                &diffuse,
+                view,
+                96,
+                64,
+            );
+            assert_finite(&layers);
+            assert!(layers.colour.iter().all(|c| c.min_element() >= 0.0));
+        }
+    }
+}
+
+#[test]
+fn traced_glass_refuses_an_open_mesh_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = dir.path().join("sheet.obj");
+    std::fs::write(&model, "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n").unwrap();
+    for (mode, ok) in [("traced", false), ("bent", true)] {
+        let text = shot_with_objects(&format!(
+            r#"        (name: "pane", shape: Mesh(path: "{}"), material: Glass(mode: {mode}), keys: [(frame: 1)]),"#,
+            model.display()
+        ));
+        let shot_path = dir.path().join("t.ron");
+        std::fs::write(&shot_path, &text).unwrap();
+        let shot = Shot::load(&shot_path).unwrap();
+        match worldproj::scheduler::load_objects(&shot) {
+            Ok(_) => assert!(ok, "an open mesh was accepted as traced glass"),
+            Err(e) => {
+                let e = e.to_string();
+                assert!(!ok, "{e}");
+                assert!(e.contains("\"pane\"") && e.contains("4 open edges"), "{e}");
+                assert!(e.starts_with(&format!("{}:9:", shot_path.display())), "{e}");
+            }
+        }
+    }
+    // The shipped gem, and assimp's box, are closed.
+    for name in ["gem.obj", "box.obj"] {
+        let m = worldproj::io::model::load_model(&common::repo().join("assets/models").join(name))
+            .unwrap();
+        assert_eq!(m.open_edges(), 0, "{name}");
+    }
+}
+
+#[test]
+fn glass_and_lights_parse_and_bad_lights_are_placed() {
+    let dir = common::repo().join("shots");
+    let with_lights = |lights: &str| {
+        shot_with_objects(
+            r#"        (name: "g", shape: Sphere(radius: 1.0), material: Glass(ior: 1.33, tint: (0.9, 1.0, 0.9), mode: bent), keys: [(frame: 1)]),"#,
+        )
+        .replace("\n)", &format!("\n    lights: [{lights}],\n)"))
+    };
+    let shot = Shot::parse(
+        &dir.join("t.ron"),
+        &with_lights(
+            "Point(position: (1.0, 2.0, 3.0), colour: (1.0, 0.9, 0.8), intensity: 50.0), \
+             Directional(direction: (0.0, -2.0, 0.0), intensity: 3.0)",
+        ),
+    )
+    .unwrap();
+    assert_eq!(
+        shot.objects[0].material,
+        Material::Glass {
+            ior: 1.33,
+            tint: Vec3::new(0.9, 1.0, 0.9),
+            mode: GlassMode::Bent
+        }
+    );
+    assert_eq!(
+        shot.lights,
+        vec![
+            Light::Point {
+                position: DVec3::new(1.0, 2.0, 3.0),
+                colour: Vec3::new(1.0, 0.9, 0.8),
+                intensity: 50.0
+            },
+            Light::Directional {
+                direction: DVec3::NEG_Y,
+                colour: Vec3::ONE,
+                intensity: 3.0
+            },
+        ]
+    );
+    for (lights, want) in [
+        (
+            "Point(position: (0.0, 0.0, 0.0), intensity: 1.0), Directional(direction: (0.0, 0.0, 0.0), intensity: 1.0)",
+            "light 2: a directional light's direction must not be zero",
+        ),
+        (
+            "Point(position: (0.0, 0.0, 0.0), intensity: -1.0)",
+            "light 1: intensity must not be negative",
+        ),
+        (
+            "Point(position: (0.0, 0.0, 0.0), colour: (1.0, -1.0, 0.0), intensity: 1.0)",
+            "must not be negative",
+        ),
+        ("Spot(position: (0.0, 0.0, 0.0), intensity: 1.0)", "Spot"),
+    ] {
+        let text = with_lights(lights);
+        let msg = match Shot::parse(&dir.join("t.ron"), &text) {
+            Ok(_) => panic!("accepted: {lights}"),
+            Err(e) => e.to_string(),
+        };
+        assert!(msg.contains(want), "{lights}\n -> {msg}");
+        let line: usize = msg.split(':').nth(1).unwrap().trim().parse().unwrap_or(0);
+        assert_eq!(line, text.lines().count() - 1, "{msg}: the lights' line");
+    }
+}
+
+#[test]
+fn highlights_are_the_lobe_averaged_over_each_pixel() {
+    // A black chrome sphere lit by one sun: every pixel's highlight against the unfiltered
+    // lobe supersampled over the pixel filter with textbook hits, for a highlight half a
+    // pixel wide on a sphere of 72 pixels and one a tenth of a pixel wide on a sphere of 11
+    // (where half its pixels are silhouettes, supersampled). Unfiltered, the speck would be
+    // all or nothing at a pixel's centre.
+    let (sampler, diffuse) = prepared(|_| Vec3::ZERO, 32);
+    let sun = DVec3::new(-0.4, -0.5, -0.6).normalize();
+    let lights = [Light::Directional {
+        direction: sun,
+        colour: Vec3::ONE,
+        intensity: 10.0,
+    }];
+    let env = Environment::new(&sampler, &diffuse).with_lights(&lights);
+    let table = ChromeTable::new(&[(0.0, Vec3::ZERO)]).unwrap();
+    let material = Material::Chrome {
+        table: Arc::new(table),
+        highlights: true,
+    };
+    let c = DVec3::new(0.0, 0.0, -5.0);
+    let l = -sun;
+    for (w, fov) in [(96, 30.0), (32, 60.0)] {
+        let view = perspective(fov, w, w, DMat3::IDENTITY);
+        let objects = vec![object(
+            Shape::Sphere { radius: 1.0 },
+            material.clone(),
+            c,
+            DQuat::IDENTITY,
+        )];
+        let cam = move |_t: f64| {
+            Ok(FrameCamera {
+                view,
+                eye: DVec3::ZERO,
+            })
+        };
+        let layers = render_objects(
+            &objects,
+            &env,
+            &cam,
+            1.0,
+            None,
+            w,
+            w,
+            None,
+            &ObjectOptions::default(),
+        )
+        .unwrap();
+        let sphere = RefSphere {
+            centre: c,
+            radius: 1.0,
+        };
+        let width = worldproj::shading::light::HIGHLIGHT_WIDTH;
+        // Blinn's lobe: twice the angle from the normal to the half-vector.
+        let reference = sphere_reference(&view, DVec3::ZERO, w, w, 48, sphere, &|d, n| {
+            let hv = (l - d).normalize();
+            let th = 2.0 * n.cross(hv).length().atan2(n.dot(hv));
+            Vec3::splat((10.0 * (-th * th / (2.0 * width * width)).exp()) as f32)
+        });
+        let (mut diff, mut total, mut got_sum) = (0.0f64, 0.0f64, 0.0f64);
+        for i in 0..w * w {
+            let (a, b) = (layers.colour[i].x as f64, reference.colour[i].x as f64);
+            diff += (a - b).abs();
+            total += b;
+            got_sum += a;
+        }
+        assert!(total > 0.0);
+        assert!(
+            (got_sum / total - 1.0).abs() < 0.06,
+            "{w}: energy {got_sum} vs {total}"
+        );
+        assert!(diff / total < 0.1, "{w}: L1 {}", diff / total);
+    }
 }

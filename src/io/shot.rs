@@ -24,7 +24,7 @@ use crate::pipeline::motion::{Shutter, ShutterCurve};
 use crate::pipeline::objects::ObjectKey;
 use crate::projection::LensModel;
 use crate::shading::chrome::ChromeTable;
-use crate::shading::Material;
+use crate::shading::{Light, Material};
 use crate::world::image::check_size;
 use crate::world::sky::Sky;
 use crate::world::BelowHorizon;
@@ -118,6 +118,9 @@ pub mod raw {
         /// Near objects, rendered each frame and composited over the world.
         #[serde(default)]
         pub objects: Vec<Object>,
+        /// Lights, for the highlights of the materials that show them.
+        #[serde(default)]
+        pub lights: Vec<Light>,
     }
 
     #[derive(Debug, Deserialize)]
@@ -164,10 +167,40 @@ pub mod raw {
             #[serde(default = "yes")]
             highlights: bool,
         },
+        Glass {
+            #[serde(default = "glass_ior")]
+            ior: Finite,
+            #[serde(default)]
+            tint: Option<(Finite, Finite, Finite)>,
+            #[serde(default)]
+            mode: crate::shading::GlassMode,
+        },
     }
 
     fn yes() -> bool {
         true
+    }
+
+    fn glass_ior() -> Finite {
+        Finite(1.5)
+    }
+
+    /// A light for highlights.
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub enum Light {
+        Point {
+            position: (Finite, Finite, Finite),
+            #[serde(default)]
+            colour: Option<(Finite, Finite, Finite)>,
+            intensity: Finite,
+        },
+        Directional {
+            direction: (Finite, Finite, Finite),
+            #[serde(default)]
+            colour: Option<(Finite, Finite, Finite)>,
+            intensity: Finite,
+        },
     }
 
     /// A chrome table's entry: elevation in degrees, colour.
@@ -392,6 +425,8 @@ pub struct Shot {
     pub exr: ExrEncoding,
     /// Near objects (`objects:`), in the file's order.
     pub objects: Vec<ObjectSpec>,
+    /// Lights (`lights:`), for highlights.
+    pub lights: Vec<Light>,
 }
 
 impl Shot {
@@ -495,8 +530,10 @@ impl Shot {
         let (shutter, swept_anisotropy) = r.shutter(raw.shutter)?;
         let preview = r.preview(raw.preview, many)?;
         let objects = r.objects(raw.objects)?;
+        let lights = r.lights(raw.lights)?;
         Ok(Shot {
             objects,
+            lights,
             world,
             name: raw.name,
             path: path.to_path_buf(),
@@ -918,6 +955,38 @@ impl Resolver<'_> {
                         highlights,
                     }
                 }
+                raw::Material::Glass { ior, tint, mode } => {
+                    if !(MIN_IOR..=MAX_IOR).contains(&ior.0) {
+                        return Err(here(
+                            "ior",
+                            format!(
+                                "ior (a refractive index) must be from {MIN_IOR} to {MAX_IOR}, got {}",
+                                ior.0
+                            ),
+                        ));
+                    }
+                    let tint = match tint {
+                        None => glam::Vec3::ONE,
+                        Some((r, g, b)) => {
+                            let v = [r.0, g.0, b.0];
+                            if v.iter().any(|&x| !(0.0..=1.0).contains(&x)) {
+                                return Err(here(
+                                    "tint",
+                                    format!(
+                                        "tint ({}, {}, {}) must be from 0 to 1 per channel (the share of light glass lets through)",
+                                        v[0], v[1], v[2]
+                                    ),
+                                ));
+                            }
+                            glam::DVec3::from_array(v).as_vec3()
+                        }
+                    };
+                    Material::Glass {
+                        ior: ior.0,
+                        tint,
+                        mode,
+                    }
+                }
             };
             let keys = self.object_keys(&o.name, start, &o.keys)?;
             out.push(ObjectSpec {
@@ -925,6 +994,70 @@ impl Resolver<'_> {
                 shape,
                 material,
                 keys,
+            });
+        }
+        Ok(out)
+    }
+
+    fn lights(&self, raw: Vec<raw::Light>) -> Result<Vec<Light>> {
+        let mut out = Vec::with_capacity(raw.len());
+        for (i, l) in raw.into_iter().enumerate() {
+            let start = nth_light_start(self.text, i);
+            let here = |field: &str, msg: String| {
+                let (line, col) = place_after(self.text, start, field);
+                self.at(line, col, format!("light {}: {msg}", i + 1))
+            };
+            let colour = |c: Option<(Finite, Finite, Finite)>| match c {
+                None => Ok(glam::Vec3::ONE),
+                Some((r, g, b)) => {
+                    let v = [r.0, g.0, b.0];
+                    if v.iter().any(|&x| x < 0.0) {
+                        return Err(here(
+                            "colour",
+                            format!("colour ({}, {}, {}) must not be negative", v[0], v[1], v[2]),
+                        ));
+                    }
+                    Ok(glam::DVec3::from_array(v).as_vec3())
+                }
+            };
+            let intensity = |w: Finite| {
+                if w.0 < 0.0 {
+                    return Err(here(
+                        "intensity",
+                        format!("intensity must not be negative, got {}", w.0),
+                    ));
+                }
+                Ok(w.0)
+            };
+            out.push(match l {
+                raw::Light::Point {
+                    position,
+                    colour: c,
+                    intensity: w,
+                } => Light::Point {
+                    position: DVec3::new(position.0 .0, position.1 .0, position.2 .0),
+                    colour: colour(c)?,
+                    intensity: intensity(w)?,
+                },
+                raw::Light::Directional {
+                    direction,
+                    colour: c,
+                    intensity: w,
+                } => {
+                    let d = DVec3::new(direction.0 .0, direction.1 .0, direction.2 .0);
+                    let unit = d.normalize_or_zero();
+                    if unit == DVec3::ZERO || !unit.is_finite() {
+                        return Err(here(
+                            "direction",
+                            "a directional light's direction must not be zero".into(),
+                        ));
+                    }
+                    Light::Directional {
+                        direction: unit,
+                        colour: colour(c)?,
+                        intensity: intensity(w)?,
+                    }
+                }
             });
         }
         Ok(out)
@@ -1023,6 +1156,21 @@ fn object_start(text: &str, i: usize) -> usize {
 }
 
 /// The place of the first `field` after byte `start`, or of `start` itself.
+/// The byte offset of the `i`-th light's variant name after the `lights` field (the field
+/// itself when it is not found).
+fn nth_light_start(text: &str, i: usize) -> usize {
+    let start = field_offsets(text, "lights").next().unwrap_or(0);
+    let rest = &text[start..];
+    let mut found = (0..rest.len())
+        .filter(|&k| {
+            let r = &rest[k..];
+            let boundary = k == 0 || !rest.as_bytes()[k - 1].is_ascii_alphanumeric();
+            boundary && (r.starts_with("Point") || r.starts_with("Directional"))
+        })
+        .map(|k| start + k);
+    found.nth(i).unwrap_or(start)
+}
+
 fn place_after(text: &str, start: usize, field: &str) -> (usize, usize) {
     let at = field_offsets(text, field)
         .find(|&at| at >= start)

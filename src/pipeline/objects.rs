@@ -604,7 +604,9 @@ pub fn render_objects(
         })
     };
     let centre_dir = |k: usize, x: usize, y: usize| states[k].centre_dir(x, y, centre_uv(x, y));
-    let shade = |hit: &SurfaceHit, ray: &RayCone| objects[hit.id].material.shade(env, hit, ray);
+    let shade = |hit: &SurfaceHit, ray: &RayCone, inst: &[Instance]| {
+        objects[hit.id].material.shade(env, hit, ray, &inst[hit.id])
+    };
 
     let mut times = [clock.elapsed(); 3];
     let clock = std::time::Instant::now();
@@ -638,7 +640,7 @@ pub fn render_objects(
                         };
                         let hit = closest_of(inst, ids, eye, ray.dir);
                         if let Some(h) = &hit {
-                            colour[x] = shade(h, &ray);
+                            colour[x] = shade(h, &ray, inst);
                             alpha[x] = 1.0;
                             depth[x] = h.t as f32;
                             normal[x] = h.normal.as_vec3();
@@ -850,7 +852,7 @@ pub fn render_objects(
             wsum += w;
             let st = &states[k];
             if let Some(h) = closest_of(&st.inst, st.tiles.of(x, y), st.cam.eye, ray.dir) {
-                c += shade(&h, &ray).as_dvec3() * w;
+                c += shade(&h, &ray, &st.inst).as_dvec3() * w;
                 shaded += w;
                 nsum += h.normal * w;
                 dmin = dmin.min(h.t);
@@ -900,7 +902,7 @@ pub fn render_objects(
                     };
                     let ids = st.tiles.of(x, y);
                     if let Some(h) = closest_of(&st.inst, ids, st.cam.eye, ray.dir) {
-                        c += shade(&h, &ray).as_dvec3() * w;
+                        c += shade(&h, &ray, &st.inst).as_dvec3() * w;
                         shaded += w;
                         nsum += h.normal * w;
                     }
@@ -975,7 +977,13 @@ pub fn render_objects(
             }
             let share = (j - i) as f32 / PATH_STEPS as f32;
             let material = &objects[a.0.id].material;
-            c += material.shade_swept(env, (&a.0, &a.1), (&m.0, &m.1), (&b.0, &b.1)) * share;
+            let id = a.0.id;
+            c += material.shade_swept(
+                env,
+                (&a.0, &a.1, &poses[i].inst[id]),
+                (&m.0, &m.1, &poses[k].inst[id]),
+                (&b.0, &b.1, &poses[j].inst[id]),
+            ) * share;
         }
         let mid = at(PATH_STEPS / 2)?.0;
         Some(Px {

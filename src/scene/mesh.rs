@@ -124,4 +124,34 @@ impl TriMesh {
         }
         Ok(())
     }
+
+    /// The number of edges not shared by exactly two triangles: 0 for a closed surface.
+    /// Vertices at the same position are one (files split them where normals or texture
+    /// coordinates change), and degenerate triangles' collapsed edges are left out.
+    pub fn open_edges(&self) -> usize {
+        use std::collections::HashMap;
+        // Vertex -> first vertex at its exact position.
+        let mut first: HashMap<[u32; 3], u32> = HashMap::new();
+        let weld: Vec<u32> = self
+            .positions
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                *first
+                    .entry(p.to_array().map(f32::to_bits))
+                    .or_insert(i as u32)
+            })
+            .collect();
+        let mut edges: HashMap<(u32, u32), u32> = HashMap::new();
+        for tri in &self.triangles {
+            let v = tri.map(|i| weld.get(i as usize).copied().unwrap_or(i));
+            for k in 0..3 {
+                let (a, b) = (v[k], v[(k + 1) % 3]);
+                if a != b {
+                    *edges.entry((a.min(b), a.max(b))).or_insert(0) += 1;
+                }
+            }
+        }
+        edges.values().filter(|&&n| n != 2).count()
+    }
 }

@@ -408,10 +408,19 @@ impl SurfaceHit {
     /// At grazing hits the denominator is held away from zero, so the change is large but
     /// finite.
     pub fn point_change(&self, dir: DVec3, dd: DVec3) -> DVec3 {
+        self.transfer(dir, DVec3::ZERO, dd)
+    }
+
+    /// How the hit point moves along the surface when the ray's origin changes by `d_origin`
+    /// and its direction by `dd`: Igehy's transfer of a ray differential, `q - d (q.n) /
+    /// (d.n)` with `q = d_origin + t dd`. A ray that left a surface (refracted or reflected
+    /// inside glass) carries both.
+    pub fn transfer(&self, dir: DVec3, d_origin: DVec3, dd: DVec3) -> DVec3 {
         let n = self.geometric;
         let dn = dir.dot(n);
         let dn = if dn.abs() < 1e-6 { -1e-6 } else { dn };
-        (dd - dir * (dd.dot(n) / dn)) * self.t
+        let q = d_origin + dd * self.t;
+        q - dir * (q.dot(n) / dn)
     }
 }
 

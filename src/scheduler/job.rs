@@ -21,7 +21,7 @@ use crate::pipeline::plan::{faces_read_strided, finest_level, tiles_read, Probe,
 use crate::projection::{Flat, View};
 use crate::scene::{MeshShape, Shape};
 use crate::shading::diffuse::{DiffuseMap, DiffuseMethod};
-use crate::shading::Environment;
+use crate::shading::{Environment, GlassMode, Material};
 use crate::world::{BelowHorizon, Image, World};
 
 /// A shot ready to render: validated, world loaded, camera path built.
@@ -85,6 +85,28 @@ pub fn load_objects(shot: &Shot) -> Result<Vec<SceneObject>> {
                         m
                     }
                 };
+                // Traced glass follows rays out through the far side: an open mesh has none
+                // there, so it is refused rather than drawn wrong.
+                if let Material::Glass {
+                    mode: GlassMode::Traced,
+                    ..
+                } = o.material
+                {
+                    let open = mesh.mesh.open_edges();
+                    if open > 0 {
+                        return Err(Error::Shot {
+                            path: shot.path.clone(),
+                            line: place.0,
+                            col: place.1,
+                            msg: format!(
+                                "object {:?}: traced glass needs a closed mesh, and this one has \
+                                 {open} open edges (edges not shared by exactly two triangles); \
+                                 close it, or use mode: bent",
+                                o.name
+                            ),
+                        });
+                    }
+                }
                 Shape::Mesh(mesh)
             }
         };
@@ -251,18 +273,24 @@ impl Job {
         Ok(())
     }
 
+    /// What the shot's objects are shaded from: the world's sampler, its diffuse map and the
+    /// shot's lights (`None` without objects).
+    pub fn environment(&self) -> Option<Environment<'_>> {
+        let diffuse = self.diffuse.as_ref().filter(|_| !self.objects.is_empty())?;
+        Some(Environment::new(&self.sampler, diffuse).with_lights(&self.shot.lights))
+    }
+
     /// Renders one frame: the background, and, when the shot has objects, the objects
     /// composited over it (both motion-blurred over the shutter when the shot has one and
     /// `motion_blur` is on).
     pub fn render_frame(&self, frame: i64, motion_blur: bool) -> Result<Frame> {
         let background = self.render_background(frame, motion_blur)?;
-        let Some(diffuse) = self.diffuse.as_ref().filter(|_| !self.objects.is_empty()) else {
+        let Some(env) = self.environment() else {
             return Ok(Frame {
                 image: background,
                 layers: None,
             });
         };
-        let env = Environment::new(&self.sampler, diffuse);
         let camera_at = |t: f64| self.frame_camera(t);
         let shutter = self.shot.shutter.as_ref().filter(|_| motion_blur);
         let objects = render_objects(

@@ -24,8 +24,10 @@ use std::sync::Arc;
 use super::chrome::ChromeTable;
 use super::diffuse::DiffuseMap;
 use super::fresnel::fresnel_dielectric;
+use super::glass::{glass_lookups, GlassMode, Lookup};
+use super::light::{self, Light};
 use crate::filter::{FilterOptions, Footprint, Sampler};
-use crate::scene::SurfaceHit;
+use crate::scene::{Instance, SurfaceHit};
 
 /// How a near object's surface is coloured.
 #[derive(Clone, Debug, PartialEq)]
@@ -44,10 +46,18 @@ pub enum Material {
     },
     /// Cheap chrome (section 8): the colour of a 1-D table by the elevation of the reflected
     /// direction, filtered over the pixel's reflection cone in 1-D ([`ChromeTable::filtered`]).
-    /// `highlights` asks for the lights' highlights on top (the shot's lights; none yet).
+    /// `highlights` adds the shot's lights' highlights ([`super::light`]).
     Chrome {
         table: Arc<ChromeTable>,
         highlights: bool,
+    },
+    /// Glass of refractive index `ior` (section 1): the Fresnel split into a reflection and
+    /// a refraction, bent once or traced through the object ([`super::glass`]); `tint`
+    /// colours the light that passes through.
+    Glass {
+        ior: f64,
+        tint: Vec3,
+        mode: GlassMode,
     },
 }
 
@@ -57,6 +67,8 @@ pub struct Environment<'a> {
     pub sampler: &'a Sampler,
     pub diffuse: &'a DiffuseMap,
     pub reflection: FilterOptions,
+    /// The shot's lights, for the materials that show highlights.
+    pub lights: &'a [Light],
 }
 
 /// The largest ratio of a reflection's EWA ellipse, and of its swept region, before it is
@@ -81,7 +93,27 @@ impl<'a> Environment<'a> {
                 max_swept_anisotropy: own.max_swept_anisotropy.min(REFLECTION_MAX_ANISOTROPY),
                 ..*own
             },
+            lights: &[],
         }
+    }
+
+    /// This environment with `lights`.
+    pub fn with_lights(self, lights: &'a [Light]) -> Environment<'a> {
+        Environment { lights, ..self }
+    }
+
+    /// The world filtered over `fp` for a reflection or refraction (black below a half-cube's
+    /// horizon under the `error` policy: the policy guards the camera's view, not what
+    /// surfaces reflect).
+    fn lookup(&self, fp: &Footprint) -> Vec3 {
+        self.sampler
+            .sample_with(fp, &self.reflection)
+            .unwrap_or(Vec3::ZERO)
+    }
+
+    /// The sum of glass lookups.
+    fn lookups(&self, lookups: &[Lookup]) -> Vec3 {
+        lookups.iter().map(|l| l.weight * self.lookup(&l.fp)).sum()
     }
 }
 
@@ -99,13 +131,32 @@ pub struct RayCone {
 const MIN_VIEW_COS: f64 = 1e-3;
 
 impl Material {
-    /// The colour of `hit` seen along `ray`.
-    pub fn shade(&self, env: &Environment, hit: &SurfaceHit, ray: &RayCone) -> Vec3 {
+    /// The colour of `hit` (on `inst`, the object hit) seen along `ray`.
+    pub fn shade(
+        &self,
+        env: &Environment,
+        hit: &SurfaceHit,
+        ray: &RayCone,
+        inst: &Instance,
+    ) -> Vec3 {
         match *self {
-            Material::Chrome { ref table, .. } => {
+            Material::Chrome {
+                ref table,
+                highlights,
+            } => {
                 let n = facing_normal(hit.normal, -ray.dir);
-                let (e, spread) = elevation_spread(&reflection_footprint(hit, n, ray));
-                table.filtered(e, spread, 0.0)
+                let fp = reflection_footprint(hit, n, ray);
+                let (e, spread) = elevation_spread(&fp);
+                let mut c = table.filtered(e, spread, 0.0);
+                if highlights && !env.lights.is_empty() {
+                    c += highlight(env.lights, hit, n, ray);
+                }
+                c
+            }
+            Material::Glass { ior, tint, mode } => {
+                let mut out = Vec::with_capacity(4);
+                glass_lookups(hit, ray, inst, ior, tint, mode, &mut out);
+                env.lookups(&out)
             }
             Material::Env {
                 diffuse,
@@ -121,13 +172,7 @@ impl Material {
                 let specular = specular * fresnel_weight(ior, n, ray.dir);
                 if specular != Vec3::ZERO {
                     let fp = widen(reflection_footprint(hit, n, ray), roughness);
-                    // Below a half-cube's horizon under the `error` policy a reflection reads
-                    // black: the policy guards the camera's view, not what surfaces reflect.
-                    c += specular
-                        * env
-                            .sampler
-                            .sample_with(&fp, &env.reflection)
-                            .unwrap_or(Vec3::ZERO);
+                    c += specular * env.lookup(&fp);
                 }
                 c
             }
@@ -137,7 +182,7 @@ impl Material {
 
 impl Material {
     /// The colour of a surface followed over a stretch of the shutter: its hits and rays at
-    /// the stretch's start `a`, middle `m` and end `b`. D is averaged by Simpson's rule over
+    /// the stretch's start `a`, middle `m` and end `b` (each with the object hit then). D is averaged by Simpson's rule over
     /// the three normals; S is the world filtered over the region the reflection's footprint
     /// sweeps from `a`'s reflected direction through `m`'s to `b`'s
     /// ([`Sampler::sample_swept`]), which models a stretch that turns little; the caller
@@ -145,22 +190,62 @@ impl Material {
     pub fn shade_swept(
         &self,
         env: &Environment,
-        a: (&SurfaceHit, &RayCone),
-        m: (&SurfaceHit, &RayCone),
-        b: (&SurfaceHit, &RayCone),
+        a: (&SurfaceHit, &RayCone, &Instance),
+        m: (&SurfaceHit, &RayCone, &Instance),
+        b: (&SurfaceHit, &RayCone, &Instance),
     ) -> Vec3 {
-        let [(h0, r0), (hm, rm), (h1, r1)] = [a, m, b];
+        let [(h0, r0, i0), (hm, rm, im), (h1, r1, i1)] = [a, m, b];
         match *self {
-            Material::Chrome { ref table, .. } => {
+            Material::Chrome {
+                ref table,
+                highlights,
+            } => {
                 // The middle's cone, swept from the start's elevation to the end's (through
                 // the middle's: a stretch turns little).
-                let elevation = |h: &SurfaceHit, r: &RayCone| {
-                    let n = facing_normal(h.normal, -r.dir);
-                    elevation_spread(&reflection_footprint(h, n, r))
+                let footprint = |h: &SurfaceHit, r: &RayCone| {
+                    reflection_footprint(h, facing_normal(h.normal, -r.dir), r)
                 };
-                let ((e0, _), (_, spread), (e1, _)) =
-                    (elevation(h0, r0), elevation(hm, rm), elevation(h1, r1));
-                table.filtered(e0, spread, e1 - e0)
+                let (f0, fm, f1) = (footprint(h0, r0), footprint(hm, rm), footprint(h1, r1));
+                let ((e0, _), (_, spread), (e1, _)) = (
+                    elevation_spread(&f0),
+                    elevation_spread(&fm),
+                    elevation_spread(&f1),
+                );
+                let mut c = table.filtered(e0, spread, e1 - e0);
+                if highlights && !env.lights.is_empty() {
+                    c += swept_highlights(env.lights, (h0, r0), (hm, rm), (h1, r1));
+                }
+                c
+            }
+            Material::Glass { ior, tint, mode } => {
+                // Each lookup swept from the start's direction to the end's, with the
+                // middle's footprint, where the three see the same sequence of surfaces;
+                // else (a ray crossing the critical angle) Simpson's rule over the three.
+                let mut at = [Vec::new(), Vec::new(), Vec::new()];
+                for (out, (h, r, i)) in
+                    at.iter_mut()
+                        .zip([(h0, r0, i0), (hm, rm, im), (h1, r1, i1)])
+                {
+                    glass_lookups(h, r, i, ior, tint, mode, out);
+                }
+                let [l0, lm, l1] = &at;
+                if l0.len() == lm.len() && lm.len() == l1.len() {
+                    lm.iter()
+                        .zip(l0.iter().zip(l1))
+                        .map(|(m, (a, b))| {
+                            let w = (a.weight + m.weight * 4.0 + b.weight) / 6.0;
+                            let s = env.sampler.sample_swept_with(
+                                &m.fp,
+                                a.fp.dir,
+                                b.fp.dir,
+                                &env.reflection,
+                            );
+                            w * s.unwrap_or(Vec3::ZERO)
+                        })
+                        .sum()
+                } else {
+                    (env.lookups(l0) + env.lookups(lm) * 4.0 + env.lookups(l1)) / 6.0
+                }
             }
             Material::Env {
                 diffuse,
@@ -200,6 +285,45 @@ impl Material {
     }
 }
 
+/// The lights' highlights on `hit` (unit normal `n` facing the viewer) seen along `ray`.
+fn highlight(lights: &[Light], hit: &SurfaceHit, n: DVec3, ray: &RayCone) -> Vec3 {
+    let dd = [ray.dx, ray.dy];
+    let dn = dd.map(|d| hit.normal_change(hit.point_change(ray.dir, d)));
+    light::highlights(lights, hit.point, n, ray.dir, dn, dd)
+}
+
+/// Highlights over a stretch of the shutter: the lights' lobes averaged along the path the
+/// normal and the view take from the stretch's start through its middle to its end (a
+/// quadratic through the three), in steps of a fraction of the lobe's width, each filtered
+/// over the middle's footprint.
+fn swept_highlights(
+    lights: &[Light],
+    a: (&SurfaceHit, &RayCone),
+    m: (&SurfaceHit, &RayCone),
+    b: (&SurfaceHit, &RayCone),
+) -> Vec3 {
+    let n = |(h, r): (&SurfaceHit, &RayCone)| facing_normal(h.normal, -r.dir);
+    let (n0, nm, n1) = (n(a), n(m), n(b));
+    let (v0, vm, v1) = (a.1.dir, m.1.dir, b.1.dir);
+    let path = (nm - n0).length() + (n1 - nm).length() + (vm - v0).length() + (v1 - vm).length();
+    let steps = ((8.0 * path / light::HIGHLIGHT_WIDTH).ceil() as usize).clamp(1, 64);
+    let dd = [m.1.dx, m.1.dy];
+    let dn = dd.map(|d| m.0.normal_change(m.0.point_change(m.1.dir, d)));
+    let quad = |x0: DVec3, xm: DVec3, x1: DVec3, s: f64| {
+        (x0 * (2.0 * (1.0 - s) * (0.5 - s))
+            + xm * (4.0 * s * (1.0 - s))
+            + x1 * (2.0 * s * (s - 0.5)))
+            .normalize()
+    };
+    let mut sum = Vec3::ZERO;
+    for i in 0..steps {
+        let s = (i as f64 + 0.5) / steps as f64;
+        let p = a.0.point.lerp(b.0.point, s);
+        sum += light::highlights(lights, p, quad(n0, nm, n1, s), quad(v0, vm, v1, s), dn, dd);
+    }
+    sum / steps as f32
+}
+
 /// The elevation (degrees) of a footprint's direction and its change per pixel-filter radius:
 /// the length of the elevation's gradient over the pixel, from the footprint's two axes. At
 /// the poles, where elevation turns a corner, the footprint's angular size.
@@ -229,7 +353,7 @@ fn fresnel_weight(ior: Option<f64>, n: DVec3, dir: DVec3) -> f32 {
 
 /// `n` bent towards `view` (unit, towards the viewer) until their cosine is at least
 /// [`MIN_VIEW_COS`].
-fn facing_normal(n: DVec3, view: DVec3) -> DVec3 {
+pub(crate) fn facing_normal(n: DVec3, view: DVec3) -> DVec3 {
     let c = n.dot(view);
     if c >= MIN_VIEW_COS {
         return n;

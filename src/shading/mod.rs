@@ -5,6 +5,10 @@
 pub mod chrome;
 pub mod diffuse;
 pub mod fresnel;
+pub mod glass;
+pub mod light;
 pub mod material;
 
+pub use glass::GlassMode;
+pub use light::Light;
 pub use material::{Environment, Material, RayCone};

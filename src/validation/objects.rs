@@ -154,6 +154,54 @@ pub fn reflect(d: DVec3, n: DVec3) -> DVec3 {
     d - n * (2.0 * d.dot(n))
 }
 
+/// What a ray along unit `d` sees of a glass sphere of index `ior` at the sphere's unit
+/// outward normal `n` where it enters, by the sphere's symmetry rather than by tracing: in
+/// the plane of `d` and `n`, every inner chord meets the surface at the refraction angle
+/// `theta_t` (Snell: `sin theta_i = ior sin theta_t`), each refraction turns the ray by
+/// `theta_i - theta_t` and each inner reflection by `pi - 2 theta_t`, all the same way, so
+/// the ray that leaves after `k` inner reflections is `d` turned by
+/// `2 (theta_i - theta_t) + k (pi - 2 theta_t)` (Descartes' rainbow geometry). Its weight is
+/// `(1 - R)^2 R^k tint`, with R Fresnel's reflectance in its sine and tangent form (the same
+/// at entry and at every inner hit, by reciprocity); the outer reflection weighs R. Exits
+/// after `0..=bounces` inner reflections are summed; each direction is coloured by `world`.
+pub fn glass_sphere_radiance(
+    d: DVec3,
+    n: DVec3,
+    ior: f64,
+    tint: Vec3,
+    bounces: usize,
+    world: &dyn Fn(DVec3) -> Vec3,
+) -> Vec3 {
+    let cos_i = (-d.dot(n)).clamp(0.0, 1.0);
+    let theta_i = cos_i.acos();
+    let theta_t = (theta_i.sin() / ior).asin();
+    let r = if theta_i < 1e-6 {
+        ((ior - 1.0) / (ior + 1.0)).powi(2)
+    } else {
+        let (a, b) = (theta_i - theta_t, theta_i + theta_t);
+        let rs = (a.sin() / b.sin()).powi(2);
+        let rp = (a.tan() / b.tan()).powi(2);
+        0.5 * (rs + rp)
+    };
+    let mut c = world(reflect(d, n)) * r as f32;
+    // The plane's second axis: the normal's part across d (towards the outside of the
+    // chord); a head-on ray has none and turns in no plane (any axis serves).
+    let across = n - d * n.dot(d);
+    let e2 = if across.length() > 1e-12 {
+        across.normalize()
+    } else {
+        d.any_orthonormal_vector()
+    };
+    let mut w = (1.0 - r) * (1.0 - r);
+    for k in 0..=bounces {
+        let turn = 2.0 * (theta_i - theta_t) + k as f64 * (std::f64::consts::PI - 2.0 * theta_t);
+        let out = d * turn.cos() - e2 * turn.sin();
+        c += tint * world(out) * w as f32;
+        w *= r;
+    }
+    c
+}
+
 /// The world filtered over a lobe of radius `theta` radians around unit `r` with the pixel
 /// filter's kernel of the angle (`kernel(angle / theta)`, weighted by solid angle), by
 /// `m x m` stratified samples in polar coordinates of the cone: the "same lobe" rough
@@ -246,7 +294,12 @@ pub fn objects_reference(
                 .map(|(id, o)| Instance::new(o.shape.clone(), id, &o.path.at(t)))
                 .collect();
             Ok(match closest_hit(&placed, cam.eye, ray.dir) {
-                Some(hit) => Seen::Hit(objects[hit.id].material.shade(env, &hit, &ray)),
+                Some(hit) => Seen::Hit(objects[hit.id].material.shade(
+                    env,
+                    &hit,
+                    &ray,
+                    &placed[hit.id],
+                )),
                 None => Seen::Miss,
             })
         },

@@ -361,8 +361,7 @@ fn moving(opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
     let path = Path::new(REPO).join("shots/courtyard_objects.ron");
     let job = Job::new(Shot::load(&path)?, &[frame], true)?;
     let (w, h) = (job.shot.width, job.shot.height);
-    let diffuse = job.diffuse.as_ref().expect("the shot has objects");
-    let env = Environment::new(&job.sampler, diffuse);
+    let env = job.environment().expect("the shot has objects");
     let camera_at = |t: f64| job.frame_camera(t);
     let shutter = job.shot.shutter.as_ref();
     let f = frame as f64;
@@ -443,9 +442,9 @@ fn speed(_opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
                     roughness,
                     ior,
                 },
-                // A reflection: kept with the specular parts, else black.
-                c @ Material::Chrome { .. } if keep_specular => c,
-                Material::Chrome { .. } => Material::Env {
+                // Reflections and refractions: kept with the specular parts, else black.
+                c @ (Material::Chrome { .. } | Material::Glass { .. }) if keep_specular => c,
+                Material::Chrome { .. } | Material::Glass { .. } => Material::Env {
                     diffuse: Vec3::ZERO,
                     specular: Vec3::ZERO,
                     roughness: 0.0,

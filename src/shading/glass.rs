@@ -1,0 +1,265 @@
+//! Glass: refraction through near objects (Greene 1986, section 1: a ray meeting a surface
+//! is split into reflected and refracted parts, and "bending" the ray may convey the
+//! impression of refraction).
+//!
+//! A glass pixel is a short list of world lookups ([`Lookup`]), each a weight and an EWA
+//! footprint, which the material sums:
+//! - the reflected part, `F` of the light, by the exact dielectric Fresnel reflectance at the
+//!   view angle ([`super::fresnel`]), looked up like a mirror's;
+//! - [`GlassMode::Bent`]: the rest refracted once at the surface hit and looked up in the
+//!   refracted direction (the paper's approximation);
+//! - [`GlassMode::Traced`]: the rest followed through the object: Snell's law at entry and
+//!   at every inner hit, where the Fresnel split sends `1 - F` out to the world and `F` on
+//!   inside (all of it past the critical angle), for up to [`MAX_INTERNAL_BOUNCES`]
+//!   internal reflections.
+//!
+//! Every lookup's footprint comes from ray differentials (Igehy 1999) carried through each
+//! refraction and reflection: the ray's origin and direction change per output pixel, moved
+//! to each hit ([`SurfaceHit::transfer`]) and turned there with the normal's change. So the
+//! world seen through a glass ball is filtered where the ball minifies it and sharp where it
+//! magnifies it, as any background pixel.
+//!
+//! Radiance across a boundary scales by the squared ratio of indices; a ray that enters and
+//! leaves the object gets the factor and its inverse, so the weights here leave both out.
+//! `tint` colours the light that passes through, once a pass whatever the thickness.
+
+use glam::{DVec3, Vec3};
+
+use super::fresnel::fresnel_dielectric;
+use super::material::{facing_normal, reflection_footprint, RayCone};
+use crate::filter::Footprint;
+use crate::scene::{Instance, SurfaceHit};
+
+/// How a glass object refracts (`mode:` in a shot).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GlassMode {
+    /// One refraction at the surface hit, then the world (the paper's bent ray).
+    Bent,
+    /// Through the object: refraction at entry and exit, internal reflections (the default).
+    #[default]
+    Traced,
+}
+
+crate::named!(GlassMode {
+    Bent => "bent": "one refraction at the surface, then the world (the paper's bent ray)",
+    Traced => "traced": "through the object: Snell and Fresnel at every surface, internal reflections",
+});
+
+/// Internal reflections a traced ray follows before the light still inside is dropped. A
+/// sphere keeps `F^k` of it after `k` (under 1e-9 after 8 at ior 1.5 away from grazing); a
+/// box can hold light by total internal reflection a few times before it leaves.
+pub const MAX_INTERNAL_BOUNCES: usize = 8;
+
+/// The share of a pixel's light under which a traced path stops.
+const MIN_WEIGHT: f64 = 1e-6;
+
+/// One world lookup of a glass pixel.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lookup {
+    pub weight: Vec3,
+    pub fp: Footprint,
+}
+
+/// A ray with its origin's and direction's change per output pixel along x and y.
+#[derive(Clone, Copy, Debug)]
+struct DiffRay {
+    o: DVec3,
+    d: DVec3,
+    d_o: [DVec3; 2],
+    d_d: [DVec3; 2],
+}
+
+impl DiffRay {
+    fn footprint(&self) -> Footprint {
+        Footprint {
+            dir: self.d,
+            dx: self.d_d[0],
+            dy: self.d_d[1],
+        }
+    }
+}
+
+/// The refracted direction of unit `d` at unit normal `n` (on `d`'s side: `d.n < 0`) into a
+/// medium `eta` times as dense, and its change for each pair of changes (of `d`, of `n`) in
+/// `changes`; `None` past the critical angle.
+pub fn refraction(
+    d: DVec3,
+    n: DVec3,
+    eta: f64,
+    changes: [(DVec3, DVec3); 2],
+) -> Option<(DVec3, [DVec3; 2])> {
+    let k = 1.0 / eta;
+    let cos_i = (-d.dot(n)).clamp(0.0, 1.0);
+    let sin2_t = k * k * (1.0 - cos_i * cos_i);
+    if sin2_t.is_nan() || sin2_t >= 1.0 {
+        return None;
+    }
+    let cos_t = (1.0 - sin2_t).sqrt();
+    let mu = k * cos_i - cos_t;
+    let t = d * k + n * mu;
+    // d(cos_t) = k^2 cos_i d(cos_i) / cos_t, held finite at the critical angle.
+    let change = |(dd, dn): (DVec3, DVec3)| {
+        let dcos_i = -(dd.dot(n) + d.dot(dn));
+        let dcos_t = k * k * cos_i * dcos_i / cos_t.max(1e-6);
+        dd * k + dn * mu + n * (k * dcos_i - dcos_t)
+    };
+    Some((t.normalize(), changes.map(change)))
+}
+
+/// The mirror direction of unit `d` about unit `n`, and its change for each pair of changes
+/// (of `d`, of `n`).
+fn reflection(d: DVec3, n: DVec3, changes: [(DVec3, DVec3); 2]) -> (DVec3, [DVec3; 2]) {
+    let dn = d.dot(n);
+    let change = |(dd, dnn): (DVec3, DVec3)| dd - (n * (dd.dot(n) + d.dot(dnn)) + dnn * dn) * 2.0;
+    ((d - n * (2.0 * dn)).normalize(), changes.map(change))
+}
+
+/// The distance a ray leaving a surface starts off it, towards the side it goes to: above
+/// the rounding of the mesh's f32 intersection test, far below anything seen.
+fn offset(inst: &Instance) -> f64 {
+    1e-5 * inst.radius
+}
+
+/// The world lookups of a glass surface of index `ior` and `tint` that `ray` hits at `hit`
+/// on `inst` (the object hit), written into `out` (cleared first).
+pub fn glass_lookups(
+    hit: &SurfaceHit,
+    ray: &RayCone,
+    inst: &Instance,
+    ior: f64,
+    tint: Vec3,
+    mode: GlassMode,
+    out: &mut Vec<Lookup>,
+) {
+    out.clear();
+    let d = ray.dir;
+    let n = facing_normal(hit.normal, -d);
+    let f = fresnel_dielectric(-n.dot(d), ior);
+    if f.reflected > 0.0 {
+        out.push(Lookup {
+            weight: Vec3::splat(f.reflected as f32),
+            fp: reflection_footprint(hit, n, ray),
+        });
+    }
+    let mut w = 1.0 - f.reflected;
+    if w <= 0.0 {
+        return;
+    }
+    let d_p = [hit.point_change(d, ray.dx), hit.point_change(d, ray.dy)];
+    let d_n = d_p.map(|p| hit.normal_change(p));
+    let Some((t, d_t)) = refraction(d, n, ior, [(ray.dx, d_n[0]), (ray.dy, d_n[1])]) else {
+        return;
+    };
+    let mut r = DiffRay {
+        o: hit.point,
+        d: t,
+        d_o: d_p,
+        d_d: d_t,
+    };
+    if mode == GlassMode::Bent {
+        out.push(Lookup {
+            weight: tint * w as f32,
+            fp: r.footprint(),
+        });
+        return;
+    }
+    // Inside: start just under the entry surface.
+    let mut side = -hit.geometric;
+    for _ in 0..=MAX_INTERNAL_BOUNCES {
+        let Some(h) = inst.intersect(r.o + side * offset(inst), r.d, f64::INFINITY) else {
+            // The ray meets no more surface (rounding at a grazing entry): it goes on to the
+            // world as it is.
+            out.push(Lookup {
+                weight: tint * w as f32,
+                fp: r.footprint(),
+            });
+            return;
+        };
+        let n = facing_normal(h.normal, -r.d);
+        let d_p = [
+            h.transfer(r.d, r.d_o[0], r.d_d[0]),
+            h.transfer(r.d, r.d_o[1], r.d_d[1]),
+        ];
+        let d_n = d_p.map(|p| h.normal_change(p));
+        let changes = [(r.d_d[0], d_n[0]), (r.d_d[1], d_n[1])];
+        let f = fresnel_dielectric(-n.dot(r.d), 1.0 / ior);
+        if let Some((e, d_e)) = refraction(r.d, n, 1.0 / ior, changes) {
+            out.push(Lookup {
+                weight: tint * (w * (1.0 - f.reflected)) as f32,
+                fp: Footprint {
+                    dir: e,
+                    dx: d_e[0],
+                    dy: d_e[1],
+                },
+            });
+        }
+        w *= f.reflected;
+        if w < MIN_WEIGHT {
+            return;
+        }
+        let (m, d_m) = reflection(r.d, n, changes);
+        r = DiffRay {
+            o: h.point,
+            d: m,
+            d_o: d_p,
+            d_d: d_m,
+        };
+        // The inner hit's geometric normal faces the inside, where the reflection goes.
+        side = h.geometric;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Snell's law, sin_t = sin_i / eta, and the plane of incidence kept.
+    #[test]
+    fn refraction_obeys_snell() {
+        let n = DVec3::Y;
+        for eta in [1.0, 1.33, 1.5, 1.0 / 1.5] {
+            for deg in [0.0f64, 10.0, 30.0, 41.0, 60.0, 89.0] {
+                let th = deg.to_radians();
+                let d = DVec3::new(th.sin(), -th.cos(), 0.0);
+                let z = [(DVec3::ZERO, DVec3::ZERO); 2];
+                match refraction(d, n, eta, z) {
+                    Some((t, _)) => {
+                        let sin_t = t.x.hypot(t.z);
+                        assert!((sin_t - th.sin() / eta).abs() < 1e-12, "{eta} {deg}");
+                        assert!(t.z.abs() < 1e-15 && t.y < 0.0);
+                        assert!((t.length() - 1.0).abs() < 1e-12);
+                    }
+                    None => assert!(th.sin() / eta >= 1.0, "{eta} {deg}"),
+                }
+            }
+        }
+    }
+
+    /// The differential of the refracted direction against central differences of the
+    /// refraction itself, into and out of the dense medium.
+    #[test]
+    fn refraction_change_is_the_derivative() {
+        let d0 = DVec3::new(0.3, -0.8, 0.2).normalize();
+        let n0 = DVec3::new(0.1, 1.0, -0.2).normalize();
+        let (dd, dn) = (DVec3::new(0.2, 0.1, -0.4), DVec3::new(-0.3, 0.05, 0.1));
+        // The changes of the unit vectors d0 + s dd and n0 + s dn at s = 0.
+        let dd_u = dd - d0 * d0.dot(dd);
+        let dn_u = dn - n0 * n0.dot(dn);
+        for eta in [1.5, 1.0 / 1.2] {
+            let (_, [ch, _]) = refraction(d0, n0, eta, [(dd_u, dn_u); 2]).unwrap();
+            let at = |s: f64| {
+                let (d, n) = ((d0 + dd * s).normalize(), (n0 + dn * s).normalize());
+                refraction(d, n, eta, [(DVec3::ZERO, DVec3::ZERO); 2])
+                    .unwrap()
+                    .0
+            };
+            let h = 1e-6;
+            let fd = (at(h) - at(-h)) / (2.0 * h);
+            assert!(
+                (ch - fd).length() < 1e-6 * fd.length(),
+                "{eta}: {ch} vs {fd}"
+            );
+        }
+    }
+}
