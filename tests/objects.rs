@@ -807,11 +807,20 @@ fn layered_frames_read_back_by_name() {
 
 #[test]
 fn shots_with_objects_parse() {
-    for name in ["plate4_spheres.ron", "chrome_suzanne.ron"] {
+    for name in [
+        "plate4_spheres.ron",
+        "chrome_suzanne.ron",
+        "chrome_robot.ron",
+        "glass.ron",
+    ] {
         let shot = Shot::load(&common::repo().join("shots").join(name)).unwrap();
         assert!(!shot.objects.is_empty(), "{name}");
         assert!(Path::new(&shot.path).exists());
+        // Their models read, and traced glass finds its meshes closed.
+        worldproj::scheduler::load_objects(&shot).unwrap();
     }
+    let robot = Shot::load(&common::repo().join("shots/chrome_robot.ron")).unwrap();
+    assert_eq!(robot.lights.len(), 2);
 }
 
 #[test]

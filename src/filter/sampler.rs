@@ -194,6 +194,26 @@ impl Sampler {
     }
 }
 
+impl Sampler {
+    /// A cheap filtered lookup whatever the sampler's filter: trilinear on the pyramid (the
+    /// footprint's larger axis picks the levels, so it blurs isotropically), for lookups
+    /// whose weight in a sum is small (glass's minor paths); as [`Sampler::sample_with`]
+    /// without a pyramid.
+    pub fn sample_cheap(&self, fp: &Footprint, opts: &FilterOptions) -> Option<Vec3> {
+        if !fp.dir.is_finite() || fp.dir == glam::DVec3::ZERO {
+            return Some(Vec3::ZERO);
+        }
+        let Source::Pyramid { pyramid, below, .. } = &self.source else {
+            return self.sample_with(fp, opts);
+        };
+        match pyramid.base().locate(fp.dir, *below) {
+            Lookup::Refused => None,
+            Lookup::Constant(c) => Some(c),
+            Lookup::At(p) => Some(trilinear(pyramid, p, fp, opts)),
+        }
+    }
+}
+
 fn trilinear(mip: &Pyramid, p: FaceUv, fp: &Footprint, opts: &FilterOptions) -> Vec3 {
     let Some(ax) = texel_spread(p, fp, mip.n0, opts.max_anisotropy) else {
         return mip.base().bilinear(p);

@@ -11,7 +11,7 @@
 //! - [`GlassMode::Traced`]: the rest followed through the object: Snell's law at entry and
 //!   at every inner hit, where the Fresnel split sends `1 - F` out to the world and `F` on
 //!   inside (all of it past the critical angle), for up to [`MAX_INTERNAL_BOUNCES`]
-//!   internal reflections.
+//!   internal reflections (or until the light left inside is negligible).
 //!
 //! Every lookup's footprint comes from ray differentials (Igehy 1999) carried through each
 //! refraction and reflection: the ray's origin and direction change per output pixel, moved
@@ -51,8 +51,10 @@ crate::named!(GlassMode {
 /// box can hold light by total internal reflection a few times before it leaves.
 pub const MAX_INTERNAL_BOUNCES: usize = 8;
 
-/// The share of a pixel's light under which a traced path stops.
-const MIN_WEIGHT: f64 = 1e-6;
+/// The share of a pixel's light left inside under which a traced path stops: a sphere of
+/// ior 1.5 face on keeps (1 - R) R^2, about 0.0015, after two inner reflections, which is
+/// dropped (the glass sphere's reference sums every exit up to [`MAX_INTERNAL_BOUNCES`]).
+const MIN_WEIGHT: f64 = 2e-3;
 
 /// One world lookup of a glass pixel.
 #[derive(Clone, Copy, Debug, PartialEq)]

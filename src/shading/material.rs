@@ -80,19 +80,27 @@ pub struct Environment<'a> {
 /// row, `worldproj report --only objects`), and the report's speed table has the cost.
 pub const REFLECTION_MAX_ANISOTROPY: f64 = 8.0;
 
+/// A glass lookup that carries less than this share of the pixel's light (a weak outer
+/// reflection face on, the light leaving after an inner reflection) is filtered trilinearly
+/// ([`Sampler::sample_cheap`]): isotropic, so blurrier where the footprint is long, by an
+/// amount the weight makes small; it keeps a glass frame within twice a mirror frame (the
+/// report's "cost of glass" table).
+pub const MINOR_WEIGHT: f32 = 0.1;
+
 impl<'a> Environment<'a> {
     /// The environment of `sampler` and `diffuse`, reflections filtered with the sampler's
     /// options and anisotropy bounded by [`REFLECTION_MAX_ANISOTROPY`].
     pub fn new(sampler: &'a Sampler, diffuse: &'a DiffuseMap) -> Environment<'a> {
         let own = sampler.options();
+        let reflection = FilterOptions {
+            max_anisotropy: own.max_anisotropy.min(REFLECTION_MAX_ANISOTROPY),
+            max_swept_anisotropy: own.max_swept_anisotropy.min(REFLECTION_MAX_ANISOTROPY),
+            ..*own
+        };
         Environment {
             sampler,
             diffuse,
-            reflection: FilterOptions {
-                max_anisotropy: own.max_anisotropy.min(REFLECTION_MAX_ANISOTROPY),
-                max_swept_anisotropy: own.max_swept_anisotropy.min(REFLECTION_MAX_ANISOTROPY),
-                ..*own
-            },
+            reflection,
             lights: &[],
         }
     }
@@ -111,9 +119,20 @@ impl<'a> Environment<'a> {
             .unwrap_or(Vec3::ZERO)
     }
 
-    /// The sum of glass lookups.
+    /// The sum of glass lookups: those of [`MINOR_WEIGHT`] or more by EWA, the rest by the
+    /// cheap trilinear lookup.
     fn lookups(&self, lookups: &[Lookup]) -> Vec3 {
-        lookups.iter().map(|l| l.weight * self.lookup(&l.fp)).sum()
+        lookups
+            .iter()
+            .map(|l| {
+                let s = if l.weight.max_element() < MINOR_WEIGHT {
+                    self.sampler.sample_cheap(&l.fp, &self.reflection)
+                } else {
+                    self.sampler.sample_with(&l.fp, &self.reflection)
+                };
+                l.weight * s.unwrap_or(Vec3::ZERO)
+            })
+            .sum()
     }
 }
 

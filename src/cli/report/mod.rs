@@ -7,6 +7,7 @@
 mod cases;
 mod charts;
 mod files;
+mod materials;
 mod motion;
 mod objects;
 mod still;

@@ -40,7 +40,7 @@ fn luminance(c: Vec3) -> f64 {
 }
 
 /// PSNR (peak 1) after Reinhard of `a` against `b` over the pixels `mask` keeps.
-fn psnr_masked(a: &[Vec3], b: &[Vec3], mask: &[bool]) -> (f64, usize) {
+pub(super) fn psnr_masked(a: &[Vec3], b: &[Vec3], mask: &[bool]) -> (f64, usize) {
     let t = |c: Vec3| {
         Vec3::new(
             Tonemap::Reinhard.apply(c.x),
@@ -58,7 +58,7 @@ fn psnr_masked(a: &[Vec3], b: &[Vec3], mask: &[bool]) -> (f64, usize) {
     (-10.0 * (sq / n.max(1) as f64).log10(), n / 3)
 }
 
-fn sphere_object(radius: f64, centre: DVec3, material: Material) -> SceneObject {
+pub(super) fn sphere_object(radius: f64, centre: DVec3, material: Material) -> SceneObject {
     SceneObject {
         name: "sphere".into(),
         shape: Shape::Sphere { radius },
@@ -81,7 +81,7 @@ fn env(dc: f32, sc: f32, roughness: f64) -> Material {
     }
 }
 
-fn render_one(
+pub(super) fn render_one(
     obj: &SceneObject,
     env: &Environment,
     view: View,
@@ -137,6 +137,7 @@ pub(super) fn section(opts: &ReportOptions, reps: usize) -> Result<String> {
     diffuse_table(opts, reps, &mut md)?;
     spheres(opts, reps, &mut md)?;
     moving(opts, reps, &mut md)?;
+    super::materials::section(opts, reps, &mut md)?;
     speed(opts, reps, &mut md)?;
     Ok(md)
 }
