@@ -26,7 +26,7 @@
 use glam::{DVec3, Vec3};
 
 use super::fresnel::fresnel_dielectric;
-use super::material::{facing_normal, reflection_footprint, RayCone};
+use super::rays::{facing_normal, reflection_footprint, RayCone};
 use crate::filter::Footprint;
 use crate::scene::{Instance, SurfaceHit};
 

@@ -8,6 +8,7 @@ pub mod fresnel;
 pub mod glass;
 pub mod light;
 pub mod material;
+pub mod rays;
 
 pub use glass::GlassMode;
 pub use light::Light;
