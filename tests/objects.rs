@@ -1340,7 +1340,7 @@ fn a_glass_slab_shifts_the_view_but_does_not_bend_it() {
             dy: d.cross(d.any_orthonormal_vector()) * 1e-3,
         };
         let hit = inst.intersect(DVec3::ZERO, d, f64::INFINITY).unwrap();
-        let mut out = vec![];
+        let mut out = worldproj::shading::glass::Lookups::default();
         glass_lookups(
             &hit,
             &ray,

@@ -188,15 +188,16 @@ impl Sampler {
             Lookup::At(p) => p,
         };
         Some(match self.filter {
-            Filter::Trilinear => trilinear(mip, p, fp, opts),
+            Filter::Trilinear => trilinear(mip, p, fp, opts, 1.0),
             _ => ewa(mip, sphere, p, fp, opts),
         })
     }
 }
 
 impl Sampler {
-    /// A cheap filtered lookup whatever the sampler's filter: trilinear on the pyramid (the
-    /// footprint's larger axis picks the levels, so it blurs isotropically), for lookups
+    /// A cheap filtered lookup whatever the sampler's filter: bilinear on the pyramid's level
+    /// the footprint's larger axis picks (blended with the next near the octave's end, as
+    /// EWA blends), so it blurs isotropically; for lookups
     /// whose weight in a sum is small (glass's minor paths); as [`Sampler::sample_with`]
     /// without a pyramid.
     pub fn sample_cheap(&self, fp: &Footprint, opts: &FilterOptions) -> Option<Vec3> {
@@ -209,16 +210,18 @@ impl Sampler {
         match pyramid.base().locate(fp.dir, *below) {
             Lookup::Refused => None,
             Lookup::Constant(c) => Some(c),
-            Lookup::At(p) => Some(trilinear(pyramid, p, fp, opts)),
+            Lookup::At(p) => Some(trilinear(pyramid, p, fp, opts, opts.level_blend)),
         }
     }
 }
 
-fn trilinear(mip: &Pyramid, p: FaceUv, fp: &Footprint, opts: &FilterOptions) -> Vec3 {
+/// Bilinear on the levels the footprint's larger axis picks, blended over `zone` of each
+/// octave (1: trilinear, always two levels).
+fn trilinear(mip: &Pyramid, p: FaceUv, fp: &Footprint, opts: &FilterOptions, zone: f64) -> Vec3 {
     let Some(ax) = texel_spread(p, fp, mip.n0, opts.max_anisotropy) else {
         return mip.base().bilinear(p);
     };
-    blend_levels(mip, lod(Filter::Trilinear, &ax, opts), 1.0, |l| {
+    blend_levels(mip, lod(Filter::Trilinear, &ax, opts), zone, |l| {
         l.bilinear(p)
     })
 }

@@ -26,7 +26,9 @@
 use glam::{DVec3, Vec3};
 
 use super::fresnel::fresnel_dielectric;
-use super::rays::{facing_normal, reflection_footprint, RayCone};
+#[cfg(doc)]
+use super::rays::reflection_footprint;
+use super::rays::{facing_normal, RayCone};
 use crate::filter::Footprint;
 use crate::scene::{Instance, SurfaceHit};
 
@@ -61,6 +63,47 @@ const MIN_WEIGHT: f64 = 2e-3;
 pub struct Lookup {
     pub weight: Vec3,
     pub fp: Footprint,
+}
+
+/// The lookups of one glass pixel, held without allocating: at most the outer reflection and
+/// one exit per inner hit.
+#[derive(Clone, Copy, Debug)]
+pub struct Lookups {
+    items: [Lookup; MAX_INTERNAL_BOUNCES + 2],
+    len: usize,
+}
+
+impl Default for Lookups {
+    fn default() -> Self {
+        Lookups {
+            items: [Lookup {
+                weight: Vec3::ZERO,
+                fp: Footprint::NOWHERE,
+            }; MAX_INTERNAL_BOUNCES + 2],
+            len: 0,
+        }
+    }
+}
+
+impl Lookups {
+    fn clear(&mut self) {
+        self.len = 0;
+    }
+
+    fn push(&mut self, l: Lookup) {
+        if self.len < self.items.len() {
+            self.items[self.len] = l;
+            self.len += 1;
+        }
+    }
+}
+
+impl std::ops::Deref for Lookups {
+    type Target = [Lookup];
+
+    fn deref(&self) -> &[Lookup] {
+        &self.items[..self.len]
+    }
 }
 
 /// A ray with its origin's and direction's change per output pixel along x and y.
@@ -106,7 +149,7 @@ pub fn refraction(
         let dcos_t = k * k * cos_i * dcos_i / cos_t.max(1e-6);
         dd * k + dn * mu + n * (k * dcos_i - dcos_t)
     };
-    Some((t.normalize(), changes.map(change)))
+    Some((t.normalize(), [change(changes[0]), change(changes[1])]))
 }
 
 /// The mirror direction of unit `d` about unit `n`, and its change for each pair of changes
@@ -114,7 +157,10 @@ pub fn refraction(
 fn reflection(d: DVec3, n: DVec3, changes: [(DVec3, DVec3); 2]) -> (DVec3, [DVec3; 2]) {
     let dn = d.dot(n);
     let change = |(dd, dnn): (DVec3, DVec3)| dd - (n * (dd.dot(n) + d.dot(dnn)) + dnn * dn) * 2.0;
-    ((d - n * (2.0 * dn)).normalize(), changes.map(change))
+    (
+        (d - n * (2.0 * dn)).normalize(),
+        [change(changes[0]), change(changes[1])],
+    )
 }
 
 /// The distance a ray leaving a surface starts off it, towards the side it goes to: above
@@ -132,25 +178,32 @@ pub fn glass_lookups(
     ior: f64,
     tint: Vec3,
     mode: GlassMode,
-    out: &mut Vec<Lookup>,
+    out: &mut Lookups,
 ) {
     out.clear();
     let d = ray.dir;
     let n = facing_normal(hit.normal, -d);
     let f = fresnel_dielectric(-n.dot(d), ior);
+    let d_p = [hit.point_change(d, ray.dx), hit.point_change(d, ray.dy)];
+    let d_n = [hit.normal_change(d_p[0]), hit.normal_change(d_p[1])];
+    let changes = [(ray.dx, d_n[0]), (ray.dy, d_n[1])];
     if f.reflected > 0.0 {
+        // The mirror's footprint ([`reflection_footprint`]), from the changes made once.
+        let (m, d_m) = reflection(d, n, changes);
         out.push(Lookup {
             weight: Vec3::splat(f.reflected as f32),
-            fp: reflection_footprint(hit, n, ray),
+            fp: Footprint {
+                dir: m,
+                dx: d_m[0],
+                dy: d_m[1],
+            },
         });
     }
     let mut w = 1.0 - f.reflected;
     if w <= 0.0 {
         return;
     }
-    let d_p = [hit.point_change(d, ray.dx), hit.point_change(d, ray.dy)];
-    let d_n = d_p.map(|p| hit.normal_change(p));
-    let Some((t, d_t)) = refraction(d, n, ior, [(ray.dx, d_n[0]), (ray.dy, d_n[1])]) else {
+    let Some((t, d_t)) = refraction(d, n, ior, changes) else {
         return;
     };
     let mut r = DiffRay {
@@ -166,10 +219,17 @@ pub fn glass_lookups(
         });
         return;
     }
-    // Inside: start just under the entry surface.
+    // Inside: start just under the entry surface (a sphere's chords need no offset).
+    let round = inst.round_sphere();
     let mut side = -hit.geometric;
     for _ in 0..=MAX_INTERNAL_BOUNCES {
-        let Some(h) = inst.intersect(r.o + side * offset(inst), r.d, f64::INFINITY) else {
+        let inner = match round {
+            Some((c, radius)) => Inner::on_sphere(c, radius, r.o, r.d),
+            None => inst
+                .intersect(r.o + side * offset(inst), r.d, f64::INFINITY)
+                .map(Inner::Hit),
+        };
+        let Some(h) = inner else {
             // The ray meets no more surface (rounding at a grazing entry): it goes on to the
             // world as it is.
             out.push(Lookup {
@@ -178,12 +238,12 @@ pub fn glass_lookups(
             });
             return;
         };
-        let n = facing_normal(h.normal, -r.d);
+        let n = facing_normal(h.normal(), -r.d);
         let d_p = [
             h.transfer(r.d, r.d_o[0], r.d_d[0]),
             h.transfer(r.d, r.d_o[1], r.d_d[1]),
         ];
-        let d_n = d_p.map(|p| h.normal_change(p));
+        let d_n = [h.normal_change(d_p[0]), h.normal_change(d_p[1])];
         let changes = [(r.d_d[0], d_n[0]), (r.d_d[1], d_n[1])];
         let f = fresnel_dielectric(-n.dot(r.d), 1.0 / ior);
         if let Some((e, d_e)) = refraction(r.d, n, 1.0 / ior, changes) {
@@ -202,13 +262,91 @@ pub fn glass_lookups(
         }
         let (m, d_m) = reflection(r.d, n, changes);
         r = DiffRay {
-            o: h.point,
+            o: h.point(),
             d: m,
             d_o: d_p,
             d_d: d_m,
         };
         // The inner hit's geometric normal faces the inside, where the reflection goes.
-        side = h.geometric;
+        side = h.geometric();
+    }
+}
+
+/// A hit from inside an object: on a sphere (under a uniform scale) by its chord, in closed
+/// form; on anything else, the object's own hit.
+enum Inner {
+    Sphere {
+        /// The chord's length, from the ray's origin to the point.
+        t: f64,
+        point: DVec3,
+        /// Unit, towards the centre (the inside, where the ray comes from).
+        normal: DVec3,
+        radius: f64,
+    },
+    Hit(SurfaceHit),
+}
+
+impl Inner {
+    /// Where a ray from `o` on the sphere along unit `d` (into it) meets it again: at the
+    /// chord's length `-2 (o - c).d`; `None` for a ray that does not go in (rounding at a
+    /// grazing entry).
+    fn on_sphere(c: DVec3, radius: f64, o: DVec3, d: DVec3) -> Option<Inner> {
+        let t = -2.0 * (o - c).dot(d);
+        if !(t > 0.0) {
+            return None;
+        }
+        let out = (o + d * t - c).normalize();
+        Some(Inner::Sphere {
+            t,
+            point: c + out * radius,
+            normal: -out,
+            radius,
+        })
+    }
+
+    fn point(&self) -> DVec3 {
+        match self {
+            Inner::Sphere { point, .. } => *point,
+            Inner::Hit(h) => h.point,
+        }
+    }
+
+    fn normal(&self) -> DVec3 {
+        match self {
+            Inner::Sphere { normal, .. } => *normal,
+            Inner::Hit(h) => h.normal,
+        }
+    }
+
+    fn geometric(&self) -> DVec3 {
+        match self {
+            Inner::Sphere { normal, .. } => *normal,
+            Inner::Hit(h) => h.geometric,
+        }
+    }
+
+    /// [`SurfaceHit::transfer`].
+    fn transfer(&self, dir: DVec3, d_origin: DVec3, dd: DVec3) -> DVec3 {
+        match self {
+            Inner::Sphere { t, normal, .. } => {
+                let dn = dir.dot(*normal);
+                let dn = if dn.abs() < 1e-6 { -1e-6 } else { dn };
+                let q = d_origin + dd * *t;
+                q - dir * (q.dot(*normal) / dn)
+            }
+            Inner::Hit(h) => h.transfer(dir, d_origin, dd),
+        }
+    }
+
+    /// [`SurfaceHit::normal_change`]: the inward normal of a sphere turns by `-dp / radius`.
+    fn normal_change(&self, dp: DVec3) -> DVec3 {
+        match self {
+            Inner::Sphere { normal, radius, .. } => {
+                let dp = dp - *normal * normal.dot(dp);
+                -dp / *radius
+            }
+            Inner::Hit(h) => h.normal_change(dp),
+        }
     }
 }
 

@@ -24,7 +24,7 @@ use std::sync::Arc;
 use super::chrome::ChromeTable;
 use super::diffuse::DiffuseMap;
 use super::fresnel::fresnel_dielectric;
-use super::glass::{glass_lookups, GlassMode, Lookup};
+use super::glass::{glass_lookups, GlassMode, Lookup, Lookups};
 use super::light::{self, Light};
 use super::rays::facing_normal;
 pub use super::rays::{reflection_footprint, RayCone};
@@ -162,7 +162,7 @@ impl Material {
                 c
             }
             Material::Glass { ior, tint, mode } => {
-                let mut out = Vec::with_capacity(4);
+                let mut out = Lookups::default();
                 glass_lookups(hit, ray, inst, ior, tint, mode, &mut out);
                 env.lookups(&out)
             }
@@ -229,7 +229,7 @@ impl Material {
                 // Each lookup swept from the start's direction to the end's, with the
                 // middle's footprint, where the three see the same sequence of surfaces;
                 // else (a ray crossing the critical angle) Simpson's rule over the three.
-                let mut at = [Vec::new(), Vec::new(), Vec::new()];
+                let mut at = [Lookups::default(); 3];
                 for (out, (h, r, i)) in
                     at.iter_mut()
                         .zip([(h0, r0, i0), (hm, rm, im), (h1, r1, i1)])
@@ -239,7 +239,7 @@ impl Material {
                 let [l0, lm, l1] = &at;
                 if l0.len() == lm.len() && lm.len() == l1.len() {
                     lm.iter()
-                        .zip(l0.iter().zip(l1))
+                        .zip(l0.iter().zip(l1.iter()))
                         .map(|(m, (a, b))| {
                             let w = (a.weight + m.weight * 4.0 + b.weight) / 6.0;
                             let s = env.sampler.sample_swept_with(
