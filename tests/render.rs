@@ -165,6 +165,8 @@ fn shipped_shots_validate_and_render_a_frame() {
         "whip_pan",
         "plate4_spheres",
         "chrome_suzanne",
+        "chrome_robot",
+        "glass",
     ] {
         let path = repo().join("shots").join(format!("{shot}.ron"));
         let out = dir.path().join(shot);

@@ -273,7 +273,9 @@ pub fn glass_lookups(
 }
 
 /// A hit from inside an object: on a sphere (under a uniform scale) by its chord, in closed
-/// form; on anything else, the object's own hit.
+/// form; on anything else, the object's own hit. (One lives on the stack per inner hit; the
+/// sizes' difference costs nothing there.)
+#[allow(clippy::large_enum_variant)]
 enum Inner {
     Sphere {
         /// The chord's length, from the ray's origin to the point.
@@ -292,7 +294,7 @@ impl Inner {
     /// grazing entry).
     fn on_sphere(c: DVec3, radius: f64, o: DVec3, d: DVec3) -> Option<Inner> {
         let t = -2.0 * (o - c).dot(d);
-        if !(t > 0.0) {
+        if t.is_nan() || t <= 0.0 {
             return None;
         }
         let out = (o + d * t - c).normalize();
