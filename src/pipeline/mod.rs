@@ -7,3 +7,4 @@ pub mod frames;
 pub mod motion;
 pub mod objects;
 pub mod plan;
+pub mod scene_bake;
