@@ -167,6 +167,7 @@ fn shipped_shots_validate_and_render_a_frame() {
         "chrome_suzanne",
         "chrome_robot",
         "glass",
+        "scene_world",
     ] {
         let path = repo().join("shots").join(format!("{shot}.ron"));
         let out = dir.path().join(shot);

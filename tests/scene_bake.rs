@@ -1,5 +1,8 @@
 //! Worlds rendered from models: a scene baked into a cube from its centre, then seen through
-//! another projection, against the same scene rendered directly through that projection.
+//! another projection, against the same scene rendered directly through that projection;
+//! `Scene(...)` worlds in shot files, and `worldproj bake`.
+
+mod common;
 
 use std::sync::Arc;
 
@@ -231,4 +234,168 @@ fn a_baked_cube_of_spheres_matches_their_directions_at_every_edge_and_corner() {
     }
     assert!(inside > 7 * 100, "{inside} texels inside the spheres");
     assert!(mismatched < inside / 5, "{mismatched} of {inside}");
+}
+
+fn scene_shot(scene: &str, objects: &str) -> String {
+    format!(
+        r#"Shot(
+    name: "t",
+    world: Scene(
+        objects: [
+{scene}
+        ],
+        sky: Sky(()),
+        centre: (0.0, 0.0, 0.0),
+        size: 32,
+    ),
+    camera: (lens: Perspective(fov: 60), keys: [(frame: 1)]),
+    resolution: (32, 16),
+    frames: (1, 1),
+    output: "out.exr",
+    objects: [
+{objects}
+    ],
+)"#
+    )
+}
+
+const BALL: &str = r#"            (name: "ball", shape: Sphere(radius: 1.0), material: Env(diffuse: (0.5, 0.5, 0.5)), keys: [(frame: 1, position: (0.0, 0.0, -5.0))]),"#;
+
+#[test]
+fn scene_worlds_parse_and_bad_ones_are_placed() {
+    use worldproj::io::shot::{Shot, WorldSpec};
+    let path = common::repo().join("shots/t.ron");
+    let shot = Shot::parse(&path, &scene_shot(BALL, BALL)).unwrap();
+    let WorldSpec::Scene(scene) = &shot.world else {
+        panic!("not a scene: {:?}", shot.world);
+    };
+    assert_eq!((scene.size, scene.every, scene.objects.len()), (32, 1, 1));
+    assert_eq!(shot.objects.len(), 1);
+    let text_of = |scene_objects: &str, objects: &str, edit: &dyn Fn(String) -> String| {
+        edit(scene_shot(scene_objects, objects))
+    };
+    let same = |t: String| t;
+    let cases: Vec<(String, &str, usize)> = vec![
+        // An object of the scene: placed in the scene's list (line 5).
+        (
+            text_of(&BALL.replace("radius: 1.0", "radius: -1.0"), BALL, &same),
+            "radius must be positive",
+            5,
+        ),
+        // One of the shot's own: placed in its list (line 16), not the scene's.
+        (
+            text_of(BALL, &BALL.replace("radius: 1.0", "radius: -1.0"), &same),
+            "radius must be positive",
+            16,
+        ),
+        (
+            text_of(BALL, "", &|t| t.replace("centre: (0.0, 0.0, 0.0),", "")),
+            "needs centre",
+            3,
+        ),
+        (
+            text_of(BALL, "", &|t| {
+                t.replace("centre: (0.0, 0.0, 0.0),", "follow: \"ball\",")
+            }),
+            "follow: (a centre that moves with an object) is not supported yet",
+            8,
+        ),
+        (
+            text_of(BALL, "", &|t| t.replace("size: 32", "size: 0")),
+            "size 0",
+            9,
+        ),
+        (
+            text_of(BALL, "", &|t| {
+                t.replace(
+                    "sky: Sky(())",
+                    "sky: Scene(objects: [], sky: Sky(()), size: 8, centre: (0.0, 0.0, 0.0))",
+                )
+            }),
+            "not a Scene",
+            7,
+        ),
+        (
+            text_of(
+                &BALL.replace(
+                    "keys: [(frame: 1, position: (0.0, 0.0, -5.0))]",
+                    "keys: [(frame: 1), (frame: 2, position: (1.0, 0.0, 0.0))]",
+                ),
+                "",
+                &same,
+            ),
+            "scene object \"ball\" moves",
+            4,
+        ),
+    ];
+    for (text, want, line) in cases {
+        let msg = match Shot::parse(&path, &text) {
+            Ok(_) => panic!("accepted:\n{text}"),
+            Err(e) => e.to_string(),
+        };
+        assert!(msg.contains(want), "{msg}\n(wanted {want:?})\n{text}");
+        let at: usize = msg.split(':').nth(1).unwrap().trim().parse().unwrap_or(0);
+        assert_eq!(at, line, "{msg}\n{text}");
+    }
+}
+
+#[test]
+fn bake_writes_the_scene_world_in_a_cube_layout_and_refuses_what_it_cannot() {
+    use common::{worldproj, worldproj_ok};
+    let dir = tempfile::tempdir().unwrap();
+    let shot = common::repo().join("shots/scene_world.ron");
+    let out = dir.path().join("baked.exr");
+    worldproj_ok(&[
+        "bake",
+        shot.to_str().unwrap(),
+        out.to_str().unwrap(),
+        "--layout",
+        "c6x1",
+    ]);
+    let img = worldproj::io::image_file::read_image(&out).unwrap();
+    assert_eq!((img.width, img.height), (6 * 512, 512));
+    assert_eq!(img.stats().non_finite(), 0);
+    // Its +Y face is the sky above the scene (nothing there), its -Y the ground.
+    let face_mean = |k: usize| {
+        let mut s = Vec3::ZERO;
+        for y in 0..512 {
+            for x in 0..512 {
+                s += img.pixels[y * img.width + k * 512 + x];
+            }
+        }
+        s / (512.0 * 512.0)
+    };
+    let (up, down) = (face_mean(2), face_mean(3));
+    assert!(up.length() > 2.0 * down.length(), "up {up} down {down}");
+    // Not a scene; a half-cube layout: refused, nothing written.
+    for (args, want) in [
+        (
+            vec![
+                "bake".to_string(),
+                common::repo()
+                    .join("shots/plate4_spheres.ron")
+                    .display()
+                    .to_string(),
+                dir.path().join("a.exr").display().to_string(),
+            ],
+            "not a Scene",
+        ),
+        (
+            vec![
+                "bake".to_string(),
+                shot.display().to_string(),
+                dir.path().join("b.exr").display().to_string(),
+                "--layout".to_string(),
+                "half-hcross".to_string(),
+            ],
+            "full cube",
+        ),
+    ] {
+        let args: Vec<&str> = args.iter().map(|s| s.as_str()).collect();
+        let o = worldproj(&args);
+        assert!(!o.status.success());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(want), "{err}");
+    }
+    assert!(!dir.path().join("a.exr").exists() && !dir.path().join("b.exr").exists());
 }

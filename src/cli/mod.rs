@@ -38,6 +38,7 @@ pub fn quiet() -> bool {
 
 static QUIET: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
+mod bake;
 mod compare;
 mod convert;
 mod info;
@@ -90,6 +91,8 @@ enum Command {
     /// Write a world as a prepared cube: six tiled, mip-mapped EXR files that `render` reads
     /// only in part (the faces and mip levels a shot uses).
     Prepare(prepare::PrepareArgs),
+    /// Render a shot's Scene world (a world made of models) into a cube, in any cube layout.
+    Bake(bake::BakeArgs),
 }
 
 /// Runs the command line.
@@ -103,6 +106,7 @@ pub fn run() -> Result<()> {
             .context("--threads")?;
     }
     match cli.command {
+        Command::Bake(a) => bake::run(a),
         Command::Check(a) => render::check(a),
         Command::Convert(a) => convert::run(*a),
         Command::Info(a) => info::run(a),

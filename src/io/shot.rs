@@ -247,6 +247,21 @@ pub mod raw {
         },
         /// The built-in procedural sky.
         Sky(#[serde(default)] Sky),
+        /// A world rendered from models into a cube from a centre point.
+        Scene {
+            objects: Vec<Object>,
+            /// What the scene's rays see past its objects: a `File` or a `Sky`.
+            sky: Box<World>,
+            #[serde(default)]
+            centre: Option<(Finite, Finite, Finite)>,
+            #[serde(default)]
+            follow: Option<String>,
+            /// Face edge of the cube.
+            size: u32,
+            /// Re-render the world every N frames when it changes.
+            #[serde(default)]
+            every: Option<u32>,
+        },
     }
 
     #[derive(Debug, Deserialize)]
@@ -396,6 +411,19 @@ pub struct ObjectSpec {
 pub enum WorldSpec {
     File(WorldSource),
     Sky(Sky),
+    /// A world rendered from models (`Scene(...)`).
+    Scene(Box<SceneSpec>),
+}
+
+/// A validated `Scene` world: its objects, its sky, where it is seen from, the cube's face
+/// edge, and how often it is rendered again when it changes.
+#[derive(Clone, Debug)]
+pub struct SceneSpec {
+    pub objects: Vec<ObjectSpec>,
+    pub sky: WorldSpec,
+    pub centre: DVec3,
+    pub size: usize,
+    pub every: usize,
 }
 
 /// A validated shot.
@@ -513,6 +541,10 @@ impl Shot {
             msg: e.code.to_string(),
         })?;
         let r = Resolver { path, text };
+        // A Scene world lists objects too: their places are found after its own field.
+        let scene_field = matches!(raw.world, raw::World::Scene { .. })
+            .then(|| scene_objects_field(text))
+            .flatten();
         let (width, height) = r.resolution(&raw)?;
         let many = raw.frames.0 != raw.frames.1;
         check_pattern(&raw.output, many, false).map_err(|m| r.err("output", "\"", m))?;
@@ -529,7 +561,7 @@ impl Shot {
         let keys = r.keys(&raw.camera.keys, &lens)?;
         let (shutter, swept_anisotropy) = r.shutter(raw.shutter)?;
         let preview = r.preview(raw.preview, many)?;
-        let objects = r.objects(raw.objects)?;
+        let objects = r.objects(raw.objects, scene_field)?;
         let lights = r.lights(raw.lights)?;
         Ok(Shot {
             objects,
@@ -622,6 +654,14 @@ impl Resolver<'_> {
     fn world(&self, world: raw::World) -> Result<WorldSpec> {
         let (p, projection, layout, faces, below_horizon) = match world {
             raw::World::Sky(sky) => return Ok(WorldSpec::Sky(sky)),
+            raw::World::Scene {
+                objects,
+                sky,
+                centre,
+                follow,
+                size,
+                every,
+            } => return self.scene(objects, *sky, centre, follow, size, every),
             raw::World::File {
                 path,
                 projection,
@@ -831,10 +871,79 @@ impl Resolver<'_> {
     /// The near objects: unique names, shapes of positive size, materials in range, keys
     /// like the camera's (at least one, frames increasing, turns under 180 degrees), positive
     /// scales, model files that exist.
-    fn objects(&self, raw: Vec<raw::Object>) -> Result<Vec<ObjectSpec>> {
+    /// A `Scene` world.
+    fn scene(
+        &self,
+        objects: Vec<raw::Object>,
+        sky: raw::World,
+        centre: Option<(Finite, Finite, Finite)>,
+        follow: Option<String>,
+        size: u32,
+        every: Option<u32>,
+    ) -> Result<WorldSpec> {
+        let at = |field: &str, msg: String| self.err("world", &format!("{field}:"), msg);
+        let sky = match sky {
+            raw::World::Scene { .. } => {
+                return Err(at(
+                    "sky",
+                    "a scene's sky is a File or a Sky, not a Scene".into(),
+                ))
+            }
+            other => self.world(other)?,
+        };
+        if follow.is_some() {
+            return Err(at(
+                "follow",
+                "follow: (a centre that moves with an object) is not supported yet; give \
+                 centre: (x, y, z)"
+                    .into(),
+            ));
+        }
+        let Some(c) = centre else {
+            return Err(at("Scene", "a Scene world needs centre: (x, y, z)".into()));
+        };
+        super::layout::check_face_size(size as usize, false)
+            .map_err(|e| at("size", format!("size {size}: {e}")))?;
+        let every = every.unwrap_or(1);
+        if every == 0 {
+            return Err(at("every", "every must be at least 1".into()));
+        }
+        let start = scene_objects_field(self.text).unwrap_or(0);
+        let objects = self.objects_from(objects, start)?;
+        if let Some(o) = objects.iter().find(|o| o.keys.len() > 1) {
+            return Err(at(
+                "objects",
+                format!(
+                    "scene object {:?} moves (it has {} keys): worlds whose scene changes \
+                     (re-rendered every N frames) are not supported yet; give it one key",
+                    o.name,
+                    o.keys.len()
+                ),
+            ));
+        }
+        Ok(WorldSpec::Scene(Box::new(SceneSpec {
+            objects,
+            sky,
+            centre: DVec3::new(c.0 .0, c.1 .0, c.2 .0),
+            size: size as usize,
+            every: every as usize,
+        })))
+    }
+
+    /// The shot's near objects (`objects:` at the top level; `scene` is the byte offset of a
+    /// Scene world's own `objects` field).
+    fn objects(&self, raw: Vec<raw::Object>, scene: Option<usize>) -> Result<Vec<ObjectSpec>> {
+        let start = field_offsets(self.text, "objects")
+            .find(|&at| Some(at) != scene)
+            .unwrap_or(0);
+        self.objects_from(raw, start)
+    }
+
+    /// Objects listed after the `objects` field at byte `field`.
+    fn objects_from(&self, raw: Vec<raw::Object>, field: usize) -> Result<Vec<ObjectSpec>> {
         let mut out: Vec<ObjectSpec> = Vec::with_capacity(raw.len());
         for (i, o) in raw.into_iter().enumerate() {
-            let start = object_start(self.text, i);
+            let start = object_start(self.text, field, i);
             let here = |field: &str, msg: String| {
                 let (line, col) = place_after(self.text, start, field);
                 self.at(line, col, format!("object {:?}: {msg}", o.name))
@@ -1147,12 +1256,19 @@ impl Resolver<'_> {
 
 /// Byte offset of the `i`-th object's `name` field (each object has exactly one), or of the
 /// `objects` field when it cannot be found.
-fn object_start(text: &str, i: usize) -> usize {
-    let start = field_offsets(text, "objects").next().unwrap_or(0);
+fn object_start(text: &str, start: usize, i: usize) -> usize {
     field_offsets(text, "name")
         .filter(|&at| at > start)
         .nth(i)
         .unwrap_or(start)
+}
+
+/// The byte offset of a `Scene` world's `objects` field: the first after the `Scene(` that
+/// follows the `world` field.
+fn scene_objects_field(text: &str) -> Option<usize> {
+    let world = field_offsets(text, "world").next()?;
+    let scene = world + text[world..].find("Scene")?;
+    field_offsets(text, "objects").find(|&at| at > scene)
 }
 
 /// The place of the first `field` after byte `start`, or of `start` itself.

@@ -9,7 +9,7 @@ use crate::filter::{
     LensFootprints, Sampler,
 };
 use crate::io::prepared::{prepared_face, ReadStats, TILE};
-use crate::io::shot::{ShapeSpec, Shot, WorldSpec};
+use crate::io::shot::{ObjectSpec, SceneSpec, ShapeSpec, Shot, WorldSpec};
 use crate::io::spec::{flat_projection, load_world_part, LensOptions, NanPolicy, Part};
 use crate::math::geom::FaceSet;
 use crate::pipeline::camera::CameraPath;
@@ -18,6 +18,7 @@ use crate::pipeline::objects::{
     composite, render_objects, FrameCamera, ObjectLayers, ObjectOptions, ObjectPath, SceneObject,
 };
 use crate::pipeline::plan::{faces_read_strided, finest_level, tiles_read, Probe, PLAN_STRIDE};
+use crate::pipeline::scene_bake::bake_scene;
 use crate::projection::{Flat, View};
 use crate::scene::{MeshShape, Shape};
 use crate::shading::diffuse::{DiffuseMap, DiffuseMethod};
@@ -60,9 +61,14 @@ pub struct FrameLayers {
 /// Reads each distinct model file of `shot` once and places its objects; errors point at
 /// the model's path in the shot file.
 pub fn load_objects(shot: &Shot) -> Result<Vec<SceneObject>> {
+    load_objects_of(shot, &shot.objects)
+}
+
+/// [`load_objects`] of a list of `shot`'s objects (its own, or a Scene world's).
+fn load_objects_of(shot: &Shot, specs: &[ObjectSpec]) -> Result<Vec<SceneObject>> {
     let mut meshes: Vec<(std::path::PathBuf, std::sync::Arc<MeshShape>)> = vec![];
-    let mut out = Vec::with_capacity(shot.objects.len());
-    for o in &shot.objects {
+    let mut out = Vec::with_capacity(specs.len());
+    for o in specs {
         let shape = match &o.shape {
             ShapeSpec::Sphere { radius } => Shape::Sphere { radius: *radius },
             ShapeSpec::Plane { size } => Shape::Plane { size: *size },
@@ -120,6 +126,59 @@ pub fn load_objects(shot: &Shot) -> Result<Vec<SceneObject>> {
     Ok(out)
 }
 
+/// A file or sky world, loaded (a prepared world only in `part` when given).
+fn load_world(spec: &WorldSpec, part: Option<Part>) -> Result<(World, Option<ReadStats>)> {
+    Ok(match spec {
+        WorldSpec::Sky(sky) => {
+            let sky = *sky;
+            (
+                World::Function(std::sync::Arc::new(move |d| sky.radiance(d))),
+                None,
+            )
+        }
+        WorldSpec::File(src) => load_world_part(
+            src,
+            &|p, img| NanPolicy::Refuse.apply(p, img).map(drop),
+            part,
+        )?,
+        WorldSpec::Scene(_) => {
+            return Err(Error::invalid(
+                "a scene's sky is a File or a Sky, not a Scene".to_string(),
+            ))
+        }
+    })
+}
+
+/// A Scene world, rendered from its models into a cube at the shot's first frame.
+fn bake_scene_world(shot: &Shot, scene: &SceneSpec, opts: &FilterOptions) -> Result<World> {
+    Ok(World::Cube {
+        cube: bake_scene_cube(shot, scene, opts, shot.first as f64)?,
+        below: BelowHorizon::Error,
+    })
+}
+
+/// `scene` (`shot`'s world) rendered from its models into a cube at frame time `frame`: its
+/// sky loaded and prepared for EWA (it lights the scene's objects, with the shot's lights),
+/// its objects read, the six faces rendered from its centre.
+pub fn bake_scene_cube(
+    shot: &Shot,
+    scene: &SceneSpec,
+    opts: &FilterOptions,
+    frame: f64,
+) -> Result<crate::world::cubemap::CubeMap> {
+    let (sky, _) = load_world(&scene.sky, None)?;
+    let build = BuildOptions {
+        bake_size: shot.bake_size,
+        ..BuildOptions::default()
+    };
+    let sampler = Sampler::with_build(sky, crate::filter::Filter::Ewa, *opts, &build)?;
+    let base = sampler.pyramid().expect("EWA builds a pyramid").base();
+    let diffuse = DiffuseMap::compute(base, DiffuseMethod::default(), DIFFUSE_EDGE);
+    let env = Environment::new(&sampler, &diffuse).with_lights(&shot.lights);
+    let objects = load_objects_of(shot, &scene.objects)?;
+    bake_scene(&objects, &env, scene.centre, frame, scene.size)
+}
+
 impl Job {
     /// Loads the world of a validated shot and prepares it for the shot's filter. Unless
     /// `plan` is false, only the cube faces that `frames` can read are baked and mip-mapped,
@@ -137,8 +196,12 @@ impl Job {
         let objects = load_objects(&shot)?;
         let mut faces = FaceSet::ALL;
         let mut part = None;
-        // Objects reflect any direction at any scale: the whole world is kept.
-        let plan = plan && shot.filter.needs_pyramid() && objects.is_empty();
+        // Objects reflect any direction at any scale: the whole world is kept; a scene is
+        // baked whole.
+        let plan = plan
+            && shot.filter.needs_pyramid()
+            && objects.is_empty()
+            && !matches!(shot.world, WorldSpec::Scene(_));
         let views = if plan {
             sample_times(&shot, frames)
                 .into_iter()
@@ -168,18 +231,8 @@ impl Job {
             }
         }
         let (world, loaded) = match &shot.world {
-            WorldSpec::Sky(sky) => {
-                let sky = *sky;
-                (
-                    World::Function(std::sync::Arc::new(move |d| sky.radiance(d))),
-                    None,
-                )
-            }
-            WorldSpec::File(src) => load_world_part(
-                src,
-                &|p, img| NanPolicy::Refuse.apply(p, img).map(drop),
-                part,
-            )?,
+            WorldSpec::Scene(scene) => (bake_scene_world(&shot, scene, &opts)?, None),
+            other => load_world(other, part)?,
         };
         // The finest level the frames read, of the cube the world is (or is baked into): finer
         // ones are not built (a prepared world was read from that level already).

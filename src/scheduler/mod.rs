@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-pub use job::{below_horizon_pixel, load_objects, Frame, FrameLayers, Job};
+pub use job::{bake_scene_cube, below_horizon_pixel, load_objects, Frame, FrameLayers, Job};
 
 use crate::error::{Error, Result};
 use crate::filter::Filter;

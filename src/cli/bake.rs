@@ -1,0 +1,63 @@
+//! `worldproj bake`: a shot's Scene world rendered from its models into a cube, written in
+//! any full-cube layout.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Result};
+use clap::Args;
+
+use super::choice;
+use worldproj::filter::FilterOptions;
+use worldproj::io::image_file::{encode_image_tagged, write_image_tagged, Display, Format};
+use worldproj::io::layout::{self, CubeLayout, FaceConvention};
+use worldproj::io::shot::{Shot, WorldSpec};
+use worldproj::io::spec::ProjectionKind;
+use worldproj::named::Named;
+use worldproj::scheduler::bake_scene_cube;
+
+#[derive(Args)]
+pub struct BakeArgs {
+    /// A shot file whose world is a `Scene(...)`.
+    shot: PathBuf,
+    /// Output image (for --layout six: base name, faces are written as NAME_px.EXT ...).
+    output: PathBuf,
+    /// Output cube layout (a full cube's).
+    #[arg(long, value_parser = choice::<CubeLayout>(), default_value = CubeLayout::C6x1.name())]
+    layout: CubeLayout,
+    /// Output cube face convention.
+    #[arg(long, value_parser = choice::<FaceConvention>(), default_value = FaceConvention::Natural.name())]
+    faces: FaceConvention,
+    /// The frame whose scene is baked [default: the shot's first].
+    #[arg(long)]
+    frame: Option<i64>,
+}
+
+pub fn run(a: BakeArgs) -> Result<()> {
+    let shot = Shot::load(&a.shot)?;
+    let WorldSpec::Scene(scene) = &shot.world else {
+        bail!(
+            "{}: its world is not a Scene(...) rendered from models: nothing to bake",
+            a.shot.display()
+        );
+    };
+    if a.layout != CubeLayout::Six && a.layout.is_half() {
+        bail!(
+            "--layout {} holds a half-cube; a scene is baked into a full cube",
+            a.layout.name()
+        );
+    }
+    let frame = a.frame.unwrap_or(shot.first);
+    let cube = bake_scene_cube(&shot, scene, &FilterOptions::default(), frame as f64)?;
+    let display = Display::default();
+    let tags = ProjectionKind::Cube.tags();
+    if a.layout == CubeLayout::Six {
+        layout::write_six(&cube, &a.output, a.faces, |to, dest, img| {
+            let format = Format::of_path(dest)?;
+            encode_image_tagged(to, dest, format, img, &display, &tags)
+        })?;
+    } else {
+        let img = layout::pack(&cube, a.layout, a.faces)?;
+        write_image_tagged(&a.output, &img, &display, &tags)?;
+    }
+    Ok(())
+}
