@@ -74,5 +74,6 @@ mod tests {
         agrees_with_serde::<crate::io::spec::ProjectionKind>();
         agrees_with_serde::<crate::io::spec::NanPolicy>();
         agrees_with_serde::<crate::shading::GlassMode>();
+        agrees_with_serde::<crate::shading::diffuse_keys::KeyInterp>();
     }
 }

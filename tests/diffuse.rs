@@ -425,3 +425,52 @@ fn awkward_face_sizes() {
         );
     }
 }
+
+/// Diffuse keys: at a key the blend is the key's map exactly; between two constant worlds a
+/// linear blend is the constant in between; a static world's keys give its map everywhere.
+#[test]
+fn interpolated_diffuse_maps_at_keys_between_constants_and_for_a_static_world() {
+    use worldproj::shading::diffuse_keys::{key_frames, key_weights, DiffuseBlend, KeyInterp};
+    let (l1, l2) = (Vec3::new(0.5, 1.0, 2.0), Vec3::new(3.0, 0.2, 1.0));
+    let m1 = DiffuseMap::compute(&fill_cube(32, false, |_| l1), DiffuseMethod::default(), 32);
+    let m2 = DiffuseMap::compute(&fill_cube(32, false, |_| l2), DiffuseMethod::default(), 32);
+    let varied = |d: DVec3| Vec3::new(1.0 + d.x as f32, 1.0 + 0.5 * d.y as f32, 1.5);
+    let m3 = DiffuseMap::compute(&fill_cube(32, false, varied), DiffuseMethod::default(), 32);
+    let keys = key_frames(1, 21, 10);
+    assert_eq!(keys, vec![1, 10, 20, 21]);
+    let ns = normals(200);
+    // Keys 1 and 10 constant L1 and L2, the rest the varied world.
+    let maps = [&m1, &m2, &m3, &m3];
+    for interp in [KeyInterp::Linear, KeyInterp::Cubic] {
+        for (i, &k) in keys.iter().enumerate() {
+            let blend = DiffuseBlend::new(&maps, &key_weights(&keys, k as f64, interp));
+            for &n in &ns {
+                assert_eq!(blend.eval(n), maps[i].eval(n), "{interp:?} key {k}");
+            }
+        }
+    }
+    // Linear between keys 1 and 10: (1 - s) D1 + s D2, and D of a constant world is it.
+    for t in [1.5, 4.0, 9.9] {
+        let s = ((t - 1.0) / 9.0) as f32;
+        let blend = DiffuseBlend::new(&maps, &key_weights(&keys, t, KeyInterp::Linear));
+        let want = l1 * (1.0 - s) + l2 * s;
+        for &n in &ns {
+            assert!(
+                rel_err(blend.eval(n), want) < 1e-3,
+                "{t}: {} vs {want}",
+                blend.eval(n)
+            );
+        }
+    }
+    // A static world: every key the same map, every frame reads it (to float rounding, the
+    // cubic's weights summing to 1).
+    let same = [&m3, &m3, &m3, &m3];
+    for interp in [KeyInterp::Linear, KeyInterp::Cubic] {
+        for t in [2.0, 7.3, 15.0, 20.5] {
+            let blend = DiffuseBlend::new(&same, &key_weights(&keys, t, interp));
+            for &n in &ns {
+                assert!(rel_err(blend.eval(n), m3.eval(n)) < 1e-6, "{interp:?} {t}");
+            }
+        }
+    }
+}

@@ -4,6 +4,7 @@
 
 pub mod chrome;
 pub mod diffuse;
+pub mod diffuse_keys;
 pub mod fresnel;
 pub mod glass;
 pub mod light;
