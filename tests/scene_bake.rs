@@ -399,3 +399,77 @@ fn bake_writes_the_scene_world_in_a_cube_layout_and_refuses_what_it_cannot() {
     }
     assert!(!dir.path().join("a.exr").exists() && !dir.path().join("b.exr").exists());
 }
+
+/// The paper's Plate 6: a 180-degree fisheye photograph of the sky as the upper half of a
+/// world, here the sky of a scene. A scene is baked into a whole cube, so a half-cube sky
+/// must say what lies below its horizon; under `error` the shot is refused at the sky.
+#[test]
+fn a_fisheye_sky_as_a_half_cube_lights_a_scene_when_it_says_what_lies_below() {
+    use common::{worldproj, worldproj_ok};
+    let dir = tempfile::tempdir().unwrap();
+    let s = |p: &std::path::Path| p.display().to_string();
+    let (fish, half) = (dir.path().join("fish.exr"), dir.path().join("half.exr"));
+    let hdri = common::repo().join("assets/hdri/sunset.exr");
+    worldproj_ok(&[
+        "convert",
+        &s(&hdri),
+        &s(&fish),
+        "--to",
+        "fisheye",
+        "--pitch",
+        "90",
+        "--fov",
+        "180",
+        "--width",
+        "256",
+    ]);
+    worldproj_ok(&[
+        "convert",
+        &s(&fish),
+        &s(&half),
+        "--from",
+        "fisheye",
+        "--from-fov",
+        "180",
+        "--to",
+        "half-cube",
+        "--size",
+        "64",
+    ]);
+    let shot = |below: &str| {
+        format!(
+            r#"Shot(
+    name: "plate6",
+    world: Scene(
+        objects: [
+            (name: "ground", shape: Plane(size: (20.0, 20.0)), material: Env(diffuse: (0.5, 0.5, 0.5)), keys: [(frame: 1, position: (0.0, -1.0, 0.0))]),
+            (name: "ball", shape: Sphere(radius: 0.5), material: Env(specular: (0.9, 0.9, 0.9)), keys: [(frame: 1, position: (0.0, 0.0, -3.0))]),
+        ],
+        sky: File(path: "{}"{below}),
+        centre: (0.0, 0.0, 0.0),
+        size: 64,
+    ),
+    camera: (lens: Perspective(fov: 60), keys: [(frame: 1, pitch: -10)]),
+    resolution: (64, 36),
+    frames: (1, 1),
+    output: "{}/{{shot}}.{{frame:04}}.exr",
+)"#,
+            half.display(),
+            dir.path().display()
+        )
+    };
+    let path = dir.path().join("plate6.ron");
+    std::fs::write(&path, shot("")).unwrap();
+    let o = worldproj(&["render", &s(&path)]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains(&format!("{}:8:", path.display())) && err.contains("below_horizon"),
+        "{err}"
+    );
+    assert!(!dir.path().join("plate6.0001.exr").exists());
+    std::fs::write(&path, shot(", below_horizon: extend")).unwrap();
+    worldproj_ok(&["render", &s(&path)]);
+    let img = worldproj::io::image_file::read_image(&dir.path().join("plate6.0001.exr")).unwrap();
+    assert_eq!(img.stats().non_finite(), 0);
+}

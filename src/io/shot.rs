@@ -421,6 +421,8 @@ pub enum WorldSpec {
 pub struct SceneSpec {
     pub objects: Vec<ObjectSpec>,
     pub sky: WorldSpec,
+    /// The place (line, column) of `sky` in the shot file, for errors found when it is read.
+    pub sky_place: (usize, usize),
     pub centre: DVec3,
     pub size: usize,
     pub every: usize,
@@ -924,6 +926,7 @@ impl Resolver<'_> {
         Ok(WorldSpec::Scene(Box::new(SceneSpec {
             objects,
             sky,
+            sky_place: place_of(self.text, "sky", ":"),
             centre: DVec3::new(c.0 .0, c.1 .0, c.2 .0),
             size: size as usize,
             every: every as usize,

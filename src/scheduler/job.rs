@@ -172,6 +172,18 @@ pub fn bake_scene_cube(
         ..BuildOptions::default()
     };
     let sampler = Sampler::with_build(sky, crate::filter::Filter::Ewa, *opts, &build)?;
+    if sampler.half_cube_policy() == Some(BelowHorizon::Error) {
+        let (line, col) = scene.sky_place;
+        return Err(Error::Shot {
+            path: shot.path.clone(),
+            line,
+            col,
+            msg: "the scene's sky is a half-cube whose below_horizon policy is error, but a \
+                  scene is baked into a whole cube, which looks below it: give the sky \
+                  below_horizon: extend or Constant(r, g, b)"
+                .into(),
+        });
+    }
     let base = sampler.pyramid().expect("EWA builds a pyramid").base();
     let diffuse = DiffuseMap::compute(base, DiffuseMethod::default(), DIFFUSE_EDGE);
     let env = Environment::new(&sampler, &diffuse).with_lights(&shot.lights);
