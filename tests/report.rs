@@ -97,6 +97,29 @@ fn quick_report_writes_table_and_plots() {
         assert!(md.lines().any(|l| l.starts_with(row)), "no row {row}");
     }
     assert!(md.contains("M primary rays/s"));
+    // Step 7's: glass against the sphere's optics, the cost of glass, chrome.
+    for row in [
+        "| glass, traced",
+        "| glass, bent",
+        "| glass sphere, traced",
+        "| chrome, filtered",
+    ] {
+        assert!(md.lines().any(|l| l.starts_with(row)), "no row {row}");
+    }
+    // Step 8's: worlds rendered from models.
+    let md = std::fs::read_to_string(out.join("worlds.md")).unwrap();
+    for row in [
+        "| 64 |",
+        "| 256 |",
+        "| 128 |",
+        "| 256, baked 20 cm off the centre",
+    ] {
+        assert!(
+            md.lines().any(|l| l.starts_with(row)),
+            "no row {row} in worlds.md"
+        );
+    }
+    assert!(md.contains("The cost of a bake"));
     for (png, w, h) in [
         ("filters.png", 1600, 800),
         ("resolution.png", 800, 450),

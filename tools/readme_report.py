@@ -6,8 +6,9 @@
 (report/motion.md: the default swept filter, the still frame and 32 sub-frames per case, then
 the goals) and the whole-process figures (report/measure.md, without its title) replace what
 README holds between `<!-- report:still -->` / `<!-- report:motion -->` /
-`<!-- report:measure -->` and the matching `<!-- end -->`; report/objects.md goes
-whole between `<!-- report:objects -->` and its `<!-- end -->`.
+`<!-- report:measure -->` and the matching `<!-- end -->`; report/objects.md and
+report/worlds.md go whole between `<!-- report:objects -->` / `<!-- report:worlds -->` and
+their `<!-- end -->`.
 """
 import pathlib
 import re
@@ -54,8 +55,17 @@ objects = "\n".join(
     if not l.startswith("# ")
 ).strip()
 
+# The worlds section (report/worlds.md), the same way.
+worlds = (root / "report" / "worlds.md").read_text().strip()
+worlds = "\n".join(
+    "##" + l if l.startswith("## ") else l
+    for l in worlds.splitlines()
+    if not l.startswith("# ")
+).strip()
+
 text = readme.read_text()
 text = put(text, "objects", objects)
+text = put(text, "worlds", worlds)
 text = put(text, "still", still)
 text = put(text, "motion", summary)
 text = put(text, "measure", measure)

@@ -11,6 +11,7 @@ mod materials;
 mod motion;
 mod objects;
 mod still;
+mod worlds;
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -69,6 +70,8 @@ pub enum Section {
     /// EXR frame encodings: size, write time, change to the pixels.
     Files,
     Objects,
+    /// Worlds rendered from models (worlds.md).
+    Worlds,
 }
 
 /// One method's figures on one case.
@@ -131,6 +134,12 @@ pub fn run(a: ReportArgs) -> Result<()> {
         write_text(&opts.out.join("objects.md"), &md)?;
         say!("{md}")?;
         written.push("objects.md");
+    }
+    if matches!(opts.only, None | Some(Section::Worlds)) {
+        let md = worlds::section(&opts, reps)?;
+        write_text(&opts.out.join("worlds.md"), &md)?;
+        say!("{md}")?;
+        written.push("worlds.md");
     }
     note!(
         "wrote the report under {}: {}",
