@@ -413,14 +413,7 @@ fn sphere_hit(d: DVec3, c: DVec3, r: f64) -> Option<DVec3> {
 
 #[test]
 fn mirror_sphere_shows_the_world_in_the_reflected_direction() {
-    let f = |d: DVec3| {
-        Vec3::new(
-            1.0 + 0.5 * d.x as f32,
-            1.0 + 0.4 * d.y as f32,
-            1.2 - 0.3 * d.z as f32,
-        )
-    };
-    let (sampler, diffuse) = prepared(f, 256);
+    let (sampler, diffuse) = prepared(smooth_world, 256);
     let (w, h) = (80, 80);
     let view = perspective(30.0, w, h, DMat3::IDENTITY);
     let c = DVec3::new(0.2, -0.1, -5.0);
@@ -431,6 +424,27 @@ fn mirror_sphere_shows_the_world_in_the_reflected_direction() {
         DQuat::IDENTITY,
     )];
     let layers = render(&objects, &sampler, &diffuse, view, w, h);
+    let checked = interior_pixels(view, (w, h), c, &layers, |x, y, d, n, got| {
+        let r = d - n * (2.0 * d.dot(n));
+        let want = smooth_world(r);
+        assert!(
+            (got - want).abs().max_element() < 5e-3,
+            "pixel {x},{y}: {got} vs {want}"
+        );
+    });
+    assert!(checked > 1000, "{checked} interior pixels checked");
+}
+
+/// Calls `f(x, y, dir, normal, colour)` for each pixel of `layers` (a `w x h` render through
+/// `view` from the origin) whose centre's ray meets the unit sphere at `c` facing the viewer
+/// (the normal within 60 degrees of the ray) and is wholly covered; returns how many.
+fn interior_pixels(
+    view: View,
+    (w, h): (usize, usize),
+    c: DVec3,
+    layers: &ObjectLayers,
+    mut f: impl FnMut(usize, usize, DVec3, DVec3, Vec3),
+) -> usize {
     let mut checked = 0;
     for y in 0..h {
         for x in 0..w {
@@ -443,17 +457,11 @@ fn mirror_sphere_shows_the_world_in_the_reflected_direction() {
             if n.dot(-d) < 0.5 || layers.alpha[y * w + x] < 1.0 {
                 continue;
             }
-            let r = d - n * (2.0 * d.dot(n));
-            let want = f(r);
-            let got = layers.colour[y * w + x];
-            assert!(
-                (got - want).abs().max_element() < 5e-3,
-                "pixel {x},{y}: {got} vs {want}"
-            );
+            f(x, y, d, n, layers.colour[y * w + x]);
             checked += 1;
         }
     }
-    assert!(checked > 1000, "{checked} interior pixels checked");
+    checked
 }
 
 #[test]
@@ -1255,26 +1263,13 @@ fn a_traced_glass_sphere_shows_the_world_along_descartes_rays() {
             DQuat::IDENTITY,
         )];
         let layers = render(&objects, &sampler, &diffuse, view, w, h);
-        let (mut worst, mut checked) = (0.0f32, 0);
-        for y in 0..h {
-            for x in 0..w {
-                let uv = DVec2::new((x as f64 + 0.5) / w as f64, (y as f64 + 0.5) / h as f64);
-                let d = view.dir_from_uv(uv).unwrap();
-                let Some(p) = sphere_hit(d, c, 1.0) else {
-                    continue;
-                };
-                let n = (p - c).normalize();
-                if n.dot(-d) < 0.5 || layers.alpha[y * w + x] < 1.0 {
-                    continue;
-                }
-                let want =
-                    glass_sphere_radiance(d, n, ior, Vec3::ONE, MAX_INTERNAL_BOUNCES, &|r| {
-                        smooth_world(r)
-                    });
-                worst = worst.max((layers.colour[y * w + x] - want).abs().max_element());
-                checked += 1;
-            }
-        }
+        let mut worst = 0.0f32;
+        let checked = interior_pixels(view, (w, h), c, &layers, |_, _, d, n, got| {
+            let want = glass_sphere_radiance(d, n, ior, Vec3::ONE, MAX_INTERNAL_BOUNCES, &|r| {
+                smooth_world(r)
+            });
+            worst = worst.max((got - want).abs().max_element());
+        });
         assert!(checked > 1000, "{checked} interior pixels checked");
         worst
     };

@@ -6,17 +6,13 @@ mod common;
 
 use std::sync::Arc;
 
-use glam::{DMat3, DQuat, DVec2, DVec3, Vec3};
-use worldproj::filter::{render_flat_with, BuildOptions, Filter, FilterOptions, Sampler};
-use worldproj::pipeline::objects::{
-    composite, render_objects, FrameCamera, ObjectKey, ObjectOptions, ObjectPath, SceneObject,
-};
+use glam::{DVec3, Vec3};
+use worldproj::filter::{BuildOptions, Filter, FilterOptions, Sampler};
 use worldproj::pipeline::scene_bake::bake_scene;
-use worldproj::projection::{Flat, View};
-use worldproj::scene::Shape;
 use worldproj::shading::diffuse::{DiffuseMap, DiffuseMethod};
-use worldproj::shading::{Environment, Material};
-use worldproj::world::{BelowHorizon, World};
+use worldproj::shading::Environment;
+use worldproj::validation::scenes::{baked_against_direct, ball_scene, EdgeSpheres};
+use worldproj::world::World;
 
 fn sampler_of(world: World, bake: usize) -> Sampler {
     let build = BuildOptions {
@@ -26,214 +22,59 @@ fn sampler_of(world: World, bake: usize) -> Sampler {
     Sampler::with_build(world, Filter::Ewa, FilterOptions::default(), &build).unwrap()
 }
 
-fn object(name: &str, shape: Shape, material: Material, position: DVec3) -> SceneObject {
-    SceneObject {
-        name: name.into(),
-        shape,
-        material,
-        path: ObjectPath::new(&[ObjectKey {
-            frame: 1.0,
-            position,
-            rotation: DQuat::IDENTITY,
-            scale: DVec3::ONE,
-        }]),
-    }
-}
-
-fn env(diffuse: f32, specular: f32) -> Material {
-    Material::Env {
-        diffuse: Vec3::splat(diffuse),
-        specular: Vec3::splat(specular),
-        roughness: 0.0,
-        ior: None,
-    }
-}
-
 #[test]
 fn a_baked_scene_seen_as_lat_long_is_the_scene_rendered_lat_long() {
     // A sky with a gradient and a soft sun, a ground, a mirror ball, a matte ball and a glass
     // ball around the centre.
-    let sky = World::Function(Arc::new(|d: DVec3| {
-        let sun = (d.dot(DVec3::new(0.4, 0.6, -0.7).normalize()) - 0.9).max(0.0) * 40.0;
-        Vec3::new(
-            (0.4 + 0.3 * d.y + sun) as f32,
-            (0.5 + 0.3 * d.y + sun) as f32,
-            (0.8 + 0.2 * d.y + sun) as f32,
-        )
-    }));
-    let sky = sampler_of(sky, 256);
+    let (sky, objects) = ball_scene();
+    let sky = sampler_of(World::Function(sky), 256);
     let diffuse = DiffuseMap::compute(sky.pyramid().unwrap().base(), DiffuseMethod::default(), 32);
     let env_sky = Environment::new(&sky, &diffuse);
-    let objects = vec![
-        object(
-            "ground",
-            Shape::Plane {
-                size: DVec2::new(12.0, 12.0),
-            },
-            env(0.6, 0.0),
-            DVec3::new(0.0, -1.0, 0.0),
-        ),
-        object(
-            "mirror",
-            Shape::Sphere { radius: 0.7 },
-            env(0.0, 0.9),
-            DVec3::new(2.5, 0.0, -0.5),
-        ),
-        object(
-            "matte",
-            Shape::Sphere { radius: 0.6 },
-            env(0.8, 0.0),
-            DVec3::new(-1.5, 0.4, -2.0),
-        ),
-        object(
-            "glass",
-            Shape::Sphere { radius: 0.5 },
-            Material::Glass {
-                ior: 1.5,
-                tint: Vec3::ONE,
-                mode: worldproj::shading::GlassMode::Traced,
-            },
-            DVec3::new(0.0, 0.2, 2.5),
-        ),
-    ];
     let centre = DVec3::new(0.0, 0.3, 0.0);
-    let (w, h) = (256, 128);
-    let lat_long = View::new(Flat::Equirect, DMat3::IDENTITY);
-    // The scene through a lat-long camera at the centre: the sky level and the objects'.
-    let bg = render_flat_with(&sky, &lat_long, w, h).unwrap();
-    let camera_at = move |_t: f64| {
-        Ok(FrameCamera {
-            view: lat_long,
-            eye: centre,
-        })
-    };
-    let near = render_objects(
+    // The cube baked at the centre, and 20 cm off it, each seen through a lat-long view
+    // against the scene rendered through a lat-long camera at the centre.
+    let (covered, figures) = baked_against_direct(
         &objects,
         &env_sky,
-        &camera_at,
-        1.0,
-        None,
-        w,
-        h,
-        None,
-        &ObjectOptions::default(),
+        centre,
+        (256, 128),
+        &[(centre, 192), (centre + DVec3::new(0.2, 0.0, 0.0), 192)],
     )
     .unwrap();
-    let covered = near.alpha.iter().filter(|&&a| a > 0.0).count();
-    assert!(covered > w * h / 3, "the objects cover {covered} pixels");
-    let direct = composite(&bg, &near);
-    // The cube baked from `from`, seen through the lat-long view: PSNR after Reinhard and
-    // the largest difference of a channel.
-    let through_cube = |from: DVec3| {
-        let size = 192;
-        let cube = bake_scene(&objects, &env_sky, from, 1.0, size).unwrap();
-        let baked = sampler_of(
-            World::Cube {
-                cube,
-                below: BelowHorizon::Error,
-            },
-            size,
-        );
-        let img = render_flat_with(&baked, &lat_long, w, h).unwrap();
-        let tone = |c: Vec3| c / (Vec3::ONE + c);
-        let (mut se, mut worst) = (0.0f64, 0.0f32);
-        for (a, b) in img.pixels.iter().zip(&direct.pixels) {
-            let d = (tone(*a) - tone(*b)).abs();
-            se += d.length_squared() as f64 / 3.0;
-            worst = worst.max(d.max_element());
-        }
-        (10.0 * ((w * h) as f64 / se).log10(), worst)
+    assert!(
+        covered > 1.0 / 3.0,
+        "the objects cover {covered} of the frame"
+    );
+    let [(psnr, worst), (off, _)] = figures[..] else {
+        panic!("{figures:?}");
     };
-    let (psnr, worst) = through_cube(centre);
     // Resampled twice (the cube's texels, then the lat-long pixels' EWA over them) where the
     // direct render filters once: the difference is at silhouettes and the sun's edge.
     assert!(psnr > 50.0 && worst < 0.15, "{psnr} dB, worst {worst}");
     // A cube baked 20 cm off the centre is plainly another view.
-    let (off, _) = through_cube(centre + DVec3::new(0.2, 0.0, 0.0));
     assert!(off < psnr - 15.0, "off centre: {off} dB against {psnr} dB");
 }
 
 #[test]
 fn a_baked_cube_of_spheres_matches_their_directions_at_every_edge_and_corner() {
-    use worldproj::math::geom::{CubeFace, FaceUv};
-    use worldproj::projection::cube::dir_from_face_uv;
     // Under a constant sky a Lambertian sphere shows exactly its albedo (D = L = 1). Spheres
     // sit on the cube's edges and corners as seen from the centre, each of its own colour.
     let sky = sampler_of(World::Function(Arc::new(|_| Vec3::ONE)), 64);
     let diffuse = DiffuseMap::compute(sky.pyramid().unwrap().base(), DiffuseMethod::default(), 32);
     let env_sky = Environment::new(&sky, &diffuse);
-    let dirs = [
-        DVec3::new(1.0, 1.0, 0.0),
-        DVec3::new(0.0, -1.0, 1.0),
-        DVec3::new(-1.0, 0.0, -1.0),
-        DVec3::new(1.0, 1.0, 1.0),
-        DVec3::new(-1.0, -1.0, 1.0),
-        DVec3::new(1.0, -1.0, -1.0),
-        DVec3::new(-1.0, 1.0, -1.0),
-    ];
-    let (dist, radius) = (4.0, 0.5);
-    let albedo = |k: usize| 0.1 + 0.12 * k as f32;
-    let objects: Vec<SceneObject> = dirs
-        .iter()
-        .enumerate()
-        .map(|(k, d)| {
-            object(
-                &format!("s{k}"),
-                Shape::Sphere { radius },
-                env(albedo(k), 0.0),
-                d.normalize() * dist,
-            )
-        })
-        .collect();
-    let size = 64;
-    let cube = bake_scene(&objects, &env_sky, DVec3::ZERO, 1.0, size).unwrap();
-    let alpha = (radius / dist).asin();
-    let (mut inside, mut mismatched) = (0, 0);
-    for face in CubeFace::ALL {
-        let img = &cube.faces[face.index()];
-        for j in 0..size {
-            for i in 0..size {
-                let uv = DVec2::new(
-                    (i as f64 + 0.5) / size as f64,
-                    (j as f64 + 0.5) / size as f64,
-                );
-                let d = dir_from_face_uv(FaceUv { face, uv });
-                // This texel's angular size, to its neighbour along u.
-                let next = dir_from_face_uv(FaceUv {
-                    face,
-                    uv: uv + DVec2::new(1.0 / size as f64, 0.0),
-                });
-                let texel = d.angle_between(next);
-                let c = img.pixels[j * size + i];
-                for (k, s) in dirs.iter().enumerate() {
-                    let angle = d.angle_between(s.normalize());
-                    let want = angle < alpha;
-                    // Covered where the texel is nearer the sphere's colour than the sky's.
-                    let got = (c.x - albedo(k)).abs() < (c.x - 1.0).abs() && angle < alpha + 0.2;
-                    if want {
-                        inside += 1;
-                    }
-                    if want != got {
-                        mismatched += 1;
-                        assert!(
-                            (angle - alpha).abs() < texel,
-                            "{face:?} ({i}, {j}): sphere {k} {} texels from its silhouette",
-                            (angle - alpha).abs() / texel
-                        );
-                    }
-                    // Well inside, the colour is the albedo.
-                    if angle < alpha - 2.0 * texel {
-                        assert!(
-                            (c - Vec3::splat(albedo(k))).abs().max_element() < 2e-3,
-                            "{c}"
-                        );
-                    }
-                }
-            }
-        }
-    }
-    assert!(inside > 7 * 100, "{inside} texels inside the spheres");
-    assert!(mismatched < inside / 5, "{mismatched} of {inside}");
+    let spheres = EdgeSpheres::new();
+    let cube = bake_scene(&spheres.objects, &env_sky, DVec3::ZERO, 1.0, 64).unwrap();
+    let a = spheres.agreement(&cube);
+    // Texels whose coverage differs from the silhouette are within a texel of it; well
+    // inside, the colour is the albedo.
+    assert!(
+        a.farthest < 1.0,
+        "a texel {} texels from its silhouette",
+        a.farthest
+    );
+    assert!(a.colour_error < 2e-3, "{a:?}");
+    assert!(a.inside > 7 * 100, "{} texels inside the spheres", a.inside);
+    assert!(a.wrong < a.inside / 5, "{} of {}", a.wrong, a.inside);
 }
 
 fn scene_shot(scene: &str, objects: &str) -> String {

@@ -109,6 +109,23 @@ pub struct SceneObject {
     pub path: ObjectPath,
 }
 
+impl SceneObject {
+    /// An object standing still at `position`, unturned and unscaled.
+    pub fn still(name: &str, shape: Shape, material: Material, position: DVec3) -> SceneObject {
+        SceneObject {
+            name: name.into(),
+            shape,
+            material,
+            path: ObjectPath::new(&[ObjectKey {
+                frame: 1.0,
+                position,
+                rotation: DQuat::IDENTITY,
+                scale: DVec3::ONE,
+            }]),
+        }
+    }
+}
+
 /// The camera at one time: its view (lens and turn) and its position.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FrameCamera {

@@ -6,4 +6,5 @@
 pub mod metrics;
 pub mod objects;
 pub mod reference;
+pub mod scenes;
 pub mod worlds;

@@ -7,23 +7,17 @@ use std::path::Path;
 use std::sync::Arc;
 
 use anyhow::Result;
-use glam::{DMat3, DQuat, DVec2, DVec3, Vec3};
+use glam::{DVec3, Vec3};
 
 use super::{timed, ReportOptions, REPO};
-use worldproj::filter::{render_flat_with, BuildOptions, Filter, FilterOptions, Sampler};
+use worldproj::filter::{BuildOptions, Filter, FilterOptions, Sampler};
 use worldproj::io::shot::{Shot, WorldSpec};
-use worldproj::math::geom::{CubeFace, FaceUv};
-use worldproj::pipeline::objects::{
-    composite, render_objects, FrameCamera, ObjectKey, ObjectOptions, ObjectPath, SceneObject,
-};
 use worldproj::pipeline::scene_bake::bake_scene;
-use worldproj::projection::cube::dir_from_face_uv;
-use worldproj::projection::{Flat, View};
-use worldproj::scene::Shape;
 use worldproj::scheduler::bake_scene_cube;
 use worldproj::shading::diffuse::{DiffuseMap, DiffuseMethod};
-use worldproj::shading::{Environment, Material};
-use worldproj::world::{BelowHorizon, World};
+use worldproj::shading::Environment;
+use worldproj::validation::scenes::{baked_against_direct, ball_scene, EdgeSpheres};
+use worldproj::world::World;
 
 fn sampler_of(world: World, bake: usize) -> worldproj::error::Result<Sampler> {
     let build = BuildOptions {
@@ -31,29 +25,6 @@ fn sampler_of(world: World, bake: usize) -> worldproj::error::Result<Sampler> {
         ..BuildOptions::default()
     };
     Sampler::with_build(world, Filter::Ewa, FilterOptions::default(), &build)
-}
-
-fn object(name: &str, shape: Shape, material: Material, position: DVec3) -> SceneObject {
-    SceneObject {
-        name: name.into(),
-        shape,
-        material,
-        path: ObjectPath::new(&[ObjectKey {
-            frame: 1.0,
-            position,
-            rotation: DQuat::IDENTITY,
-            scale: DVec3::ONE,
-        }]),
-    }
-}
-
-fn lambert(albedo: f32) -> Material {
-    Material::Env {
-        diffuse: Vec3::splat(albedo),
-        specular: Vec3::ZERO,
-        roughness: 0.0,
-        ior: None,
-    }
 }
 
 pub(super) fn section(opts: &ReportOptions, reps: usize) -> Result<String> {
@@ -73,7 +44,7 @@ pub(super) fn section(opts: &ReportOptions, reps: usize) -> Result<String> {
 }
 
 /// Spheres centred on cube edges and corners under a constant sky, against their analytic
-/// silhouettes, texel by texel.
+/// silhouettes, texel by texel ([`EdgeSpheres::agreement`]).
 fn edges(md: &mut String) -> Result<()> {
     writeln!(
         md,
@@ -94,135 +65,30 @@ fn edges(md: &mut String) -> Result<()> {
     let base = sky.pyramid().expect("EWA has a pyramid").base();
     let diffuse = DiffuseMap::compute(base, DiffuseMethod::default(), 32);
     let env = Environment::new(&sky, &diffuse);
-    let dirs = [
-        DVec3::new(1.0, 1.0, 0.0),
-        DVec3::new(0.0, -1.0, 1.0),
-        DVec3::new(-1.0, 0.0, -1.0),
-        DVec3::new(1.0, 1.0, 1.0),
-        DVec3::new(-1.0, -1.0, 1.0),
-        DVec3::new(1.0, -1.0, -1.0),
-        DVec3::new(-1.0, 1.0, -1.0),
-    ];
-    let (dist, radius) = (4.0, 0.5);
-    let albedo = |k: usize| 0.1 + 0.12 * k as f32;
-    let objects: Vec<SceneObject> = dirs
-        .iter()
-        .enumerate()
-        .map(|(k, d)| {
-            object(
-                &format!("s{k}"),
-                Shape::Sphere { radius },
-                lambert(albedo(k)),
-                d.normalize() * dist,
-            )
-        })
-        .collect();
-    let alpha = (radius / dist).asin();
+    let spheres = EdgeSpheres::new();
     for size in [64usize, 256] {
-        let cube = bake_scene(&objects, &env, DVec3::ZERO, 1.0, size)?;
-        let (mut inside, mut wrong, mut farthest) = (0usize, 0usize, 0.0f64);
-        for face in CubeFace::ALL {
-            let img = &cube.faces[face.index()];
-            for j in 0..size {
-                for i in 0..size {
-                    let uv = DVec2::new(
-                        (i as f64 + 0.5) / size as f64,
-                        (j as f64 + 0.5) / size as f64,
-                    );
-                    let d = dir_from_face_uv(FaceUv { face, uv });
-                    let next = dir_from_face_uv(FaceUv {
-                        face,
-                        uv: uv + DVec2::new(1.0 / size as f64, 0.0),
-                    });
-                    let texel = d.angle_between(next);
-                    let c = img.pixels[j * size + i];
-                    for (k, s) in dirs.iter().enumerate() {
-                        let angle = d.angle_between(s.normalize());
-                        let want = angle < alpha;
-                        let got =
-                            (c.x - albedo(k)).abs() < (c.x - 1.0).abs() && angle < alpha + 0.2;
-                        inside += want as usize;
-                        if want != got {
-                            wrong += 1;
-                            farthest = farthest.max((angle - alpha).abs() / texel);
-                        }
-                    }
-                }
-            }
-        }
+        let cube = bake_scene(&spheres.objects, &env, DVec3::ZERO, 1.0, size)?;
+        let a = spheres.agreement(&cube);
         writeln!(
             md,
-            "| {size} | {inside} | {wrong} | {farthest:.2} texel | within one |"
+            "| {size} | {} | {} | {:.2} texel | within one |",
+            a.inside, a.wrong, a.farthest
         )?;
     }
     writeln!(md)?;
     Ok(())
 }
 
-/// A scene baked and seen lat-long, against the scene rendered lat-long.
+/// A scene baked and seen lat-long, against the scene rendered lat-long
+/// ([`baked_against_direct`]).
 fn lat_long(opts: &ReportOptions, md: &mut String) -> Result<()> {
-    let sky = World::Function(Arc::new(|d: DVec3| {
-        let sun = (d.dot(DVec3::new(0.4, 0.6, -0.7).normalize()) - 0.9).max(0.0) * 40.0;
-        Vec3::new(
-            (0.4 + 0.3 * d.y + sun) as f32,
-            (0.5 + 0.3 * d.y + sun) as f32,
-            (0.8 + 0.2 * d.y + sun) as f32,
-        )
-    }));
-    let sky = sampler_of(sky, 256)?;
+    let (sky, objects) = ball_scene();
+    let sky = sampler_of(World::Function(sky), 256)?;
     let base = sky.pyramid().expect("EWA has a pyramid").base();
     let diffuse = DiffuseMap::compute(base, DiffuseMethod::default(), 32);
     let env = Environment::new(&sky, &diffuse);
-    let objects = vec![
-        object(
-            "ground",
-            Shape::Plane {
-                size: DVec2::new(12.0, 12.0),
-            },
-            lambert(0.6),
-            DVec3::new(0.0, -1.0, 0.0),
-        ),
-        object(
-            "mirror",
-            Shape::Sphere { radius: 0.7 },
-            Material::Env {
-                diffuse: Vec3::ZERO,
-                specular: Vec3::splat(0.9),
-                roughness: 0.0,
-                ior: None,
-            },
-            DVec3::new(2.5, 0.0, -0.5),
-        ),
-        object(
-            "matte",
-            Shape::Sphere { radius: 0.6 },
-            lambert(0.8),
-            DVec3::new(-1.5, 0.4, -2.0),
-        ),
-        object(
-            "glass",
-            Shape::Sphere { radius: 0.5 },
-            Material::Glass {
-                ior: 1.5,
-                tint: Vec3::ONE,
-                mode: worldproj::shading::GlassMode::Traced,
-            },
-            DVec3::new(0.0, 0.2, 2.5),
-        ),
-    ];
     let centre = DVec3::new(0.0, 0.3, 0.0);
     let (w, h) = if opts.quick { (256, 128) } else { (512, 256) };
-    let lat = View::new(Flat::Equirect, DMat3::IDENTITY);
-    let bg = render_flat_with(&sky, &lat, w, h)?;
-    let camera_at = move |_t: f64| {
-        Ok(FrameCamera {
-            view: lat,
-            eye: centre,
-        })
-    };
-    let o = ObjectOptions::default();
-    let near = render_objects(&objects, &env, &camera_at, 1.0, None, w, h, None, &o)?;
-    let direct = composite(&bg, &near);
     writeln!(
         md,
         "## A baked scene seen lat-long ({w}x{h})\n\nA ground, a mirror, a matte and a glass \
@@ -236,24 +102,13 @@ fn lat_long(opts: &ReportOptions, md: &mut String) -> Result<()> {
         md,
         "| cube face edge | PSNR | largest difference |\n| ---: | ---: | ---: |"
     )?;
-    let tone = |c: Vec3| c / (Vec3::ONE + c);
-    for (size, off) in [(128usize, 0.0), (256, 0.0), (512, 0.0), (256, 0.2)] {
-        let cube = bake_scene(&objects, &env, centre + DVec3::X * off, 1.0, size)?;
-        let baked = sampler_of(
-            World::Cube {
-                cube,
-                below: BelowHorizon::Error,
-            },
-            size,
-        )?;
-        let img = render_flat_with(&baked, &lat, w, h)?;
-        let (mut se, mut worst) = (0.0f64, 0.0f32);
-        for (a, b) in img.pixels.iter().zip(&direct.pixels) {
-            let d = (tone(*a) - tone(*b)).abs();
-            se += d.length_squared() as f64 / 3.0;
-            worst = worst.max(d.max_element());
-        }
-        let psnr = 10.0 * ((w * h) as f64 / se).log10();
+    let bakes = [(128usize, 0.0), (256, 0.0), (512, 0.0), (256, 0.2)];
+    let from: Vec<(DVec3, usize)> = bakes
+        .iter()
+        .map(|&(size, off)| (centre + DVec3::X * off, size))
+        .collect();
+    let (_, figures) = baked_against_direct(&objects, &env, centre, (w, h), &from)?;
+    for (&(size, off), (psnr, worst)) in bakes.iter().zip(figures) {
         let label = if off > 0.0 {
             format!("{size}, baked 20 cm off the centre")
         } else {
