@@ -28,7 +28,7 @@ use glam::{DVec3, Vec3};
 use super::fresnel::fresnel_dielectric;
 #[cfg(doc)]
 use super::rays::reflection_footprint;
-use super::rays::{facing_normal, RayCone};
+use super::rays::{facing_normal, reflection, RayCone};
 use crate::filter::Footprint;
 use crate::scene::{Instance, SurfaceHit};
 
@@ -150,17 +150,6 @@ pub fn refraction(
         dd * k + dn * mu + n * (k * dcos_i - dcos_t)
     };
     Some((t.normalize(), [change(changes[0]), change(changes[1])]))
-}
-
-/// The mirror direction of unit `d` about unit `n`, and its change for each pair of changes
-/// (of `d`, of `n`).
-fn reflection(d: DVec3, n: DVec3, changes: [(DVec3, DVec3); 2]) -> (DVec3, [DVec3; 2]) {
-    let dn = d.dot(n);
-    let change = |(dd, dnn): (DVec3, DVec3)| dd - (n * (dd.dot(n) + d.dot(dnn)) + dnn * dn) * 2.0;
-    (
-        (d - n * (2.0 * dn)).normalize(),
-        [change(changes[0]), change(changes[1])],
-    )
 }
 
 /// The distance a ray leaving a surface starts off it, towards the side it goes to: above

@@ -40,18 +40,20 @@ pub fn facing_normal(n: DVec3, view: DVec3) -> DVec3 {
 /// The mirror direction of `ray` about unit normal `n`, and its change per output pixel.
 pub fn reflection_footprint(hit: &SurfaceHit, n: DVec3, ray: &RayCone) -> Footprint {
     let d = ray.dir;
+    let change = |dd: DVec3| (dd, hit.normal_change(hit.point_change(d, dd)));
+    let (dir, [dx, dy]) = reflection(d, n, [change(ray.dx), change(ray.dy)]);
+    Footprint { dir, dx, dy }
+}
+
+/// The mirror direction of unit `d` about unit `n`, and its change for each pair of changes
+/// (of `d`, of `n`).
+pub fn reflection(d: DVec3, n: DVec3, changes: [(DVec3, DVec3); 2]) -> (DVec3, [DVec3; 2]) {
     let dn = d.dot(n);
-    let r = d - n * (2.0 * dn);
-    let change = |dd: DVec3| {
-        let dp = hit.point_change(d, dd);
-        let dnrm = hit.normal_change(dp);
-        dd - (n * (dd.dot(n) + d.dot(dnrm)) + dnrm * dn) * 2.0
-    };
-    Footprint {
-        dir: r.normalize(),
-        dx: change(ray.dx),
-        dy: change(ray.dy),
-    }
+    let change = |(dd, dnn): (DVec3, DVec3)| dd - (n * (dd.dot(n) + d.dot(dnn)) + dnn * dn) * 2.0;
+    (
+        (d - n * (2.0 * dn)).normalize(),
+        [change(changes[0]), change(changes[1])],
+    )
 }
 
 #[cfg(test)]
