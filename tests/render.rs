@@ -168,6 +168,7 @@ fn shipped_shots_validate_and_render_a_frame() {
         "chrome_robot",
         "glass",
         "scene_world",
+        "plate1_flyby",
     ] {
         let path = repo().join("shots").join(format!("{shot}.ron"));
         let out = dir.path().join(shot);

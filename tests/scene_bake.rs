@@ -138,7 +138,17 @@ fn scene_worlds_parse_and_bad_ones_are_placed() {
             text_of(BALL, "", &|t| {
                 t.replace("centre: (0.0, 0.0, 0.0),", "follow: \"ball\",")
             }),
-            "follow: (a centre that moves with an object) is not supported yet",
+            "follow: \"ball\" names no object of the shot",
+            8,
+        ),
+        (
+            text_of(BALL, "", &|t| {
+                t.replace(
+                    "centre: (0.0, 0.0, 0.0),",
+                    "centre: (0.0, 0.0, 0.0), follow: \"ball\",",
+                )
+            }),
+            "not both",
             8,
         ),
         (
@@ -155,18 +165,6 @@ fn scene_worlds_parse_and_bad_ones_are_placed() {
             }),
             "not a Scene",
             7,
-        ),
-        (
-            text_of(
-                &BALL.replace(
-                    "keys: [(frame: 1, position: (0.0, 0.0, -5.0))]",
-                    "keys: [(frame: 1), (frame: 2, position: (1.0, 0.0, 0.0))]",
-                ),
-                "",
-                &same,
-            ),
-            "scene object \"ball\" moves",
-            4,
         ),
     ];
     for (text, want, line) in cases {

@@ -42,6 +42,7 @@ mod bake;
 mod compare;
 mod convert;
 mod info;
+mod plan;
 mod prepare;
 mod render;
 mod report;
@@ -93,6 +94,9 @@ enum Command {
     Prepare(prepare::PrepareArgs),
     /// Render a shot's Scene world (a world made of models) into a cube, in any cube layout.
     Bake(bake::BakeArgs),
+    /// Print a shot's task graph (worlds at key frames, diffuse maps, frames; what each
+    /// reads and its estimated cost) without rendering anything.
+    Plan(plan::PlanArgs),
 }
 
 /// Runs the command line.
@@ -107,6 +111,7 @@ pub fn run() -> Result<()> {
     }
     match cli.command {
         Command::Bake(a) => bake::run(a),
+        Command::Plan(a) => plan::run(a),
         Command::Check(a) => render::check(a),
         Command::Convert(a) => convert::run(*a),
         Command::Info(a) => info::run(a),

@@ -15,6 +15,7 @@ use super::{choice, Exit};
 use worldproj::filter::Filter;
 use worldproj::io::image_file::ExrCompression;
 use worldproj::pipeline::frames::format_frames;
+use worldproj::scheduler::graph::TaskKind;
 use worldproj::scheduler::{self, FrameDone, Progress, RenderOptions, Stop};
 
 #[derive(Args)]
@@ -53,6 +54,10 @@ pub struct RenderArgs {
     /// Render still frames even when the shot has a shutter.
     #[arg(long)]
     no_motion_blur: bool,
+    /// Neither read nor write the cache of worlds rendered from models
+    /// (`.worldproj-cache/` in the output folder).
+    #[arg(long)]
+    no_cache: bool,
 }
 
 #[derive(Args)]
@@ -104,6 +109,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
         half: a.half,
         no_plan: a.no_plan,
         no_motion_blur: a.no_motion_blur,
+        no_cache: a.no_cache,
         stop: Stop::new(),
         check_only: false,
     };
@@ -151,6 +157,15 @@ pub fn run(a: RenderArgs) -> Result<()> {
             None => String::new(),
         }
     );
+    let t = summary.tasks;
+    if t.worlds_made + t.worlds_cached > 1 || t.worlds_cached > 0 {
+        note!(
+            "tasks: {} made, {} read from the cache, {}",
+            count(t.worlds_made, "world"),
+            t.worlds_cached,
+            count(t.diffuse_made, "diffuse map")
+        );
+    }
     if let Some((signal, left)) = summary.stopped {
         let name = if signal == SIGTERM as usize {
             "SIGTERM"
@@ -182,30 +197,58 @@ fn count(n: usize, noun: &str) -> String {
     }
 }
 
-/// An indicatif bar with the frame count and ETA.
+/// An indicatif bar with the frame count and ETA, and the other tasks (worlds, diffuse
+/// maps) done of those planned.
 #[derive(Default)]
-struct Bar(Mutex<Option<indicatif::ProgressBar>>);
+struct Bar(Mutex<BarState>);
+
+#[derive(Default)]
+struct BarState {
+    bar: Option<indicatif::ProgressBar>,
+    tasks: usize,
+    tasks_done: usize,
+}
+
+impl BarState {
+    fn show_tasks(&self) {
+        if let (Some(b), true) = (&self.bar, self.tasks > 0) {
+            b.set_message(format!("  tasks {}/{}", self.tasks_done, self.tasks));
+        }
+    }
+}
 
 impl Progress for Bar {
     fn start(&self, frames: usize) {
         let b = indicatif::ProgressBar::new(frames as u64);
         b.set_style(
             indicatif::ProgressStyle::with_template(
-                "{bar:40} {pos}/{len} frames  {elapsed_precise} elapsed, ETA {eta}",
+                "{bar:40} {pos}/{len} frames{msg}  {elapsed_precise} elapsed, ETA {eta}",
             )
             .expect("static template"),
         );
-        *self.0.lock().unwrap_or_else(|e| e.into_inner()) = Some(b);
+        self.0.lock().unwrap_or_else(|e| e.into_inner()).bar = Some(b);
+    }
+
+    fn start_tasks(&self, tasks: usize) {
+        let mut s = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        s.tasks = tasks;
+        s.show_tasks();
+    }
+
+    fn task_done(&self, _: TaskKind, _: i64, _: f64) {
+        let mut s = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        s.tasks_done += 1;
+        s.show_tasks();
     }
 
     fn frame_done(&self, _: &FrameDone) {
-        if let Some(b) = &*self.0.lock().unwrap_or_else(|e| e.into_inner()) {
+        if let Some(b) = &self.0.lock().unwrap_or_else(|e| e.into_inner()).bar {
             b.inc(1);
         }
     }
 
     fn finish(&self) {
-        if let Some(b) = &*self.0.lock().unwrap_or_else(|e| e.into_inner()) {
+        if let Some(b) = &self.0.lock().unwrap_or_else(|e| e.into_inner()).bar {
             b.finish();
         }
     }
@@ -216,6 +259,11 @@ impl Progress for Bar {
 struct Lines(Mutex<()>);
 
 impl Progress for Lines {
+    fn task_done(&self, kind: TaskKind, frame: i64, seconds: f64) {
+        let _guard = self.0.lock();
+        note!("{} at key frame {frame}: {seconds:.2} s", kind.name());
+    }
+
     fn frame_done(&self, d: &FrameDone) {
         let _guard = self.0.lock();
         note!(

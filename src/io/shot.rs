@@ -24,6 +24,7 @@ use crate::pipeline::motion::{Shutter, ShutterCurve};
 use crate::pipeline::objects::ObjectKey;
 use crate::projection::LensModel;
 use crate::shading::chrome::ChromeTable;
+use crate::shading::diffuse_keys::KeyInterp;
 use crate::shading::{Light, Material};
 use crate::world::image::check_size;
 use crate::world::sky::Sky;
@@ -121,6 +122,17 @@ pub mod raw {
         /// Lights, for the highlights of the materials that show them.
         #[serde(default)]
         pub lights: Vec<Light>,
+        /// Diffuse maps at key frames every N frames, interpolated between.
+        #[serde(default)]
+        pub diffuse: Option<Diffuse>,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct Diffuse {
+        pub every: u32,
+        #[serde(default)]
+        pub interpolate: KeyInterp,
     }
 
     #[derive(Debug, Deserialize)]
@@ -423,9 +435,45 @@ pub struct SceneSpec {
     pub sky: WorldSpec,
     /// The place (line, column) of `sky` in the shot file, for errors found when it is read.
     pub sky_place: (usize, usize),
-    pub centre: DVec3,
+    /// Where the scene is seen from.
+    pub centre: SceneCentre,
     pub size: usize,
+    /// When the scene changes (an object moves, or the centre follows one), it is rendered
+    /// again at key frames this many frames apart.
     pub every: usize,
+}
+
+/// Where a Scene world is seen from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SceneCentre {
+    /// A fixed point (`centre: (x, y, z)`).
+    Fixed(DVec3),
+    /// The position of the shot's object of this name (`follow: "name"`), frame by frame.
+    Follow(String),
+}
+
+impl SceneSpec {
+    /// Whether the world changes over the shot: an object of the scene moves, or the centre
+    /// follows an object that moves (`shot` holds it).
+    pub fn changes(&self, shot: &Shot) -> bool {
+        let follower_moves = match &self.centre {
+            SceneCentre::Fixed(_) => false,
+            SceneCentre::Follow(name) => shot
+                .objects
+                .iter()
+                .any(|o| &o.name == name && o.keys.len() > 1),
+        };
+        follower_moves || self.objects.iter().any(|o| o.keys.len() > 1)
+    }
+}
+
+/// Diffuse maps at key frames (`diffuse: (every: N, interpolate: linear)`): made at every
+/// N-th frame and the shot's ends, interpolated between
+/// ([`crate::shading::diffuse_keys`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DiffuseKeys {
+    pub every: usize,
+    pub interpolate: KeyInterp,
 }
 
 /// A validated shot.
@@ -457,6 +505,8 @@ pub struct Shot {
     pub objects: Vec<ObjectSpec>,
     /// Lights (`lights:`), for highlights.
     pub lights: Vec<Light>,
+    /// Diffuse keys (`diffuse:`), when given.
+    pub diffuse: Option<DiffuseKeys>,
 }
 
 impl Shot {
@@ -565,9 +615,38 @@ impl Shot {
         let preview = r.preview(raw.preview, many)?;
         let objects = r.objects(raw.objects, scene_field)?;
         let lights = r.lights(raw.lights)?;
+        if let WorldSpec::Scene(scene) = &world {
+            if let SceneCentre::Follow(name) = &scene.centre {
+                if !objects.iter().any(|o| &o.name == name) {
+                    return Err(r.err(
+                        "follow",
+                        "\"",
+                        format!(
+                            "follow: {name:?} names no object of the shot (the scene is seen \
+                             from one of the shot's own objects:{})",
+                            objects
+                                .iter()
+                                .map(|o| format!(" {:?}", o.name))
+                                .collect::<String>()
+                        ),
+                    ));
+                }
+            }
+        }
+        let diffuse = match raw.diffuse {
+            Some(d) if d.every == 0 => {
+                return Err(r.err("diffuse", "every", "every must be at least 1".into()))
+            }
+            Some(d) => Some(DiffuseKeys {
+                every: d.every as usize,
+                interpolate: d.interpolate,
+            }),
+            None => None,
+        };
         Ok(Shot {
             objects,
             lights,
+            diffuse,
             world,
             name: raw.name,
             path: path.to_path_buf(),
@@ -893,16 +972,21 @@ impl Resolver<'_> {
             }
             other => self.world(other)?,
         };
-        if follow.is_some() {
-            return Err(at(
-                "follow",
-                "follow: (a centre that moves with an object) is not supported yet; give \
-                 centre: (x, y, z)"
-                    .into(),
-            ));
-        }
-        let Some(c) = centre else {
-            return Err(at("Scene", "a Scene world needs centre: (x, y, z)".into()));
+        let centre = match (centre, follow) {
+            (Some(c), None) => SceneCentre::Fixed(DVec3::new(c.0 .0, c.1 .0, c.2 .0)),
+            (None, Some(name)) => SceneCentre::Follow(name),
+            (Some(_), Some(_)) => {
+                return Err(at(
+                    "follow",
+                    "give centre: (x, y, z) or follow: \"object\", not both".into(),
+                ))
+            }
+            (None, None) => {
+                return Err(at(
+                    "Scene",
+                    "a Scene world needs centre: (x, y, z) or follow: \"object\"".into(),
+                ))
+            }
         };
         super::layout::check_face_size(size as usize, false)
             .map_err(|e| at("size", format!("size {size}: {e}")))?;
@@ -912,22 +996,11 @@ impl Resolver<'_> {
         }
         let start = scene_objects_field(self.text).unwrap_or(0);
         let objects = self.objects_from(objects, start)?;
-        if let Some(o) = objects.iter().find(|o| o.keys.len() > 1) {
-            return Err(at(
-                "objects",
-                format!(
-                    "scene object {:?} moves (it has {} keys): worlds whose scene changes \
-                     (re-rendered every N frames) are not supported yet; give it one key",
-                    o.name,
-                    o.keys.len()
-                ),
-            ));
-        }
         Ok(WorldSpec::Scene(Box::new(SceneSpec {
             objects,
             sky,
             sky_place: place_of(self.text, "sky", ":"),
-            centre: DVec3::new(c.0 .0, c.1 .0, c.2 .0),
+            centre,
             size: size as usize,
             every: every as usize,
         })))

@@ -406,6 +406,15 @@ fn one_segment(
     if (b.dir - a.dir).length() > MAX_CHORD {
         return false;
     }
+    // A path far shorter than a pixel (a camera at rest, moved only by rounding) is a
+    // point: the tests below are relative to the chord, and would compare rounding noise
+    // and split such a pixel to the grid's end.
+    let pixel = pixel_size(a).max(pixel_size(b)).max(pixel_size(m));
+    if (b.dir - a.dir).length() + 2.0 * (m.dir - (a.dir + b.dir) * 0.5).length()
+        <= STILL_PATH * pixel
+    {
+        return true;
+    }
     let face = CubeFace::of_dir(m.dir);
     let normal = face.normal();
     let (ca, cm, cb) = (a.dir.dot(normal), m.dir.dot(normal), b.dir.dot(normal));
@@ -452,12 +461,38 @@ fn one_segment(
     worst <= opts.straightness * pixel_size(a).max(pixel_size(b)).max(pixel_size(m)) / cm
 }
 
+/// A path shorter than this many pixels (its chord and twice its bow) is kept whole as a
+/// point, whatever its shape.
+const STILL_PATH: f64 = 1e-3;
+
 /// Longest chord (radians, about) one swept kernel may cover.
 const MAX_CHORD: f64 = 0.7;
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A pixel of a camera at rest sees the same footprint all through the shutter, up to
+    /// the rounding of the camera's interpolation: one segment, not a split to the grid's
+    /// end (which made a still camera's blurred frame 30 times slower than its still one).
+    #[test]
+    fn a_path_moved_only_by_rounding_is_one_segment() {
+        let opts = MotionOptions::default();
+        let fp = |d: DVec3| Footprint {
+            dir: d.normalize(),
+            dx: DVec3::new(7.7e-4, 7.8e-5, -9.8e-4),
+            dy: DVec3::new(-1.9e-4, -1.3e-3, -3.2e-5),
+        };
+        let d = DVec3::new(-0.7858542231454828, 0.12561897842830733, -0.605518795928779);
+        let e = DVec3::new(1e-16, -2e-16, 1e-16);
+        let (a, m, b) = (fp(d), fp(d + e), fp(d - e));
+        assert!(one_segment(&a, &m, &b, Some((fp(d - e), fp(d + e))), &opts));
+        // A real bend across the same tiny scale is still judged by its shape once it is a
+        // pixel long.
+        let side = a.dx.normalize() * 3e-3;
+        let bent = fp(d + side);
+        assert!(!one_segment(&a, &bent, &b, Some((bent, bent)), &opts));
+    }
 
     #[test]
     fn time_at_inverts_the_exposure() {

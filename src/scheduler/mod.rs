@@ -2,6 +2,9 @@
 //! parallel, write each frame atomically, report progress to a [`Progress`] and return a
 //! [`Summary`]. The top of the library: it drives the pipeline and does the I/O.
 
+mod cache;
+mod execute;
+pub mod graph;
 mod job;
 
 use std::path::{Path, PathBuf};
@@ -11,7 +14,11 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-pub use job::{bake_scene_cube, below_horizon_pixel, load_objects, Frame, FrameLayers, Job};
+pub use cache::{Cache, CacheKey, CACHE_FOLDER};
+pub use job::{
+    bake_scene_cube, below_horizon_pixel, load_objects, reads_diffuse, Frame, FrameLayers, Job,
+    KeyWorld,
+};
 
 use crate::error::{Error, Result};
 use crate::filter::Filter;
@@ -23,6 +30,8 @@ use crate::io::image_file::{
 use crate::io::shot::Shot;
 use crate::pipeline::frames::parse_frames;
 use crate::world::Image;
+use execute::run_waves;
+use graph::{Graph, TaskKind};
 
 /// A request to stop a render early, made from outside it (the command line makes it on
 /// SIGINT or SIGTERM): frames not yet started are not started, frames in flight are finished
@@ -74,6 +83,9 @@ pub struct RenderOptions {
     pub no_motion_blur: bool,
     /// Stops the render early when requested.
     pub stop: Stop,
+    /// Neither reads nor writes the cache of worlds rendered from models
+    /// ([`CACHE_FOLDER`] under the output folder).
+    pub no_cache: bool,
     /// Validates everything a render would (shot, frames, outputs, the world loaded and
     /// checked), then stops: no folder is made, no frame computed.
     pub check_only: bool,
@@ -103,6 +115,19 @@ pub struct Summary {
     pub redone: Vec<(i64, String)>,
     /// With `skip_existing`: valid frames whose preview alone was written.
     pub previews_only: usize,
+    /// The tasks run.
+    pub tasks: TaskCounts,
+}
+
+/// How many tasks of each kind a render ran.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct TaskCounts {
+    /// Worlds made (loaded, or rendered from models).
+    pub worlds_made: usize,
+    /// Worlds read from the cache instead.
+    pub worlds_cached: usize,
+    pub diffuse_made: usize,
+    pub frames: usize,
 }
 
 /// One frame written.
@@ -122,6 +147,10 @@ pub trait Progress: Sync {
     /// Rendering starts: `frames` frames to render.
     fn start(&self, _frames: usize) {}
     fn frame_done(&self, _done: &FrameDone) {}
+    /// Besides the frames, `tasks` tasks that make what frames read (worlds, diffuse maps).
+    fn start_tasks(&self, _tasks: usize) {}
+    /// A task other than a frame is done: what it made, at which key frame, in how long.
+    fn task_done(&self, _kind: TaskKind, _frame: i64, _seconds: f64) {}
     /// Every frame is done.
     fn finish(&self) {}
 }
@@ -137,6 +166,16 @@ fn relocate(p: PathBuf, out: &Option<PathBuf>) -> PathBuf {
         Some(dir) => dir.join(p.file_name().unwrap_or_default()),
         None => p,
     }
+}
+
+/// The folder the first of `outputs` is written into (the cache lies under it).
+fn output_folder(outputs: &[Output]) -> PathBuf {
+    outputs
+        .first()
+        .and_then(|o| o.main.parent())
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."))
+        .to_path_buf()
 }
 
 /// A frame to render and its files.
@@ -257,8 +296,19 @@ fn existing(o: &Output, shot: &Shot, fingerprint: &str) -> Existing {
 /// Validates, then renders. Nothing is written unless the shot, the frame range and the world
 /// are all valid.
 pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> Result<Summary> {
+    run_loaded(Shot::load(shot_path)?, opts, progress)
+}
+
+/// [`run`] of a shot already loaded (and perhaps changed: the report renders one shot with
+/// several settings).
+pub fn run_loaded(
+    mut shot: Shot,
+    opts: &RenderOptions,
+    progress: &dyn Progress,
+) -> Result<Summary> {
     let start = Instant::now();
-    let mut shot = Shot::load(shot_path)?;
+    let shot_path = shot.path.clone();
+    let shot_path = shot_path.as_path();
     if let Some(f) = opts.filter {
         shot.filter = f;
     }
@@ -388,16 +438,13 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
         });
     };
 
+    let graph = Graph::new(job.keys.clone(), &todo_frames);
     progress.start(todo.len());
+    progress.start_tasks(graph.tasks.len() - todo.len());
     let render_start = Instant::now();
     let done = AtomicUsize::new(0);
     let frames_done = Mutex::new(vec![]);
-    todo.par_iter().try_for_each(|o| -> Result<()> {
-        if opts.stop.requested().is_some() {
-            return Ok(());
-        }
-        let t0 = Instant::now();
-        let frame = job.render_frame(o.frame, !opts.no_motion_blur)?;
+    let write_frame = |o: &Output, frame: Frame, seconds: f64| -> Result<()> {
         let img = &frame.image;
         let tags = Tags {
             stamp: Some(Stamp {
@@ -426,10 +473,40 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
             done: done.fetch_add(1, Ordering::SeqCst) + 1,
             total: todo.len(),
             path: &o.main,
-            seconds: t0.elapsed().as_secs_f64(),
+            seconds,
         });
         Ok(())
-    })?;
+    };
+    let mut tasks = TaskCounts::default();
+    if let Some(fixed) = job.fixed() {
+        // The world was made once, by Job::new.
+        tasks.worlds_made = 1;
+        tasks.diffuse_made = usize::from(fixed.diffuse.is_some());
+        todo.par_iter().try_for_each(|o| -> Result<()> {
+            if opts.stop.requested().is_some() {
+                return Ok(());
+            }
+            let t0 = Instant::now();
+            let frame = job.render_frame_in(
+                o.frame,
+                !opts.no_motion_blur,
+                &fixed.sampler,
+                fixed.diffuse_blend(),
+            )?;
+            write_frame(o, frame, t0.elapsed().as_secs_f64())
+        })?;
+    } else {
+        let cache = (!opts.no_cache).then(|| Cache::under(&output_folder(&todo)));
+        tasks = run_waves(
+            &job,
+            &graph,
+            &todo,
+            opts,
+            cache.as_ref(),
+            progress,
+            &write_frame,
+        )?;
+    }
     progress.finish();
     let render_seconds = render_start.elapsed().as_secs_f64();
     let mut frames_done = frames_done.into_inner().unwrap_or_else(|e| e.into_inner());
@@ -441,7 +518,9 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
         .filter(|_| rendered < todo.len())
         .map(|reason| (reason, todo.len() - rendered));
     let pixels = (rendered * job.shot.width * job.shot.height) as f64;
+    tasks.frames = rendered;
     Ok(Summary {
+        tasks,
         requested: frames.len(),
         rendered,
         frames_done,

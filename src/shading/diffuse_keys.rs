@@ -113,12 +113,32 @@ pub fn key_weights(keys: &[i64], t: f64, interp: KeyInterp) -> Vec<(usize, f64)>
     }
 }
 
-/// Diffuse maps weighted together: what a frame between keys reads.
+/// Diffuse maps weighted together: what a frame between keys reads (none: D is zero).
+#[derive(Clone)]
 pub struct DiffuseBlend<'a> {
     parts: Vec<(&'a DiffuseMap, f64)>,
 }
 
 impl<'a> DiffuseBlend<'a> {
+    /// No map: D reads zero (for materials that read none).
+    pub fn none() -> DiffuseBlend<'a> {
+        DiffuseBlend { parts: vec![] }
+    }
+
+    /// Maps with their weights.
+    pub fn weighted(parts: impl IntoIterator<Item = (&'a DiffuseMap, f64)>) -> DiffuseBlend<'a> {
+        DiffuseBlend {
+            parts: parts.into_iter().collect(),
+        }
+    }
+
+    /// One map, read as it is.
+    pub fn single(map: &'a DiffuseMap) -> DiffuseBlend<'a> {
+        DiffuseBlend {
+            parts: vec![(map, 1.0)],
+        }
+    }
+
     /// The maps `maps[i]` weighted by `weights` ([`key_weights`]' answer).
     pub fn new(maps: &[&'a DiffuseMap], weights: &[(usize, f64)]) -> DiffuseBlend<'a> {
         DiffuseBlend {

@@ -23,6 +23,7 @@ use std::sync::Arc;
 
 use super::chrome::ChromeTable;
 use super::diffuse::DiffuseMap;
+use super::diffuse_keys::DiffuseBlend;
 use super::fresnel::fresnel_dielectric;
 use super::glass::{glass_lookups, GlassMode, Lookup, Lookups};
 use super::light::{self, Light};
@@ -67,7 +68,8 @@ pub enum Material {
 /// kernels' tuning for reflections ([`Environment::new`]).
 pub struct Environment<'a> {
     pub sampler: &'a Sampler,
-    pub diffuse: &'a DiffuseMap,
+    /// D: one map, or the key frames' maps weighted for the frame.
+    pub diffuse: DiffuseBlend<'a>,
     pub reflection: FilterOptions,
     /// The shot's lights, for the materials that show highlights.
     pub lights: &'a [Light],
@@ -93,6 +95,13 @@ impl<'a> Environment<'a> {
     /// The environment of `sampler` and `diffuse`, reflections filtered with the sampler's
     /// options and anisotropy bounded by [`REFLECTION_MAX_ANISOTROPY`].
     pub fn new(sampler: &'a Sampler, diffuse: &'a DiffuseMap) -> Environment<'a> {
+        Environment {
+            diffuse: DiffuseBlend::single(diffuse),
+            ..Environment::new_with(sampler)
+        }
+    }
+
+    fn new_with(sampler: &'a Sampler) -> Environment<'a> {
         let own = sampler.options();
         let reflection = FilterOptions {
             max_anisotropy: own.max_anisotropy.min(REFLECTION_MAX_ANISOTROPY),
@@ -101,10 +110,24 @@ impl<'a> Environment<'a> {
         };
         Environment {
             sampler,
-            diffuse,
+            diffuse: DiffuseBlend::none(),
             reflection,
             lights: &[],
         }
+    }
+
+    /// The environment of `sampler` alone, for materials that read no diffuse map (D reads
+    /// zero).
+    pub fn without_diffuse(sampler: &'a Sampler) -> Environment<'a> {
+        Environment {
+            diffuse: DiffuseBlend::none(),
+            ..Environment::new_with(sampler)
+        }
+    }
+
+    /// This environment with D blended from key frames' maps.
+    pub fn with_diffuse(self, diffuse: DiffuseBlend<'a>) -> Environment<'a> {
+        Environment { diffuse, ..self }
     }
 
     /// This environment with `lights`.

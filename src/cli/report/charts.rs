@@ -304,3 +304,91 @@ pub(super) fn plot_curve(path: &Path, curve: &[CurvePoint]) -> Result<()> {
     }
     save_rgb(path, buf, w, h)
 }
+
+/// Diffuse keys: the mean error of D against the whole shot's time, one line per
+/// interpolation through N = 2 .. 20 (N = 1 has no error: its time is a dashed line).
+pub(super) fn plot_keys(path: &Path, rows: &[super::keys::KeyRow]) -> Result<()> {
+    use plotters::prelude::*;
+    use worldproj::shading::diffuse_keys::KeyInterp;
+    register_font();
+    let (w, h) = (900u32, 600u32);
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let keyed: Vec<&super::keys::KeyRow> = rows.iter().filter(|r| r.every > 1).collect();
+        let tmax = rows.iter().map(|r| r.seconds).fold(0.0f64, f64::max);
+        let (emin, emax) = keyed.iter().fold((f64::MAX, 0.0f64), |(a, b), r| {
+            (a.min(r.mean_rel * 100.0), b.max(r.mean_rel * 100.0))
+        });
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                "diffuse keys every N frames: error of D against shot time",
+                ("sans-serif", 18),
+            )
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(56)
+            .build_cartesian_2d(
+                0.0..tmax * 1.08,
+                (emin.max(1e-4) / 1.5..emax.max(1e-3) * 1.5).log_scale(),
+            )
+            .map_err(plot_err)?;
+        chart
+            .configure_mesh()
+            .x_desc("whole shot, seconds")
+            .y_desc("mean relative error of D, %")
+            .y_label_formatter(&|v| short(*v))
+            .light_line_style(WHITE)
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(plot_err)?;
+        for (interp, colour) in [(KeyInterp::Linear, BLUE), (KeyInterp::Cubic, RED)] {
+            let pts: Vec<(f64, f64, usize)> = keyed
+                .iter()
+                .filter(|r| r.interp == interp)
+                .map(|r| (r.seconds, (r.mean_rel * 100.0).max(1e-4), r.every))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(
+                    pts.iter().map(|p| (p.0, p.1)),
+                    colour.stroke_width(2),
+                ))
+                .map_err(plot_err)?
+                .label(format!("{interp:?}").to_lowercase())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], colour));
+            chart
+                .draw_series(pts.iter().map(|p| {
+                    EmptyElement::at((p.0, p.1))
+                        + Circle::new((0, 0), 4, colour.filled())
+                        + Text::new(format!("N={}", p.2), (6, -14), ("sans-serif", 12))
+                }))
+                .map_err(plot_err)?;
+        }
+        if let Some(one) = rows.iter().find(|r| r.every == 1) {
+            let (lo, hi) = (emin.max(1e-4) / 1.5, emax.max(1e-3) * 1.5);
+            chart
+                .draw_series(DashedLineSeries::new(
+                    vec![(one.seconds, lo), (one.seconds, hi)],
+                    6,
+                    4,
+                    RGBColor(120, 120, 120).stroke_width(1),
+                ))
+                .map_err(plot_err)?
+                .label("N=1 (a map per frame)")
+                .legend(|(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 16, y)], RGBColor(120, 120, 120))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .label_font(("sans-serif", 12))
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(plot_err)?;
+        root.present().map_err(plot_err)?;
+    }
+    save_rgb(path, buf, w, h)
+}

@@ -7,6 +7,7 @@
 mod cases;
 mod charts;
 mod files;
+mod keys;
 mod materials;
 mod motion;
 mod objects;
@@ -47,6 +48,9 @@ pub struct ReportArgs {
     /// encodings (files.md).
     #[arg(long, value_enum)]
     only: Option<Section>,
+    /// The shot of the diffuse keys section [default: shots/plate1_flyby.ron].
+    #[arg(long)]
+    shot: Option<PathBuf>,
 }
 
 /// Options of one report run.
@@ -59,6 +63,8 @@ pub struct ReportOptions {
     pub hdri: PathBuf,
     /// Which sections to run.
     pub only: Option<Section>,
+    /// The shot of the diffuse keys section.
+    pub keys_shot: PathBuf,
 }
 
 /// The report's two parts: still filters (filters.md and its plots) and motion blur
@@ -72,6 +78,8 @@ pub enum Section {
     Objects,
     /// Worlds rendered from models (worlds.md).
     Worlds,
+    /// Diffuse keys every N frames against a map per frame (keys.md, keys.png).
+    Keys,
 }
 
 /// One method's figures on one case.
@@ -102,6 +110,9 @@ pub fn run(a: ReportArgs) -> Result<()> {
         quick: a.quick,
         hdri,
         only: a.only,
+        keys_shot: a
+            .shot
+            .unwrap_or_else(|| PathBuf::from(REPO).join("shots/plate1_flyby.ron")),
     };
     std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
     // Frames take milliseconds on a machine whose speed wanders by tens of percent from one
@@ -140,6 +151,14 @@ pub fn run(a: ReportArgs) -> Result<()> {
         write_text(&opts.out.join("worlds.md"), &md)?;
         say!("{md}")?;
         written.push("worlds.md");
+    }
+    // Long (minutes): the whole shot ten times; only when asked for.
+    if opts.only == Some(Section::Keys) {
+        let (md, rows) = keys::section(&opts, &opts.keys_shot)?;
+        write_text(&opts.out.join("keys.md"), &md)?;
+        charts::plot_keys(&opts.out.join("keys.png"), &rows)?;
+        say!("{md}")?;
+        written.extend(["keys.md", "keys.png"]);
     }
     note!(
         "wrote the report under {}: {}",

@@ -421,7 +421,12 @@ fn speed(_opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
     let t0 = Instant::now();
     let mut job = Job::new(shot, &[1], true)?;
     let setup_ms = t0.elapsed().as_secs_f64() * 1e3;
-    let base = job.sampler.pyramid().expect("EWA").base();
+    let base = job
+        .sampler()
+        .expect("a fixed world")
+        .pyramid()
+        .expect("EWA")
+        .base();
     let (d_ms, _) = timed(reps.min(3), || {
         Ok(DiffuseMap::compute(base, DiffuseMethod::default(), 32))
     })?;
