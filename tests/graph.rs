@@ -361,3 +361,95 @@ fn plan_prints_the_graph_and_renders_nothing() {
     assert!(text.contains("   2 world tasks"), "{text}");
     assert!(!dir.path().join("out").exists(), "plan renders nothing");
 }
+
+/// `far_beyond:` splits a scene by its objects' bounds: a sphere wholly nearer the centre
+/// than the split and one that straddles it are rendered each frame (they are in the frame's
+/// objects level, not in the world behind it); one wholly beyond is in the far world (the
+/// background) and not in the objects level.
+#[test]
+fn far_beyond_puts_objects_in_the_near_or_far_level_by_their_bounds() {
+    use worldproj::io::shot::Shot;
+    use worldproj::scheduler::Job;
+    let dir = tempfile::tempdir().unwrap();
+    let red = "material: Env(diffuse: (0.9, 0.05, 0.05))";
+    let text = format!(
+        r#"Shot(
+    name: "split",
+    world: Scene(
+        objects: [
+            (name: "near", shape: Sphere(radius: 1.0), {red},
+             keys: [(frame: 1, position: (-3.0, 0.0, -4.0))]),
+            (name: "straddles", shape: Sphere(radius: 1.0), {red},
+             keys: [(frame: 1, position: (0.0, 0.0, -10.5))]),
+            (name: "far", shape: Sphere(radius: 1.0), {red},
+             keys: [(frame: 1, position: (9.0, 0.0, -12.0))]),
+        ],
+        sky: Sky(()),
+        centre: (0.0, 0.0, 0.0),
+        size: 64,
+        far_beyond: 10.0,
+    ),
+    camera: (lens: Perspective(fov: 90), keys: [(frame: 1, position: (0.0, 0.0, 0.0))]),
+    resolution: (96, 48),
+    frames: (1, 1),
+    output: "out/f.exr",
+)"#
+    );
+    let path = dir.path().join("split.ron");
+    std::fs::write(&path, text).unwrap();
+    let job = Job::new(Shot::load(&path).unwrap(), &[1], true).unwrap();
+    let frame = job.render_frame(1, false).unwrap();
+    let layers = frame.layers.expect("near objects make an objects level");
+    let at = |x: usize| 24 * 96 + x;
+    // Perspective, 90 degrees across: x / -z maps to the frame's [-1, 1].
+    let (near, straddles, far) = (at(12), at(48), at(84));
+    assert!(layers.objects.alpha[near] > 0.99);
+    assert!(layers.objects.alpha[straddles] > 0.99);
+    assert_eq!(layers.objects.alpha[far], 0.0);
+    let redness = |c: Vec3| c.x / c.z.max(1e-6);
+    assert!(
+        redness(layers.background.pixels[far]) > 3.0,
+        "the far sphere is behind"
+    );
+    for p in [near, straddles] {
+        assert!(
+            redness(layers.background.pixels[p]) < 1.5,
+            "a near sphere is not in the far world"
+        );
+    }
+    // Without the split all three are in the world and none is rendered per frame.
+    let whole = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("far_beyond: 10.0,", "");
+    std::fs::write(&path, whole).unwrap();
+    let job = Job::new(Shot::load(&path).unwrap(), &[1], true).unwrap();
+    let frame = job.render_frame(1, false).unwrap();
+    assert!(frame.layers.is_none());
+    for p in [near, straddles, far] {
+        assert!(redness(frame.image.pixels[p]) > 3.0);
+    }
+}
+
+/// `diffuse:` is checked where it is written.
+#[test]
+fn bad_diffuse_keys_are_placed() {
+    let (dir, shot) = setup(2.0, 24);
+    for (from, to, want) in [
+        (
+            "diffuse: (every: 4,",
+            "diffuse: (every: 0,",
+            "every must be at least 1",
+        ),
+        ("interpolate: linear", "interpolate: quadratic", "quadratic"),
+    ] {
+        std::fs::write(&shot, shot_text(2.0, 24).replace(from, to)).unwrap();
+        let o = common::worldproj(&["render", shot.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(want), "{err}");
+        assert!(
+            err.contains("shot.ron:19:"),
+            "placed on the diffuse line: {err}"
+        );
+    }
+    assert!(!dir.path().join("out").exists());
+}

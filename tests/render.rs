@@ -169,6 +169,7 @@ fn shipped_shots_validate_and_render_a_frame() {
         "glass",
         "scene_world",
         "plate1_flyby",
+        "timelapse_sky",
     ] {
         let path = repo().join("shots").join(format!("{shot}.ron"));
         let out = dir.path().join(shot);

@@ -7,8 +7,8 @@
 the goals) and the whole-process figures (report/measure.md, without its title) replace what
 README holds between `<!-- report:still -->` / `<!-- report:motion -->` /
 `<!-- report:measure -->` and the matching `<!-- end -->`; report/objects.md and
-report/worlds.md go whole between `<!-- report:objects -->` / `<!-- report:worlds -->` and
-their `<!-- end -->`.
+report/worlds.md and report/keys.md go whole between `<!-- report:objects -->` /
+`<!-- report:worlds -->` / `<!-- report:keys -->` and their `<!-- end -->`.
 """
 import pathlib
 import re
@@ -63,7 +63,16 @@ worlds = "\n".join(
     if not l.startswith("# ")
 ).strip()
 
+# The diffuse keys section (report/keys.md), the same way; its plot lies under report/.
+keys = (root / "report" / "keys.md").read_text().strip()
+keys = "\n".join(
+    "##" + l if l.startswith("## ") else l
+    for l in keys.splitlines()
+    if not l.startswith("# ")
+).strip().replace("](keys.png)", "](report/keys.png)")
+
 text = readme.read_text()
+text = put(text, "keys", keys)
 text = put(text, "objects", objects)
 text = put(text, "worlds", worlds)
 text = put(text, "still", still)

@@ -49,16 +49,24 @@ fn describe(shot: &Shot, graph: &Graph) -> String {
                 SceneCentre::Fixed(c) => format!("from ({}, {}, {})", c.x, c.y, c.z),
                 SceneCentre::Follow(name) => format!("from object {name:?}"),
             };
+            let split = match s.far_beyond {
+                Some(d) => format!(
+                    "; objects within {d} of the centre are rendered each frame (the near \
+                     level), the rest baked without them (the far level, the background)"
+                ),
+                None => String::new(),
+            };
             if keys.changes {
                 format!(
-                    "rendered from {} models {from} into {}^2 faces, every {} frames",
+                    "rendered from {} models {from} into {}^2 faces, every {} frames{split}",
                     s.objects.len(),
                     s.size,
                     s.every
                 )
             } else {
                 format!(
-                    "rendered from {} models {from} into {}^2 faces, once (nothing in it moves)",
+                    "rendered from {} models {from} into {}^2 faces, once (nothing in it \
+                     moves){split}",
                     s.objects.len(),
                     s.size
                 )
@@ -66,6 +74,10 @@ fn describe(shot: &Shot, graph: &Graph) -> String {
         }
         WorldSpec::File(src) => format!("the file {}, loaded once", src.path.display()),
         WorldSpec::Sky(_) => "the procedural sky, baked once".into(),
+        WorldSpec::Sequence(src) => format!(
+            "a file per frame, {}, each loaded for its frame",
+            src.path.display()
+        ),
     };
     let _ = writeln!(out, "world: {world}");
     let _ = writeln!(out, "world keys: {}", list(&keys.world));

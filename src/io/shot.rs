@@ -273,6 +273,10 @@ pub mod raw {
             /// Re-render the world every N frames when it changes.
             #[serde(default)]
             every: Option<u32>,
+            /// Objects nearer the centre than this are rendered each frame from their models
+            /// instead of being seen in the world behind the frame.
+            #[serde(default)]
+            far_beyond: Option<Finite>,
         },
     }
 
@@ -425,6 +429,19 @@ pub enum WorldSpec {
     Sky(Sky),
     /// A world rendered from models (`Scene(...)`).
     Scene(Box<SceneSpec>),
+    /// A world per frame from files (`File(path: "plate.{frame:04}.exr")`): the source's
+    /// path is the pattern; [`WorldSpec::frame_source`] gives a frame's.
+    Sequence(WorldSource),
+}
+
+impl WorldSpec {
+    /// The source of frame `frame` of a world sequence.
+    pub fn frame_source(src: &WorldSource, frame: i64) -> WorldSource {
+        WorldSource {
+            path: PathBuf::from(expand_pattern(&src.path.to_string_lossy(), "", frame)),
+            ..src.clone()
+        }
+    }
 }
 
 /// A validated `Scene` world: its objects, its sky, where it is seen from, the cube's face
@@ -441,6 +458,10 @@ pub struct SceneSpec {
     /// When the scene changes (an object moves, or the centre follows one), it is rendered
     /// again at key frames this many frames apart.
     pub every: usize,
+    /// The near/far split (`far_beyond:`): objects that come nearer the centre than this
+    /// are rendered each frame with the camera (the near level), the others are seen in a
+    /// world baked without the near ones (the far level, the frame's background).
+    pub far_beyond: Option<f64>,
 }
 
 /// Where a Scene world is seen from.
@@ -536,6 +557,34 @@ impl Shot {
     }
 }
 
+/// Checks a world sequence's file pattern: `{frame}` or `{frame:NN}` and nothing else in
+/// braces.
+fn check_sequence_pattern(p: &str) -> std::result::Result<(), String> {
+    if !p.contains("{frame") {
+        return Err(format!(
+            "world path {p:?} has braces but no {{frame}} or {{frame:04}}"
+        ));
+    }
+    let mut rest = p;
+    while let Some(i) = rest.find('{') {
+        let end = rest[i..]
+            .find('}')
+            .ok_or_else(|| format!("world path {p:?} has an unclosed '{{'"))?;
+        let tok = &rest[i + 1..i + end];
+        let ok = tok == "frame"
+            || tok.strip_prefix("frame:").is_some_and(|w| {
+                !w.is_empty() && w.len() <= 2 && w.chars().all(|c| c.is_ascii_digit())
+            });
+        if !ok {
+            return Err(format!(
+                "world path {p:?}: unknown placeholder {{{tok}}} (expected {{frame}} or {{frame:04}})"
+            ));
+        }
+        rest = &rest[i + end + 1..];
+    }
+    Ok(())
+}
+
 /// The 1-based line and column of byte `offset` in `text`.
 fn line_col(text: &str, offset: usize) -> (usize, usize) {
     let before = &text[..offset.min(text.len())];
@@ -592,7 +641,11 @@ impl Shot {
             col: e.span.start.col,
             msg: e.code.to_string(),
         })?;
-        let r = Resolver { path, text };
+        let r = Resolver {
+            path,
+            text,
+            frames: raw.frames,
+        };
         // A Scene world lists objects too: their places are found after its own field.
         let scene_field = matches!(raw.world, raw::World::Scene { .. })
             .then(|| scene_objects_field(text))
@@ -635,7 +688,17 @@ impl Shot {
         }
         let diffuse = match raw.diffuse {
             Some(d) if d.every == 0 => {
-                return Err(r.err("diffuse", "every", "every must be at least 1".into()))
+                // The shot's own `diffuse: (every: ...)`, not a material's `diffuse:` colour.
+                let at = field_offsets(text, "diffuse")
+                    .find(|&i| {
+                        let rest = text[i + "diffuse".len()..].trim_start();
+                        let rest = rest.strip_prefix(':').unwrap_or(rest).trim_start();
+                        rest.strip_prefix('(')
+                            .is_some_and(|r| r.trim_start().starts_with("every"))
+                    })
+                    .unwrap_or(0);
+                let (line, col) = line_col(text, at);
+                return Err(r.at(line, col, "diffuse: every must be at least 1".into()));
             }
             Some(d) => Some(DiffuseKeys {
                 every: d.every as usize,
@@ -680,6 +743,8 @@ impl Shot {
 struct Resolver<'a> {
     path: &'a Path,
     text: &'a str,
+    /// The shot's first and last frame (a world sequence must have a file for each).
+    frames: (i64, i64),
 }
 
 impl Resolver<'_> {
@@ -742,7 +807,8 @@ impl Resolver<'_> {
                 follow,
                 size,
                 every,
-            } => return self.scene(objects, *sky, centre, follow, size, every),
+                far_beyond,
+            } => return self.scene(objects, *sky, (centre, follow), size, every, far_beyond),
             raw::World::File {
                 path,
                 projection,
@@ -752,6 +818,49 @@ impl Resolver<'_> {
             } => (path, projection, layout, faces, below_horizon),
         };
         let full = self.path.parent().unwrap_or(Path::new(".")).join(&p);
+        let below = match below_horizon {
+            None | Some(raw::BelowHorizonRaw::Error) => BelowHorizon::Error,
+            Some(raw::BelowHorizonRaw::Extend) => BelowHorizon::Extend,
+            Some(raw::BelowHorizonRaw::Constant(r, g, b)) => {
+                BelowHorizon::Constant(glam::Vec3::new(r, g, b))
+            }
+        };
+        let source = |path: PathBuf| WorldSource {
+            projection,
+            layout,
+            faces,
+            below,
+            ..WorldSource::new(path)
+        };
+        // A world per frame: `{frame}` or `{frame:04}` in the name, a file for every frame.
+        if p.contains('{') {
+            check_sequence_pattern(&p).map_err(|m| self.err("world", &format!("\"{p}\""), m))?;
+            if layout == Some(CubeLayout::Six) || looks_like_six(&full) {
+                return Err(self.err(
+                    "world",
+                    &format!("\"{p}\""),
+                    "a world sequence is one image file per frame, not six".into(),
+                ));
+            }
+            let pattern = full.to_string_lossy().into_owned();
+            for f in self.frames.0..=self.frames.1 {
+                let file = PathBuf::from(expand_pattern(&pattern, "", f));
+                if !file.is_file() {
+                    return Err(self.err(
+                        "world",
+                        &format!("\"{p}\""),
+                        format!(
+                            "world sequence: frame {f}'s file {} does not exist (the sequence \
+                             needs a file for every frame of the shot, {} to {})",
+                            file.display(),
+                            self.frames.0,
+                            self.frames.1
+                        ),
+                    ));
+                }
+            }
+            return Ok(WorldSpec::Sequence(source(full)));
+        }
         let exists = if looks_like_six(&full) {
             six_paths(&full)[0].1.exists()
         } else {
@@ -764,20 +873,7 @@ impl Resolver<'_> {
                 format!("world file {} does not exist", full.display()),
             ));
         }
-        let below = match below_horizon {
-            None | Some(raw::BelowHorizonRaw::Error) => BelowHorizon::Error,
-            Some(raw::BelowHorizonRaw::Extend) => BelowHorizon::Extend,
-            Some(raw::BelowHorizonRaw::Constant(r, g, b)) => {
-                BelowHorizon::Constant(glam::Vec3::new(r, g, b))
-            }
-        };
-        Ok(WorldSpec::File(WorldSource {
-            projection,
-            layout,
-            faces,
-            below,
-            ..WorldSource::new(full)
-        }))
+        Ok(WorldSpec::File(source(full)))
     }
 
     fn lens(&self, lens: raw::Lens) -> Result<ShotLens> {
@@ -957,21 +1053,30 @@ impl Resolver<'_> {
         &self,
         objects: Vec<raw::Object>,
         sky: raw::World,
-        centre: Option<(Finite, Finite, Finite)>,
-        follow: Option<String>,
+        (centre, follow): (Option<(Finite, Finite, Finite)>, Option<String>),
         size: u32,
         every: Option<u32>,
+        far_beyond: Option<Finite>,
     ) -> Result<WorldSpec> {
         let at = |field: &str, msg: String| self.err("world", &format!("{field}:"), msg);
-        let sky = match sky {
-            raw::World::Scene { .. } => {
-                return Err(at(
-                    "sky",
-                    "a scene's sky is a File or a Sky, not a Scene".into(),
-                ))
-            }
-            other => self.world(other)?,
-        };
+        let sky =
+            match sky {
+                raw::World::Scene { .. } => {
+                    return Err(at(
+                        "sky",
+                        "a scene's sky is a File or a Sky, not a Scene".into(),
+                    ))
+                }
+                other => match self.world(other)? {
+                    WorldSpec::Sequence(_) => return Err(at(
+                        "sky",
+                        "a scene's sky is one file, not a sequence (a scene is rendered at its \
+                         key frames, not every frame)"
+                            .into(),
+                    )),
+                    sky => sky,
+                },
+            };
         let centre = match (centre, follow) {
             (Some(c), None) => SceneCentre::Fixed(DVec3::new(c.0 .0, c.1 .0, c.2 .0)),
             (None, Some(name)) => SceneCentre::Follow(name),
@@ -994,6 +1099,15 @@ impl Resolver<'_> {
         if every == 0 {
             return Err(at("every", "every must be at least 1".into()));
         }
+        let far_beyond = match far_beyond {
+            Some(Finite(d)) if d <= 0.0 => {
+                return Err(at(
+                    "far_beyond",
+                    format!("far_beyond must be a positive distance, got {d}"),
+                ))
+            }
+            other => other.map(|d| d.0),
+        };
         let start = scene_objects_field(self.text).unwrap_or(0);
         let objects = self.objects_from(objects, start)?;
         Ok(WorldSpec::Scene(Box::new(SceneSpec {
@@ -1003,6 +1117,7 @@ impl Resolver<'_> {
             centre,
             size: size as usize,
             every: every as usize,
+            far_beyond,
         })))
     }
 

@@ -543,6 +543,36 @@ pub fn render_objects(
     centres: Option<&LensFootprints>,
     opts: &ObjectOptions,
 ) -> Result<ObjectLayers> {
+    let shading = Shading {
+        envs: &[env],
+        env_of: &vec![0; objects.len()],
+    };
+    render_objects_in(
+        objects, &shading, camera_at, frame, shutter, width, height, centres, opts,
+    )
+}
+
+/// What each object is shaded from: `envs[env_of[i]]` for object `i` (the near objects of a
+/// scene split into levels are shaded by the far level, the shot's own by the whole scene).
+pub struct Shading<'a, 'e> {
+    pub envs: &'a [&'a Environment<'e>],
+    pub env_of: &'a [usize],
+}
+
+/// [`render_objects`] with each object shaded from its own environment.
+#[allow(clippy::too_many_arguments)]
+pub fn render_objects_in(
+    objects: &[SceneObject],
+    shading: &Shading,
+    camera_at: &(dyn Fn(f64) -> Result<FrameCamera> + Sync),
+    frame: f64,
+    shutter: Option<&Shutter>,
+    width: usize,
+    height: usize,
+    centres: Option<&LensFootprints>,
+    opts: &ObjectOptions,
+) -> Result<ObjectLayers> {
+    let env_of = |id: usize| shading.envs[shading.env_of[id]];
     // The times the frame is sampled at, each with its camera and placed objects.
     let times: Vec<f64> = match shutter {
         Some(s) if s.length() > 0.0 => (0..opts.times.max(1))
@@ -622,7 +652,9 @@ pub fn render_objects(
     };
     let centre_dir = |k: usize, x: usize, y: usize| states[k].centre_dir(x, y, centre_uv(x, y));
     let shade = |hit: &SurfaceHit, ray: &RayCone, inst: &[Instance]| {
-        objects[hit.id].material.shade(env, hit, ray, &inst[hit.id])
+        objects[hit.id]
+            .material
+            .shade(env_of(hit.id), hit, ray, &inst[hit.id])
     };
 
     let mut times = [clock.elapsed(); 3];
@@ -996,7 +1028,7 @@ pub fn render_objects(
             let material = &objects[a.0.id].material;
             let id = a.0.id;
             c += material.shade_swept(
-                env,
+                env_of(id),
                 (&a.0, &a.1, &poses[i].inst[id]),
                 (&m.0, &m.1, &poses[k].inst[id]),
                 (&b.0, &b.1, &poses[j].inst[id]),

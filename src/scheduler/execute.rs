@@ -10,17 +10,20 @@ use rayon::prelude::*;
 
 use super::cache::Cache;
 use super::graph::{Graph, TaskKind};
-use super::job::{Frame, Job};
+use super::job::{FarLevel, Frame, FrameWorld, Job, Level};
 use super::{Output, Progress, RenderOptions, TaskCounts};
 use crate::error::Result;
 use crate::filter::Sampler;
 use crate::shading::diffuse::DiffuseMap;
 use crate::shading::diffuse_keys::DiffuseBlend;
+use crate::world::cubemap::CubeMap;
 
 /// What one key task produced.
 struct Made {
     key: i64,
     sampler: Option<Sampler>,
+    /// The far level at this key, when the shot splits its scene and the far part changes.
+    far: Option<FarLevel>,
     diffuse: Option<DiffuseMap>,
     from_cache: bool,
 }
@@ -44,6 +47,7 @@ pub(super) fn run_waves(
         .collect();
     let size = job.world_size();
     let mut worlds: HashMap<i64, Sampler> = HashMap::new();
+    let mut fars: HashMap<i64, FarLevel> = HashMap::new();
     let mut maps: HashMap<i64, DiffuseMap> = HashMap::new();
     for wave in graph.waves() {
         if opts.stop.requested().is_some() {
@@ -54,21 +58,27 @@ pub(super) fn run_waves(
             .par_iter()
             .map(|&k| -> Result<Made> {
                 let t0 = Instant::now();
-                let key = job.world_key(k);
-                let cached = match (cache, &key) {
-                    (Some(c), Some(key)) => c.get(key, size),
-                    _ => None,
-                };
-                let from_cache = cached.is_some();
-                let cube = match cached {
-                    Some(cube) => cube,
-                    None => {
-                        let cube = job.make_world(k)?;
-                        if let (Some(c), Some(key)) = (cache, &key) {
-                            c.put(key, &cube)?;
-                        }
-                        cube
+                if job.is_sequence() {
+                    // A file per frame: loaded, not cached (it is on disk already).
+                    let w = job.load_key(k, wave.make_diffuse.contains(&k))?;
+                    progress.task_done(TaskKind::World, k, t0.elapsed().as_secs_f64());
+                    if w.diffuse.is_some() {
+                        progress.task_done(TaskKind::Diffuse, k, 0.0);
                     }
+                    return Ok(Made {
+                        key: k,
+                        sampler: read_as_world.contains(&k).then_some(w.sampler),
+                        far: None,
+                        diffuse: w.diffuse,
+                        from_cache: false,
+                    });
+                }
+                let (cube, from_cache) = world_at(job, cache, k, Level::Whole, size)?;
+                let far = if job.far_per_key() && read_as_world.contains(&k) {
+                    let (cube, _) = world_at(job, cache, k, Level::Far, size)?;
+                    Some(job.far_level(cube, job.near_reads_diffuse())?)
+                } else {
+                    None
                 };
                 progress.task_done(TaskKind::World, k, t0.elapsed().as_secs_f64());
                 let diffuse = wave.make_diffuse.contains(&k).then(|| {
@@ -85,6 +95,7 @@ pub(super) fn run_waves(
                 Ok(Made {
                     key: k,
                     sampler,
+                    far,
                     diffuse,
                     from_cache,
                 })
@@ -98,6 +109,9 @@ pub(super) fn run_waves(
             }
             if let Some(s) = m.sampler {
                 worlds.insert(m.key, s);
+            }
+            if let Some(s) = m.far {
+                fars.insert(m.key, s);
             }
             if let Some(d) = m.diffuse {
                 counts.diffuse_made += 1;
@@ -113,24 +127,52 @@ pub(super) fn run_waves(
                 return Ok(());
             }
             let t0 = Instant::now();
-            let sampler = &worlds[&graph.keys.world_of(o.frame)];
-            let blend = DiffuseBlend::weighted(
-                graph
-                    .keys
-                    .diffuse_of(o.frame)
-                    .into_iter()
-                    .map(|(k, w)| (&maps[&k], w)),
-            );
-            let frame = job.render_frame_in(o.frame, !opts.no_motion_blur, sampler, blend)?;
+            let k = graph.keys.world_of(o.frame);
+            let env = &worlds[&k];
+            let world = FrameWorld {
+                env,
+                far: fars.get(&k).or(job.far()),
+                diffuse: DiffuseBlend::weighted(
+                    graph
+                        .keys
+                        .diffuse_of(o.frame)
+                        .into_iter()
+                        .map(|(k, w)| (&maps[&k], w)),
+                ),
+            };
+            let frame = job.render_frame_in(o.frame, !opts.no_motion_blur, &world)?;
             write(o, frame, t0.elapsed().as_secs_f64())
         })?;
         counts.frames += frames.len();
         for k in &wave.drop_worlds {
             worlds.remove(k);
+            fars.remove(k);
         }
         for k in &wave.drop_diffuse {
             maps.remove(k);
         }
     }
     Ok(counts)
+}
+
+/// The world of `level` at key `k`: from the cache when an entry is there, else rendered
+/// (and stored); whether it came from the cache.
+fn world_at(
+    job: &Job,
+    cache: Option<&Cache>,
+    k: i64,
+    level: Level,
+    size: usize,
+) -> Result<(CubeMap, bool)> {
+    let key = job.world_key(k, level);
+    if let (Some(c), Some(key)) = (cache, &key) {
+        if let Some(cube) = c.get(key, size) {
+            return Ok((cube, true));
+        }
+    }
+    let cube = job.make_world(k, level)?;
+    if let (Some(c), Some(key)) = (cache, &key) {
+        c.put(key, &cube)?;
+    }
+    Ok((cube, false))
 }

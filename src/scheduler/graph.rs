@@ -67,13 +67,15 @@ impl Keys {
     /// The keys of `shot`; `needs_diffuse` says whether any material reads a diffuse map.
     ///
     /// A world that never changes (a file, a sky, a scene where nothing moves) is made once.
-    /// A changing scene is made every `every` frames of the world (and at the shot's ends);
-    /// its diffuse maps every `diffuse.every` frames, or at the world's keys when the shot
-    /// gives no `diffuse:`.
+    /// A changing scene is made every `every` frames of the world (and at the shot's ends), a
+    /// world sequence at every frame; the diffuse maps every `diffuse.every` frames, or at
+    /// the world's keys when the shot gives no `diffuse:`.
     pub fn of(shot: &Shot, needs_diffuse: bool) -> Keys {
         let (first, last) = (shot.first, shot.last);
         let world_every = match &shot.world {
             WorldSpec::Scene(scene) if scene.changes(shot) => Some(scene.every),
+            // A file per frame: every frame is a key.
+            WorldSpec::Sequence(_) => Some(1),
             _ => None,
         };
         let interp = shot.diffuse.map_or(KeyInterp::Linear, |d| d.interpolate);
@@ -133,13 +135,21 @@ pub fn plan_shot(shot: &Shot, frames: &[i64]) -> Graph {
 }
 
 /// A task's estimated cost, in millions of pixels (or texels) rendered: a world rendered
-/// from models, six faces; a file or sky world, one bake of its cube; a diffuse map, its
-/// 6 x 32^2 normals (a small fixed cost); a frame, its pixels.
+/// from models, six faces (twice with a far level per key); a file or sky world, one bake
+/// of its cube; a diffuse map, its 6 x 32^2 normals (a small fixed cost); a frame, its
+/// pixels.
 pub fn task_cost(shot: &Shot, task: &Task) -> f64 {
     let mpx = |n: usize| n as f64 / 1e6;
     match task.kind {
         TaskKind::World => match &shot.world {
-            WorldSpec::Scene(scene) => mpx(6 * scene.size * scene.size),
+            // With a near/far split that follows an object, each key bakes the far level too.
+            WorldSpec::Scene(scene) => {
+                let levels = match (&scene.far_beyond, &scene.centre) {
+                    (Some(_), crate::io::shot::SceneCentre::Follow(_)) => 2,
+                    _ => 1,
+                };
+                mpx(levels * 6 * scene.size * scene.size)
+            }
             _ => mpx(6 * shot.bake_size.unwrap_or(512).pow(2)),
         },
         TaskKind::Diffuse => mpx(6 * 32 * 32),

@@ -17,7 +17,8 @@ use crate::math::geom::FaceSet;
 use crate::pipeline::camera::CameraPath;
 use crate::pipeline::motion::{render_motion_cached, MotionOptions};
 use crate::pipeline::objects::{
-    composite, render_objects, FrameCamera, ObjectLayers, ObjectOptions, ObjectPath, SceneObject,
+    composite, render_objects_in, FrameCamera, ObjectLayers, ObjectOptions, ObjectPath,
+    SceneObject, Shading,
 };
 use crate::pipeline::plan::{faces_read_strided, finest_level, tiles_read, Probe, PLAN_STRIDE};
 use crate::pipeline::scene_bake::bake_scene;
@@ -49,6 +50,12 @@ pub struct Job {
     fixed: Option<KeyWorld>,
     /// What a changing world is rendered from.
     scene: Option<SceneBaker>,
+    /// The far level of a near/far split, when it never changes (made once).
+    far: Option<FarLevel>,
+    /// A world per frame from files: the pattern.
+    sequence: Option<crate::io::spec::WorldSource>,
+    /// Where the scene's near objects begin in `objects` (after the shot's own).
+    near_from: usize,
     opts: FilterOptions,
 }
 
@@ -70,6 +77,34 @@ struct SceneBaker {
     follower: Option<ObjectPath>,
     /// The inputs every bake shares, written out (version, sky file, size, lights, models).
     inputs: String,
+    /// With a near/far split, which of `objects` are near (rendered each frame instead).
+    near: Option<Vec<bool>>,
+}
+
+/// Which of `objects` come within `distance` of `centre_at(t)` at some time of frames
+/// `first..=last` (sampled every half frame), by their bounding spheres: an object that
+/// straddles the distance is near.
+fn near_objects(
+    objects: &[SceneObject],
+    centre_at: impl Fn(f64) -> DVec3,
+    first: i64,
+    last: i64,
+    distance: f64,
+) -> Vec<bool> {
+    let times: Vec<f64> = (0..=2 * (last - first))
+        .map(|i| first as f64 + 0.5 * i as f64)
+        .collect();
+    objects
+        .iter()
+        .map(|o| {
+            let (c, r) = o.shape.bounding_sphere();
+            times.iter().any(|&t| {
+                let at = o.path.at(t);
+                let centre = at.position + at.rotation * (c * at.scale);
+                (centre - centre_at(t)).length() - r * at.scale.max_element() <= distance
+            })
+        })
+        .collect()
 }
 
 /// Whether any of `objects` reads a diffuse map (an environment-mapped material with a
@@ -182,7 +217,40 @@ fn load_world(spec: &WorldSpec, part: Option<Part>) -> Result<(World, Option<Rea
                 "a scene's sky is a File or a Sky, not a Scene".to_string(),
             ))
         }
+        WorldSpec::Sequence(src) => {
+            return Err(Error::invalid(format!(
+                "{}: a world sequence is loaded frame by frame",
+                src.path.display()
+            )))
+        }
     })
+}
+
+/// Before anything renders: every file of a world sequence is as large as the first (read
+/// from their headers), so a frame that does not belong is found by name.
+fn check_sequence(shot: &Shot, src: &crate::io::spec::WorldSource) -> Result<()> {
+    let mut first: Option<(i64, (usize, usize))> = None;
+    for f in shot.first..=shot.last {
+        let path = WorldSpec::frame_source(src, f).path;
+        let dims = crate::io::image_file::read_dimensions(&path)?;
+        match first {
+            None => first = Some((f, dims)),
+            Some((f0, d0)) if d0 != dims => {
+                return Err(Error::invalid(format!(
+                    "{}: world sequence frame {f} ({}) is {}x{}, but frame {f0} is {}x{}: \
+                     every frame of a sequence has one size",
+                    shot.path.display(),
+                    path.display(),
+                    dims.0,
+                    dims.1,
+                    d0.0,
+                    d0.1
+                )))
+            }
+            Some(_) => {}
+        }
+    }
+    Ok(())
 }
 
 /// `scene` (`shot`'s world) rendered from its models into a cube at frame time `frame`: its
@@ -196,7 +264,7 @@ pub fn bake_scene_cube(
     frame: f64,
 ) -> Result<CubeMap> {
     let objects = load_objects(shot)?;
-    SceneBaker::new(shot, scene, opts, &objects)?.bake(shot, frame)
+    SceneBaker::new(shot, scene, opts, &objects)?.bake(shot, frame, Level::Whole)
 }
 
 impl SceneBaker {
@@ -255,14 +323,58 @@ impl SceneBaker {
                 inputs += &format!("model {} {}\n", path.display(), file_hash(path)?);
             }
         }
-        Ok(SceneBaker {
+        let mut baker = SceneBaker {
             spec: scene.clone(),
             sky,
             sky_diffuse,
             objects,
             follower,
             inputs,
-        })
+            near: None,
+        };
+        if let Some(d) = scene.far_beyond {
+            baker.near = Some(near_objects(
+                &baker.objects,
+                |t| baker.centre_at(t),
+                shot.first,
+                shot.last,
+                d,
+            ));
+        }
+        Ok(baker)
+    }
+
+    /// The scene's near objects (none without a split), to be rendered each frame.
+    fn near_objects(&self) -> Vec<SceneObject> {
+        match &self.near {
+            Some(near) => self
+                .objects
+                .iter()
+                .zip(near)
+                .filter(|(_, &n)| n)
+                .map(|(o, _)| o.clone())
+                .collect(),
+            None => vec![],
+        }
+    }
+
+    /// Whether the far level changes over the shot: its centre follows an object, or a far
+    /// object moves.
+    fn far_changes(&self, shot: &Shot) -> bool {
+        let Some(near) = &self.near else {
+            return false;
+        };
+        // With no far object the far level is the sky alone, the same from anywhere.
+        if near.iter().all(|&n| n) {
+            return false;
+        }
+        matches!(self.spec.centre, SceneCentre::Follow(_)) && self.spec.changes(shot)
+            || self
+                .spec
+                .objects
+                .iter()
+                .zip(near)
+                .any(|(o, &n)| !n && o.keys.len() > 1)
     }
 
     /// Where the scene is seen from at frame time `t`.
@@ -276,10 +388,13 @@ impl SceneBaker {
 
     /// The cache key of the bake at frame time `t`: the shared inputs, the centre, and each
     /// object as it stands then.
-    fn key(&self, t: f64) -> CacheKey {
+    fn key(&self, t: f64, level: Level) -> CacheKey {
         let mut text = self.inputs.clone();
-        text += &format!("centre {:?}\n", self.centre_at(t));
-        for (spec, o) in self.spec.objects.iter().zip(&self.objects) {
+        text += &format!("level {}\ncentre {:?}\n", level.name(), self.centre_at(t));
+        for (i, (spec, o)) in self.spec.objects.iter().zip(&self.objects).enumerate() {
+            if !self.in_level(i, level) {
+                continue;
+            }
             text += &format!(
                 "object {:?} {:?} {:?} {:?}\n",
                 o.name,
@@ -291,13 +406,44 @@ impl SceneBaker {
         CacheKey::of(&text)
     }
 
-    fn bake(&self, shot: &Shot, t: f64) -> Result<CubeMap> {
+    /// Whether object `i` is in the world of `level`.
+    fn in_level(&self, i: usize, level: Level) -> bool {
+        match (level, &self.near) {
+            (Level::Whole, _) | (Level::Far, None) => true,
+            (Level::Far, Some(near)) => !near[i],
+        }
+    }
+
+    fn bake(&self, shot: &Shot, t: f64, level: Level) -> Result<CubeMap> {
         let env = match &self.sky_diffuse {
             Some(d) => Environment::new(&self.sky, d),
             None => Environment::without_diffuse(&self.sky),
         }
         .with_lights(&shot.lights);
-        bake_scene(&self.objects, &env, self.centre_at(t), t, self.spec.size)
+        let objects: Vec<SceneObject> = (0..self.objects.len())
+            .filter(|&i| self.in_level(i, level))
+            .map(|i| self.objects[i].clone())
+            .collect();
+        bake_scene(&objects, &env, self.centre_at(t), t, self.spec.size)
+    }
+}
+
+/// Which world of a scene a bake makes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Level {
+    /// Every object of the scene: what the shot's objects reflect, and its background when
+    /// there is no near/far split.
+    Whole,
+    /// The objects beyond `far_beyond` alone: the background behind the near level.
+    Far,
+}
+
+impl Level {
+    pub fn name(self) -> &'static str {
+        match self {
+            Level::Whole => "whole",
+            Level::Far => "far",
+        }
     }
 }
 
@@ -348,16 +494,37 @@ impl Job {
             keys,
             fixed: None,
             scene: None,
+            far: None,
+            sequence: None,
+            near_from: 0,
             opts,
         };
         if let WorldSpec::Scene(scene) = &job.shot.world {
             let baker = SceneBaker::new(&job.shot, scene, &job.opts, &job.objects)?;
+            // The near level: the scene's near objects are rendered each frame with the
+            // shot's own (and read diffuse maps like them).
+            job.near_from = job.objects.len();
+            let near = baker.near_objects();
+            let near_diffuse = reads_diffuse(&near);
+            job.objects.extend(near);
+            job.keys = Keys::of(&job.shot, reads_diffuse(&job.objects[..job.near_from]));
+            let first = job.shot.first as f64;
+            // The far level, once, when it never changes.
+            if baker.near.is_some() && !baker.far_changes(&job.shot) {
+                let cube = baker.bake(&job.shot, first, Level::Far)?;
+                job.far = Some(job.far_level(cube, near_diffuse)?);
+            }
             if job.keys.changes {
                 job.scene = Some(baker);
                 return Ok(job);
             }
-            let cube = baker.bake(&job.shot, job.shot.first as f64)?;
+            let cube = baker.bake(&job.shot, first, Level::Whole)?;
             job.fixed = Some(job.prepare(cube, !job.keys.diffuse.is_empty())?);
+            return Ok(job);
+        }
+        if let WorldSpec::Sequence(src) = &job.shot.world {
+            check_sequence(&job.shot, src)?;
+            job.sequence = Some(src.clone());
             return Ok(job);
         }
         job.load_fixed(frames, plan)?;
@@ -412,12 +579,20 @@ impl Job {
             bake_size: shot.bake_size,
             first_level,
         };
-        // The diffuse map is made from the finest level the sampler holds, or, for the point
-        // filters, from a cube baked for it.
-        let needs_diffuse = !self.keys.diffuse.is_empty();
-        let point_world = (needs_diffuse && !shot.filter.needs_pyramid()).then(|| world.clone());
-        let sampler = Sampler::with_build(world, shot.filter, opts, &build)?;
-        let diffuse = if !needs_diffuse {
+        let fixed = self.key_world(world, &build, !self.keys.diffuse.is_empty())?;
+        self.loaded = loaded;
+        self.fixed = Some(fixed);
+        Ok(())
+    }
+
+    /// A loaded world prepared for the shot's filter by `build`, with its diffuse map when
+    /// `diffuse`: made from the finest level the sampler holds, or, for the point filters,
+    /// from a cube baked for it.
+    fn key_world(&self, world: World, build: &BuildOptions, diffuse: bool) -> Result<KeyWorld> {
+        let shot = &self.shot;
+        let point_world = (diffuse && !shot.filter.needs_pyramid()).then(|| world.clone());
+        let sampler = Sampler::with_build(world, shot.filter, self.opts, build)?;
+        let diffuse = if !diffuse {
             None
         } else {
             Some(match (sampler.pyramid(), point_world) {
@@ -432,9 +607,29 @@ impl Job {
                 (None, None) => unreachable!("a point filter keeps the world"),
             })
         };
-        self.loaded = loaded;
-        self.fixed = Some(KeyWorld { sampler, diffuse });
-        Ok(())
+        Ok(KeyWorld { sampler, diffuse })
+    }
+
+    /// Whether the world is a sequence of files, one per frame.
+    pub fn is_sequence(&self) -> bool {
+        self.sequence.is_some()
+    }
+
+    /// Frame `k`'s world of a sequence, loaded and prepared, with its diffuse map when
+    /// `diffuse`.
+    pub fn load_key(&self, k: i64, diffuse: bool) -> Result<KeyWorld> {
+        let Some(src) = &self.sequence else {
+            return Err(Error::invalid(format!(
+                "{}: the world is not a sequence of files",
+                self.shot.path.display()
+            )));
+        };
+        let (world, _) = load_world(&WorldSpec::File(WorldSpec::frame_source(src, k)), None)?;
+        let build = BuildOptions {
+            bake_size: self.shot.bake_size,
+            ..BuildOptions::default()
+        };
+        self.key_world(world, &build, diffuse)
     }
 
     /// The world, when it never changes.
@@ -449,8 +644,36 @@ impl Job {
 
     /// The cache key of the changing world at key frame `k` (`None` for a world that never
     /// changes, which is not cached).
-    pub fn world_key(&self, k: i64) -> Option<CacheKey> {
-        self.scene.as_ref().map(|s| s.key(k as f64))
+    pub fn world_key(&self, k: i64, level: Level) -> Option<CacheKey> {
+        self.scene.as_ref().map(|s| s.key(k as f64, level))
+    }
+
+    /// Whether each key makes a far level of its own (a near/far split whose far level
+    /// changes); a far level that never changes is made once ([`Job::far`]).
+    pub fn far_per_key(&self) -> bool {
+        self.scene
+            .as_ref()
+            .is_some_and(|s| s.near.is_some() && s.far_changes(&self.shot))
+    }
+
+    /// The far level made once, when the shot splits its scene and the far part never
+    /// changes: the frames' background.
+    pub fn far(&self) -> Option<&FarLevel> {
+        self.far.as_ref()
+    }
+
+    /// A far level made from `cube`, with its diffuse map when the near objects read one.
+    pub fn far_level(&self, cube: CubeMap, diffuse: bool) -> Result<FarLevel> {
+        let world = self.prepare(cube, diffuse)?;
+        Ok(FarLevel {
+            sampler: world.sampler,
+            diffuse: world.diffuse,
+        })
+    }
+
+    /// Whether the scene's near objects read a diffuse map (of the far level).
+    pub fn near_reads_diffuse(&self) -> bool {
+        reads_diffuse(&self.objects[self.near_from..])
     }
 
     /// Face edge of a changing world's cubes (0 for a world that never changes).
@@ -459,9 +682,9 @@ impl Job {
     }
 
     /// The changing world at key frame `k`, rendered from its models.
-    pub fn make_world(&self, k: i64) -> Result<CubeMap> {
+    pub fn make_world(&self, k: i64, level: Level) -> Result<CubeMap> {
         match &self.scene {
-            Some(s) => s.bake(&self.shot, k as f64),
+            Some(s) => s.bake(&self.shot, k as f64, level),
             None => Err(Error::invalid(format!(
                 "{}: the world does not change, so it has no key frames",
                 self.shot.path.display()
@@ -516,8 +739,15 @@ impl Job {
     /// seen below its horizon, at each frame's time and across its shutter (see
     /// [`below_horizon_pixel`]).
     pub fn check_horizon(&self, frames: &[i64]) -> Result<()> {
-        let Some(sampler) = self.sampler() else {
-            return Ok(());
+        // A sequence's files share one projection: the first frame's world tells.
+        let loaded;
+        let sampler = match (self.sampler(), frames.first()) {
+            (Some(s), _) => s,
+            (None, Some(&f)) if self.is_sequence() => {
+                loaded = self.load_key(f, false)?;
+                &loaded.sampler
+            }
+            _ => return Ok(()),
         };
         if sampler.half_cube_policy() != Some(BelowHorizon::Error) {
             return Ok(());
@@ -554,47 +784,100 @@ impl Job {
             .with_lights(&self.shot.lights)
     }
 
+    /// What a frame of a world that never changes reads.
+    pub fn fixed_frame_world(&self) -> Option<FrameWorld<'_>> {
+        let fixed = self.fixed.as_ref()?;
+        Some(FrameWorld {
+            env: &fixed.sampler,
+            diffuse: fixed.diffuse_blend(),
+            far: self.far.as_ref(),
+        })
+    }
+
     /// Renders one frame of a world that never changes (see [`Job::render_frame_in`]); a
     /// changing world's keys are made for it.
     pub fn render_frame(&self, frame: i64, motion_blur: bool) -> Result<Frame> {
-        if let Some(fixed) = &self.fixed {
-            return self.render_frame_in(frame, motion_blur, &fixed.sampler, fixed.diffuse_blend());
+        if let Some(world) = self.fixed_frame_world() {
+            return self.render_frame_in(frame, motion_blur, &world);
         }
-        let world = self.prepare(self.make_world(self.keys.world_of(frame))?, false)?;
+        let k = self.keys.world_of(frame);
+        if self.is_sequence() {
+            let world = self.load_key(k, false)?;
+            let maps = self
+                .keys
+                .diffuse_of(frame)
+                .into_iter()
+                .map(|(k, w)| Ok((self.load_key(k, true)?.diffuse, w)))
+                .collect::<Result<Vec<_>>>()?;
+            let frame_world = FrameWorld {
+                env: &world.sampler,
+                diffuse: DiffuseBlend::weighted(
+                    maps.iter().filter_map(|(m, w)| m.as_ref().map(|m| (m, *w))),
+                ),
+                far: None,
+            };
+            return self.render_frame_in(frame, motion_blur, &frame_world);
+        }
+        let world = self.prepare(self.make_world(k, Level::Whole)?, false)?;
+        let far = match self.far_per_key() {
+            true => {
+                Some(self.far_level(self.make_world(k, Level::Far)?, self.near_reads_diffuse())?)
+            }
+            false => None,
+        };
         let maps = self
             .keys
             .diffuse_of(frame)
             .into_iter()
-            .map(|(k, w)| Ok((Self::diffuse_of(&self.make_world(k)?), w)))
+            .map(|(k, w)| Ok((Self::diffuse_of(&self.make_world(k, Level::Whole)?), w)))
             .collect::<Result<Vec<_>>>()?;
-        let blend = DiffuseBlend::weighted(maps.iter().map(|(m, w)| (m, *w)));
-        self.render_frame_in(frame, motion_blur, &world.sampler, blend)
+        let frame_world = FrameWorld {
+            env: &world.sampler,
+            diffuse: DiffuseBlend::weighted(maps.iter().map(|(m, w)| (m, *w))),
+            far: far.as_ref().or(self.far.as_ref()),
+        };
+        self.render_frame_in(frame, motion_blur, &frame_world)
     }
 
-    /// Renders one frame from `sampler` (the world at the frame's key) and `diffuse` (the
-    /// diffuse keys weighted for the frame): the background, and, when the shot has objects,
-    /// the objects composited over it (both motion-blurred over the shutter when the shot
-    /// has one and `motion_blur` is on).
+    /// Renders one frame from `world`: the background (the far level, or the whole world
+    /// without a near/far split), and, when the shot has objects, the objects (the shot's
+    /// and a split scene's near ones) shaded by the world at the frame's key and the diffuse
+    /// keys weighted for the frame, composited over it (both motion-blurred over the shutter
+    /// when the shot has one and `motion_blur` is on).
     pub fn render_frame_in(
         &self,
         frame: i64,
         motion_blur: bool,
-        sampler: &Sampler,
-        diffuse: DiffuseBlend<'_>,
+        world: &FrameWorld<'_>,
     ) -> Result<Frame> {
-        let background = self.render_background_in(sampler, frame, motion_blur)?;
+        let background = self.render_background_in(world.background(), frame, motion_blur)?;
         if self.objects.is_empty() {
             return Ok(Frame {
                 image: background,
                 layers: None,
             });
         }
-        let env = self.environment_in(sampler, &diffuse);
+        let env = self.environment_in(world.env, &world.diffuse);
+        // A split scene's near objects are shaded by the far level (they are not in it).
+        let far_env = world.far.map(|f| {
+            let d = match &f.diffuse {
+                Some(d) => DiffuseBlend::single(d),
+                None => DiffuseBlend::none(),
+            };
+            self.environment_in(&f.sampler, &d)
+        });
+        let envs: Vec<&Environment> = std::iter::once(&env).chain(far_env.as_ref()).collect();
+        let env_of: Vec<usize> = (0..self.objects.len())
+            .map(|i| usize::from(i >= self.near_from && envs.len() > 1))
+            .collect();
         let camera_at = |t: f64| self.frame_camera(t);
         let shutter = self.shot.shutter.as_ref().filter(|_| motion_blur);
-        let objects = render_objects(
+        let objects = render_objects_in(
             &self.objects,
-            &env,
+            &Shading {
+                envs: &envs,
+                env_of: &env_of,
+            },
             &camera_at,
             frame as f64,
             shutter,
@@ -623,13 +906,23 @@ impl Job {
     /// The background level of a frame of a world that never changes: the world through the
     /// camera.
     pub fn render_background(&self, frame: i64, motion_blur: bool) -> Result<Image> {
-        match &self.fixed {
-            Some(f) => self.render_background_in(&f.sampler, frame, motion_blur),
-            None => {
-                let world = self.prepare(self.make_world(self.keys.world_of(frame))?, false)?;
-                self.render_background_in(&world.sampler, frame, motion_blur)
-            }
+        if let Some(world) = self.fixed_frame_world() {
+            return self.render_background_in(world.background(), frame, motion_blur);
         }
+        if let Some(far) = self.far.as_ref() {
+            return self.render_background_in(&far.sampler, frame, motion_blur);
+        }
+        if self.is_sequence() {
+            let world = self.load_key(frame, false)?;
+            return self.render_background_in(&world.sampler, frame, motion_blur);
+        }
+        let level = if self.far_per_key() {
+            Level::Far
+        } else {
+            Level::Whole
+        };
+        let world = self.prepare(self.make_world(self.keys.world_of(frame), level)?, false)?;
+        self.render_background_in(&world.sampler, frame, motion_blur)
     }
 
     /// The background level of a frame: the world of `sampler` through the camera.
@@ -662,6 +955,31 @@ impl Job {
             }
         }
     }
+}
+
+/// What one frame reads of the world: the world that shades its objects, the world behind
+/// them (the far level of a near/far split, else the same world), and its diffuse keys.
+pub struct FrameWorld<'a> {
+    /// The whole world at the frame's key, which the shot's objects reflect.
+    pub env: &'a Sampler,
+    pub diffuse: DiffuseBlend<'a>,
+    /// With a near/far split, the far level: the background, and what the near objects
+    /// reflect.
+    pub far: Option<&'a FarLevel>,
+}
+
+impl FrameWorld<'_> {
+    /// What the camera sees behind the objects.
+    pub fn background(&self) -> &Sampler {
+        self.far.map_or(self.env, |f| &f.sampler)
+    }
+}
+
+/// The far level of a scene split into levels (`far_beyond:`): the sky and the far objects,
+/// baked from the centre, and its diffuse map when the near objects read one.
+pub struct FarLevel {
+    pub sampler: Sampler,
+    pub diffuse: Option<DiffuseMap>,
 }
 
 impl KeyWorld {

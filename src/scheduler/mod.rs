@@ -16,8 +16,8 @@ use rayon::prelude::*;
 
 pub use cache::{Cache, CacheKey, CACHE_FOLDER};
 pub use job::{
-    bake_scene_cube, below_horizon_pixel, load_objects, reads_diffuse, Frame, FrameLayers, Job,
-    KeyWorld,
+    bake_scene_cube, below_horizon_pixel, load_objects, reads_diffuse, FarLevel, Frame,
+    FrameLayers, FrameWorld, Job, KeyWorld, Level,
 };
 
 use crate::error::{Error, Result};
@@ -478,21 +478,16 @@ pub fn run_loaded(
         Ok(())
     };
     let mut tasks = TaskCounts::default();
-    if let Some(fixed) = job.fixed() {
+    if let Some(world) = job.fixed_frame_world() {
         // The world was made once, by Job::new.
         tasks.worlds_made = 1;
-        tasks.diffuse_made = usize::from(fixed.diffuse.is_some());
+        tasks.diffuse_made = usize::from(job.fixed().is_some_and(|f| f.diffuse.is_some()));
         todo.par_iter().try_for_each(|o| -> Result<()> {
             if opts.stop.requested().is_some() {
                 return Ok(());
             }
             let t0 = Instant::now();
-            let frame = job.render_frame_in(
-                o.frame,
-                !opts.no_motion_blur,
-                &fixed.sampler,
-                fixed.diffuse_blend(),
-            )?;
+            let frame = job.render_frame_in(o.frame, !opts.no_motion_blur, &world)?;
             write_frame(o, frame, t0.elapsed().as_secs_f64())
         })?;
     } else {

@@ -80,7 +80,11 @@ pub(super) fn section(opts: &ReportOptions, shot_path: &Path) -> Result<(String,
     let every_frame = Job::new(with_keys(&shot, 1, KeyInterp::Linear), &frames, false)?;
     let reference: Vec<DiffuseMap> = frames
         .iter()
-        .map(|&f| Ok(Job::diffuse_of(&every_frame.make_world(f)?)))
+        .map(|&f| {
+            Ok(Job::diffuse_of(
+                &every_frame.make_world(f, worldproj::scheduler::Level::Whole)?,
+            ))
+        })
         .collect::<worldproj::error::Result<_>>()?;
     let reference_s = t0.elapsed().as_secs_f64();
     let normals = equirect_normals(64, 32);
