@@ -148,6 +148,7 @@ fn counts(
         worlds_cached,
         diffuse_made,
         frames,
+        stale_removed: 0,
     }
 }
 
@@ -452,4 +453,51 @@ fn bad_diffuse_keys_are_placed() {
         );
     }
     assert!(!dir.path().join("out").exists());
+}
+
+/// A scene only the camera sees (no object reflects it) is baked only on the faces some
+/// frame of the shot sees: a camera looking up never has the lower half made, and its frames
+/// are those of a bake of every face, bit for bit.
+#[test]
+fn a_scene_seen_only_looking_up_has_no_lower_half_baked() {
+    use worldproj::io::shot::Shot;
+    use worldproj::math::geom::CubeFace;
+    use worldproj::scheduler::Job;
+    let dir = tempfile::tempdir().unwrap();
+    let text = r#"Shot(
+    name: "up",
+    world: Scene(
+        objects: [(name: "ball", shape: Sphere(radius: 1.0),
+                   material: Env(diffuse: (0.9, 0.2, 0.1)),
+                   keys: [(frame: 1, position: (0.0, 6.0, -3.0))])],
+        sky: Sky(()),
+        centre: (0.0, 0.0, 0.0),
+        size: 32,
+    ),
+    camera: (lens: Perspective(fov: 50),
+             keys: [(frame: 1, pitch: 55), (frame: 3, yaw: 40, pitch: 60)]),
+    resolution: (64, 36),
+    frames: (1, 3),
+    output: "out/f_{frame}.exr",
+)"#;
+    let path = dir.path().join("up.ron");
+    std::fs::write(&path, text).unwrap();
+    let job = Job::new(Shot::load(&path).unwrap(), &[1, 2, 3], true).unwrap();
+    let faces = job.baked_faces();
+    assert!(faces.contains(CubeFace::PosY), "{faces:?}");
+    assert!(
+        !faces.contains(CubeFace::NegY),
+        "the lower face is not baked: {faces:?}"
+    );
+    assert!(faces.len() < 6);
+    let (planned, all) = (dir.path().join("planned"), dir.path().join("all"));
+    for (out, no_plan) in [(&planned, false), (&all, true)] {
+        let opts = RenderOptions {
+            out: Some(out.clone()),
+            no_plan,
+            ..RenderOptions::default()
+        };
+        run(&path, &opts, &Silent).unwrap();
+    }
+    same_frames(&planned, &all, "planned faces against every face");
 }

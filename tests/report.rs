@@ -129,3 +129,83 @@ fn quick_report_writes_table_and_plots() {
         assert_eq!((img.width(), img.height()), (w, h), "{png}");
     }
 }
+
+/// `report --only keys --shot` on a small changing scene writes a row per N and
+/// interpolation, the goal line and the plot; a shot whose world never changes is refused.
+#[test]
+fn keys_report_for_a_shot_whose_world_changes() {
+    let dir = tempfile::tempdir().unwrap();
+    let shot = dir.path().join("keys.ron");
+    let text = r#"Shot(
+    name: "keys",
+    world: Scene(
+        objects: [
+            (name: "ground", shape: Plane(size: (20.0, 20.0)),
+             material: Env(diffuse: (0.5, 0.45, 0.4)),
+             keys: [(frame: 1, position: (0.0, -1.0, 0.0))]),
+            (name: "ball", shape: Sphere(radius: 0.6), material: Env(diffuse: (0.8, 0.1, 0.1)),
+             keys: [(frame: 1, position: (-2.0, 0.0, -3.0)), (frame: 20, position: (2.0, 0.0, -3.0))]),
+        ],
+        sky: Sky(()),
+        centre: (0.0, 0.0, 0.0),
+        size: 16,
+        every: 10,
+    ),
+    camera: (lens: Perspective(fov: 60), keys: [(frame: 1, position: (0.0, 0.0, 2.0))]),
+    resolution: (32, 18),
+    frames: (1, 20),
+    output: "out/f_{frame:04}.exr",
+    objects: [(name: "probe", shape: Sphere(radius: 0.5), material: Env(diffuse: (1.0, 1.0, 1.0)),
+               keys: [(frame: 1, position: (0.0, 0.0, 0.0))])],
+)"#;
+    std::fs::write(&shot, text).unwrap();
+    let out = dir.path().join("report");
+    let (s, o) = (shot.to_str().unwrap(), out.to_str().unwrap());
+    let keys_report = || common::worldproj(&["report", "--only", "keys", "--shot", s, "--out", o]);
+    let done = keys_report();
+    assert!(
+        done.status.success(),
+        "{}",
+        String::from_utf8_lossy(&done.stderr)
+    );
+    let md = std::fs::read_to_string(out.join("keys.md")).unwrap();
+    for n in [1, 2, 5, 10, 20] {
+        for interp in ["linear", "cubic"] {
+            let row = format!("| {n} | {interp} |");
+            assert!(
+                md.lines().any(|l| l.starts_with(&row)),
+                "no row {row}:\n{md}"
+            );
+        }
+    }
+    // N = 1 makes a world per frame and has no error; N = 20 makes the two ends.
+    assert!(md.contains("| 1 | linear | 20 | 0.000% |"), "{md}");
+    assert!(md.contains("| 20 | linear | 2 |"), "{md}");
+    assert!(md.contains("Goal (N = 10, linear)"));
+    let img = ::image::open(out.join("keys.png")).unwrap();
+    assert_eq!((img.width(), img.height()), (900, 600));
+    assert!(
+        !out.join("keys-scratch").exists(),
+        "the scratch frames are removed"
+    );
+    // A world that never changes has nothing to interpolate.
+    std::fs::write(
+        &shot,
+        text.replace("(frame: 20, position: (2.0, 0.0, -3.0))", ""),
+    )
+    .unwrap();
+    let o = common::worldproj(&[
+        "report",
+        "--only",
+        "keys",
+        "--shot",
+        shot.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("does not change"),
+        "{err}"
+    );
+}

@@ -12,7 +12,7 @@ use glam::{DMat3, DVec2, DVec3};
 use super::objects::{composite, render_objects, FrameCamera, ObjectOptions, SceneObject};
 use crate::error::Result;
 use crate::filter::render_flat_with;
-use crate::math::geom::CubeFace;
+use crate::math::geom::{CubeFace, FaceSet};
 use crate::projection::{Flat, Lens, View};
 use crate::shading::Environment;
 use crate::world::cubemap::CubeMap;
@@ -41,9 +41,22 @@ pub fn bake_scene(
     frame: f64,
     size: usize,
 ) -> Result<CubeMap> {
+    bake_scene_faces(objects, env, centre, frame, size, FaceSet::ALL)
+}
+
+/// [`bake_scene`] of the faces in `faces` only; the others are left black (for a world that
+/// only a camera reads, which planning showed never sees them).
+pub fn bake_scene_faces(
+    objects: &[SceneObject],
+    env: &Environment,
+    centre: DVec3,
+    frame: f64,
+    size: usize,
+    faces: FaceSet,
+) -> Result<CubeMap> {
     check_size("a baked cube face", size as u64, 6 * size as u64)?;
     let mut cube = CubeMap::new(size, false);
-    for face in CubeFace::ALL {
+    for face in faces.iter() {
         let view = face_view(face);
         let sky = render_flat_with(env.sampler, &view, size, size)?;
         let camera_at = move |_t: f64| Ok(FrameCamera { view, eye: centre });

@@ -93,7 +93,8 @@ impl Cache {
         &self.dir
     }
 
-    fn path(&self, key: &CacheKey) -> PathBuf {
+    /// The entry's file.
+    pub fn path(&self, key: &CacheKey) -> PathBuf {
         self.dir.join(format!("world-{}.exr", key.0))
     }
 

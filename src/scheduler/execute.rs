@@ -39,6 +39,18 @@ pub(super) fn run_waves(
     write: &(dyn Fn(&Output, Frame, f64) -> Result<()> + Sync),
 ) -> Result<TaskCounts> {
     let mut counts = TaskCounts::default();
+    // Temporaries that killed renders left where this run's entries go.
+    if let Some(c) = cache {
+        let entries: Vec<std::path::PathBuf> = graph
+            .tasks
+            .iter()
+            .filter(|t| t.kind == TaskKind::World)
+            .flat_map(|t| [Level::Whole, Level::Far].map(|l| job.world_key(t.frame, l)))
+            .flatten()
+            .map(|k| c.path(&k))
+            .collect();
+        counts.stale_removed = crate::io::atomic::remove_stale_temporaries(&entries);
+    }
     let read_as_world: BTreeSet<i64> = graph
         .tasks
         .iter()

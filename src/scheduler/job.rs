@@ -21,7 +21,7 @@ use crate::pipeline::objects::{
     SceneObject, Shading,
 };
 use crate::pipeline::plan::{faces_read_strided, finest_level, tiles_read, Probe, PLAN_STRIDE};
-use crate::pipeline::scene_bake::bake_scene;
+use crate::pipeline::scene_bake::bake_scene_faces;
 use crate::projection::{Flat, View};
 use crate::scene::{MeshShape, Shape};
 use crate::shading::diffuse::{DiffuseMap, DiffuseMethod};
@@ -56,6 +56,8 @@ pub struct Job {
     sequence: Option<crate::io::spec::WorldSource>,
     /// Where the scene's near objects begin in `objects` (after the shot's own).
     near_from: usize,
+    /// The faces of a Scene world that never changes, as baked.
+    baked_faces_fixed: FaceSet,
     opts: FilterOptions,
 }
 
@@ -79,6 +81,9 @@ struct SceneBaker {
     inputs: String,
     /// With a near/far split, which of `objects` are near (rendered each frame instead).
     near: Option<Vec<bool>>,
+    /// The faces baked: all, unless only the camera reads the world and planning found
+    /// faces no frame of the shot sees.
+    faces: FaceSet,
 }
 
 /// Which of `objects` come within `distance` of `centre_at(t)` at some time of frames
@@ -331,6 +336,7 @@ impl SceneBaker {
             follower,
             inputs,
             near: None,
+            faces: FaceSet::ALL,
         };
         if let Some(d) = scene.far_beyond {
             baker.near = Some(near_objects(
@@ -390,7 +396,12 @@ impl SceneBaker {
     /// object as it stands then.
     fn key(&self, t: f64, level: Level) -> CacheKey {
         let mut text = self.inputs.clone();
-        text += &format!("level {}\ncentre {:?}\n", level.name(), self.centre_at(t));
+        text += &format!(
+            "level {}\nfaces {:?}\ncentre {:?}\n",
+            level.name(),
+            self.faces,
+            self.centre_at(t)
+        );
         for (i, (spec, o)) in self.spec.objects.iter().zip(&self.objects).enumerate() {
             if !self.in_level(i, level) {
                 continue;
@@ -424,7 +435,14 @@ impl SceneBaker {
             .filter(|&i| self.in_level(i, level))
             .map(|i| self.objects[i].clone())
             .collect();
-        bake_scene(&objects, &env, self.centre_at(t), t, self.spec.size)
+        bake_scene_faces(
+            &objects,
+            &env,
+            self.centre_at(t),
+            t,
+            self.spec.size,
+            self.faces,
+        )
     }
 }
 
@@ -497,10 +515,23 @@ impl Job {
             far: None,
             sequence: None,
             near_from: 0,
+            baked_faces_fixed: FaceSet::ALL,
             opts,
         };
         if let WorldSpec::Scene(scene) = &job.shot.world {
-            let baker = SceneBaker::new(&job.shot, scene, &job.opts, &job.objects)?;
+            let mut baker = SceneBaker::new(&job.shot, scene, &job.opts, &job.objects)?;
+            // Seen by the camera alone (no object reflects it, nothing near is shaded by
+            // it): only the faces some frame of the shot sees are baked (all frames, so that
+            // a key's world does not depend on the frames asked for).
+            if plan && job.objects.is_empty() && baker.near_objects().is_empty() {
+                let all: Vec<i64> = (job.shot.first..=job.shot.last).collect();
+                let views = sample_times(&job.shot, &all)
+                    .into_iter()
+                    .map(|t| view_at(&job.shot, &job.camera, t))
+                    .collect::<Result<Vec<_>>>()?;
+                baker.faces =
+                    faces_read_strided(&views, job.shot.width, job.shot.height, PLAN_STRIDE);
+            }
             // The near level: the scene's near objects are rendered each frame with the
             // shot's own (and read diffuse maps like them).
             job.near_from = job.objects.len();
@@ -518,6 +549,7 @@ impl Job {
                 job.scene = Some(baker);
                 return Ok(job);
             }
+            job.baked_faces_fixed = baker.faces;
             let cube = baker.bake(&job.shot, first, Level::Whole)?;
             job.fixed = Some(job.prepare(cube, !job.keys.diffuse.is_empty())?);
             return Ok(job);
@@ -676,6 +708,14 @@ impl Job {
         reads_diffuse(&self.objects[self.near_from..])
     }
 
+    /// The faces a scene world is baked with (all but those no frame of the shot sees, when
+    /// only the camera reads it); all for other worlds.
+    pub fn baked_faces(&self) -> FaceSet {
+        self.scene
+            .as_ref()
+            .map_or(self.baked_faces_fixed, |s| s.faces)
+    }
+
     /// Face edge of a changing world's cubes (0 for a world that never changes).
     pub fn world_size(&self) -> usize {
         self.scene.as_ref().map_or(0, |s| s.spec.size)
@@ -698,6 +738,7 @@ impl Job {
         let diffuse = diffuse.then(|| Self::diffuse_of(&cube));
         let build = BuildOptions {
             bake_size: self.shot.bake_size,
+            faces: self.baked_faces(),
             ..BuildOptions::default()
         };
         let world = World::Cube {

@@ -128,6 +128,8 @@ pub struct TaskCounts {
     pub worlds_cached: usize,
     pub diffuse_made: usize,
     pub frames: usize,
+    /// Temporaries of cache entries that killed renders left, removed.
+    pub stale_removed: usize,
 }
 
 /// One frame written.
