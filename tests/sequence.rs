@@ -147,3 +147,62 @@ fn a_missing_or_mismatched_frame_is_refused_by_name() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("unknown placeholder {shot}"), "{err}");
 }
+
+/// Each frame of a sequence builds only what it reads of its own file (the faces and levels
+/// its views reach), and the frames are those of building every face and level, bit for bit.
+#[test]
+fn a_sequence_frame_builds_only_what_it_reads_and_frames_are_unchanged() {
+    let dir = tempfile::tempdir().unwrap();
+    // A world with detail: each frame a gradient, so filtering and levels matter.
+    for f in 1..=3i64 {
+        let (w, h) = (128, 64);
+        let mut img = Image::new(w, h);
+        for (i, p) in img.pixels.iter_mut().enumerate() {
+            let (x, y) = ((i % w) as f32, (i / w) as f32);
+            *p = Vec3::new(
+                x / w as f32,
+                y / h as f32,
+                ((x + y + f as f32 * 7.0) % 9.0) / 9.0,
+            );
+        }
+        write_image(
+            &dir.path().join(format!("g.{f}.exr")),
+            &img,
+            &Default::default(),
+        )
+        .unwrap();
+    }
+    let text = r#"Shot(
+    name: "g",
+    world: File(path: "g.{frame}.exr", projection: equirect),
+    camera: (lens: Perspective(fov: 50), keys: [(frame: 1, yaw: 0), (frame: 3, yaw: 30)]),
+    resolution: (64, 36),
+    frames: (1, 3),
+    output: "f_{frame}.exr",
+    shutter: (angle: 90),
+)"#;
+    let path = dir.path().join("g.ron");
+    std::fs::write(&path, text).unwrap();
+    let mut outs = vec![];
+    for no_plan in [false, true] {
+        let out = dir.path().join(if no_plan { "all" } else { "planned" });
+        let opts = RenderOptions {
+            out: Some(out.clone()),
+            no_plan,
+            ..RenderOptions::default()
+        };
+        run(&path, &opts, &Silent).unwrap();
+        outs.push(out);
+    }
+    for f in 1..=3 {
+        let name = format!("f_{f}.exr");
+        let (a, b) = (
+            read_image(&outs[0].join(&name)).unwrap(),
+            read_image(&outs[1].join(&name)).unwrap(),
+        );
+        assert!(
+            a.pixels == b.pixels,
+            "frame {f}: planned and unplanned differ"
+        );
+    }
+}

@@ -52,6 +52,8 @@ pub struct Job {
     scene: Option<SceneBaker>,
     /// The far level of a near/far split, when it never changes (made once).
     far: Option<FarLevel>,
+    /// Whether what a world's frames read is planned (`render --no-plan` turns it off).
+    plan: bool,
     /// A world per frame from files: the pattern.
     sequence: Option<crate::io::spec::WorldSource>,
     /// Where the scene's near objects begin in `objects` (after the shot's own).
@@ -513,6 +515,7 @@ impl Job {
             fixed: None,
             scene: None,
             far: None,
+            plan,
             sequence: None,
             near_from: 0,
             baked_faces_fixed: FaceSet::ALL,
@@ -565,6 +568,23 @@ impl Job {
 
     /// Loads a world that never changes: only what `frames` read of it when `plan` is on.
     fn load_fixed(&mut self, frames: &[i64], plan: bool) -> Result<()> {
+        let world = self.shot.world.clone();
+        let diffuse = !self.keys.diffuse.is_empty();
+        let (fixed, loaded) = self.load_planned(&world, frames, plan, diffuse)?;
+        self.loaded = loaded;
+        self.fixed = Some(fixed);
+        Ok(())
+    }
+
+    /// Loads a file or sky world for `frames`: with `plan`, only the faces and levels they
+    /// read (of a prepared world only the tiles), unless objects reflect it.
+    fn load_planned(
+        &self,
+        spec: &WorldSpec,
+        frames: &[i64],
+        plan: bool,
+        diffuse: bool,
+    ) -> Result<(KeyWorld, Option<ReadStats>)> {
         let shot = &self.shot;
         let opts = self.opts;
         let mut faces = FaceSet::ALL;
@@ -588,7 +608,7 @@ impl Job {
         if plan {
             faces = faces_read_strided(&views, shot.width, shot.height, PLAN_STRIDE);
             // A prepared world is read only in part: the faces and levels the frames use.
-            if let WorldSpec::File(src) = &shot.world {
+            if let WorldSpec::File(src) = spec {
                 let prepared = crate::io::layout::looks_like_six(&src.path)
                     .then(|| prepared_face(&src.path))
                     .flatten();
@@ -599,7 +619,7 @@ impl Job {
                 }
             }
         }
-        let (world, loaded) = load_world(&shot.world, part)?;
+        let (world, loaded) = load_world(spec, part)?;
         // The finest level the frames read, of the cube the world is (or is baked into): finer
         // ones are not built (a prepared world was read from that level already).
         let first_level = match pyramid_edge(&world, shot.bake_size) {
@@ -611,10 +631,7 @@ impl Job {
             bake_size: shot.bake_size,
             first_level,
         };
-        let fixed = self.key_world(world, &build, !self.keys.diffuse.is_empty())?;
-        self.loaded = loaded;
-        self.fixed = Some(fixed);
-        Ok(())
+        Ok((self.key_world(world, &build, diffuse)?, loaded))
     }
 
     /// A loaded world prepared for the shot's filter by `build`, with its diffuse map when
@@ -656,12 +673,10 @@ impl Job {
                 self.shot.path.display()
             )));
         };
-        let (world, _) = load_world(&WorldSpec::File(WorldSpec::frame_source(src, k)), None)?;
-        let build = BuildOptions {
-            bake_size: self.shot.bake_size,
-            ..BuildOptions::default()
-        };
-        self.key_world(world, &build, diffuse)
+        // Frame k alone reads world k: only what it reads is built (planning is off when
+        // objects reflect it).
+        let spec = WorldSpec::File(WorldSpec::frame_source(src, k));
+        Ok(self.load_planned(&spec, &[k], self.plan, diffuse)?.0)
     }
 
     /// The world, when it never changes.
