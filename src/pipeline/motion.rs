@@ -474,7 +474,7 @@ mod tests {
 
     /// A pixel of a camera at rest sees the same footprint all through the shutter, up to
     /// the rounding of the camera's interpolation: one segment, not a split to the grid's
-    /// end (which made a still camera's blurred frame 30 times slower than its still one).
+    /// end (up to 64 lookups a pixel where one is exact).
     #[test]
     fn a_path_moved_only_by_rounding_is_one_segment() {
         let opts = MotionOptions::default();
