@@ -21,8 +21,23 @@ fn main() -> ExitCode {
             use std::io::Write as _;
             // Standard error may be closed too; there is no one left to tell.
             let _ = writeln!(std::io::stderr(), "error: {e:#}");
-            ExitCode::FAILURE
+            ExitCode::from(exit_code(&e))
         }
+    }
+}
+
+/// The exit code of a failed command: 2 for bad input (a shot, sequence or option that does
+/// not validate, an input that does not decode, a size over the limits: running it again
+/// cannot help, so a farm should not retry it), 1 for a run that failed otherwise (a file
+/// that could not be read or written: a retry may succeed). Signals give 128 + their number
+/// ([`cli::Exit`]).
+fn exit_code(e: &anyhow::Error) -> u8 {
+    use worldproj::error::Error;
+    match e.chain().find_map(|c| c.downcast_ref::<Error>()) {
+        Some(
+            Error::Shot { .. } | Error::Invalid(_) | Error::TooLarge { .. } | Error::Decode { .. },
+        ) => 2,
+        _ => 1,
     }
 }
 

@@ -41,6 +41,7 @@ static QUIET: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new
 mod bake;
 mod compare;
 mod convert;
+mod farm;
 mod info;
 mod plan;
 mod prepare;
@@ -97,6 +98,10 @@ enum Command {
     /// Print a shot's task graph (worlds at key frames, diffuse maps, frames; what each
     /// reads and its estimated cost) without rendering anything.
     Plan(plan::PlanArgs),
+    /// Render-farm jobs: `farm export` writes an Open Job Description job template for a shot
+    /// or a sequence.
+    #[command(subcommand)]
+    Farm(farm::FarmCommand),
 }
 
 /// Runs the command line.
@@ -112,6 +117,7 @@ pub fn run() -> Result<()> {
     match cli.command {
         Command::Bake(a) => bake::run(a),
         Command::Plan(a) => plan::run(a),
+        Command::Farm(c) => farm::run(c),
         Command::Check(a) => render::check(a),
         Command::Convert(a) => convert::run(*a),
         Command::Info(a) => info::run(a),

@@ -14,6 +14,7 @@ use signal_hook::flag;
 use super::{choice, Exit};
 use worldproj::filter::Filter;
 use worldproj::io::image_file::ExrCompression;
+use worldproj::io::sequence::{is_sequence_file, Sequence};
 use worldproj::pipeline::frames::format_frames;
 use worldproj::scheduler::graph::TaskKind;
 use worldproj::scheduler::{self, FrameDone, Progress, RenderOptions, Stop};
@@ -58,6 +59,14 @@ pub struct RenderArgs {
     /// (`.worldproj-cache/` in the output folder).
     #[arg(long)]
     no_cache: bool,
+    /// Make the worlds the frames read (a scene rendered from models at key frames) into the
+    /// cache, and render no frame: the stage a farm runs before the frame chunks.
+    #[arg(long)]
+    keys_only: bool,
+    /// Report progress as Open Job Description lines on stdout (`openjd_progress: N`,
+    /// `openjd_status: ...`), for a farm's monitor.
+    #[arg(long)]
+    openjd: bool,
 }
 
 #[derive(Args)]
@@ -110,6 +119,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
         no_plan: a.no_plan,
         no_motion_blur: a.no_motion_blur,
         no_cache: a.no_cache,
+        keys_only: a.keys_only,
         stop: Stop::new(),
         check_only: false,
     };
@@ -124,11 +134,55 @@ pub fn run(a: RenderArgs) -> Result<()> {
             .context("installing the signal handlers")?;
     }
     let bar = !a.no_progress_bar && std::io::stderr().is_terminal();
-    let summary = if bar {
-        scheduler::run(&a.shot, &opts, &Bar::default())?
-    } else {
-        scheduler::run(&a.shot, &opts, &Lines::default())?
+    let (bar_progress, lines, openjd) = (Bar::default(), Lines::default(), OpenJd::default());
+    let progress: &dyn Progress = match (a.openjd, bar) {
+        (true, _) => &openjd,
+        (false, true) => &bar_progress,
+        (false, false) => &lines,
     };
+    if is_sequence_file(&a.shot) {
+        if opts.frames.is_some() {
+            return Err(worldproj::error::Error::invalid(format!(
+                "{}: --frames is for a shot; a sequence gives each shot's frames itself",
+                a.shot.display()
+            ))
+            .into());
+        }
+        // Every shot is validated here, before anything renders.
+        let seq = Sequence::load(&a.shot)?;
+        note!(
+            "sequence {:?}: {} ({} frames)",
+            seq.name,
+            count(seq.shots.len(), "shot"),
+            seq.shots.iter().map(|s| s.frames.len()).sum::<usize>()
+        );
+        let mut stopped = None;
+        let summaries = scheduler::run_sequence(&seq, &opts, progress, |s, summary| {
+            note!("shot {:?} ({}):", s.shot.name, s.shot.path.display());
+            if let Err(e) = summarise(summary) {
+                stopped = Some(e);
+            }
+        })?;
+        if let Some(e) = stopped {
+            return Err(e);
+        }
+        let rendered: usize = summaries.iter().map(|s| s.rendered).sum();
+        let skipped: usize = summaries.iter().map(|s| s.skipped).sum();
+        note!(
+            "sequence {:?}: rendered {} ({skipped} skipped) of {}",
+            seq.name,
+            count(rendered, "frame"),
+            count(summaries.len(), "shot")
+        );
+        return Ok(());
+    }
+    let summary = scheduler::run(&a.shot, &opts, progress)?;
+    summarise(&summary)
+}
+
+/// Says what a render did; a render stopped by a signal is an error with the exit code
+/// 128 + the signal's number, naming the frames written.
+fn summarise(summary: &scheduler::Summary) -> Result<()> {
     for (frame, why) in &summary.redone {
         note!("frame {frame} rendered again: {why}");
     }
@@ -273,6 +327,73 @@ impl Progress for Lines {
             d.total,
             d.seconds,
             d.path.display()
+        );
+    }
+}
+
+/// Open Job Description's progress and status lines on stdout, one pair per frame or task.
+#[derive(Default)]
+struct OpenJd(Mutex<(usize, usize)>);
+
+impl OpenJd {
+    fn say(&self, status: &str, done: usize, total: usize) {
+        use std::io::Write as _;
+        let pct = if total > 0 {
+            100.0 * done as f64 / total as f64
+        } else {
+            100.0
+        };
+        let mut out = std::io::stdout().lock();
+        let _ = writeln!(out, "openjd_progress: {pct:.1}");
+        let _ = writeln!(out, "openjd_status: {status}");
+        let _ = out.flush();
+    }
+}
+
+impl Progress for OpenJd {
+    fn start(&self, frames: usize) {
+        let mut s = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        s.1 += frames;
+        drop(s);
+        self.say(&format!("rendering {}", count(frames, "frame")), 0, frames);
+    }
+
+    fn start_tasks(&self, tasks: usize) {
+        self.0.lock().unwrap_or_else(|e| e.into_inner()).1 += tasks;
+    }
+
+    fn task_done(&self, kind: TaskKind, frame: i64, seconds: f64) {
+        let (done, total) = {
+            let mut s = self.0.lock().unwrap_or_else(|e| e.into_inner());
+            s.0 += 1;
+            *s
+        };
+        self.say(
+            &format!(
+                "{} at key frame {frame} done in {seconds:.1} s",
+                kind.name()
+            ),
+            done,
+            total.max(done),
+        );
+    }
+
+    fn frame_done(&self, d: &FrameDone) {
+        let (done, total) = {
+            let mut s = self.0.lock().unwrap_or_else(|e| e.into_inner());
+            s.0 += 1;
+            *s
+        };
+        self.say(
+            &format!(
+                "frame {} done ({}/{}) -> {}",
+                d.frame,
+                d.done,
+                d.total,
+                d.path.display()
+            ),
+            done,
+            total.max(done),
         );
     }
 }

@@ -7,5 +7,6 @@ pub mod image_file;
 pub mod layout;
 pub mod model;
 pub mod prepared;
+pub mod sequence;
 pub mod shot;
 pub mod spec;

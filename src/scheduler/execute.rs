@@ -188,3 +188,51 @@ fn world_at(
     }
     Ok((cube, false))
 }
+
+/// Makes every world `graph` reads (a scene's, rendered from models) into `cache`, in
+/// parallel across keys, and renders nothing; worlds already there are not made again.
+pub(super) fn make_keys(
+    job: &Job,
+    graph: &Graph,
+    cache: Option<&Cache>,
+    progress: &dyn Progress,
+) -> Result<TaskCounts> {
+    let keys: Vec<i64> = graph
+        .tasks
+        .iter()
+        .filter(|t| t.kind == TaskKind::World)
+        .map(|t| t.frame)
+        .collect();
+    if job
+        .world_key(keys.first().copied().unwrap_or(0), Level::Whole)
+        .is_none()
+    {
+        // Not a world rendered from models: there is nothing to make ahead.
+        return Ok(TaskCounts::default());
+    }
+    let size = job.world_size();
+    let made = keys
+        .par_iter()
+        .map(|&k| -> Result<(usize, usize)> {
+            let t0 = Instant::now();
+            let mut n = (0, 0);
+            let mut levels = vec![Level::Whole];
+            if job.far_per_key() {
+                levels.push(Level::Far);
+            }
+            for level in levels {
+                match world_at(job, cache, k, level, size)?.1 {
+                    true => n.1 += 1,
+                    false => n.0 += 1,
+                }
+            }
+            progress.task_done(TaskKind::World, k, t0.elapsed().as_secs_f64());
+            Ok(n)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok(TaskCounts {
+        worlds_made: made.iter().map(|m| m.0).sum(),
+        worlds_cached: made.iter().map(|m| m.1).sum(),
+        ..TaskCounts::default()
+    })
+}

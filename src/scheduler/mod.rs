@@ -83,6 +83,8 @@ pub struct RenderOptions {
     pub no_motion_blur: bool,
     /// Stops the render early when requested.
     pub stop: Stop,
+    /// Makes the worlds the frames read into the cache and renders no frame.
+    pub keys_only: bool,
     /// Neither reads nor writes the cache of worlds rendered from models
     /// ([`CACHE_FOLDER`] under the output folder).
     pub no_cache: bool,
@@ -301,6 +303,40 @@ pub fn run(shot_path: &Path, opts: &RenderOptions, progress: &dyn Progress) -> R
     run_loaded(Shot::load(shot_path)?, opts, progress)
 }
 
+/// Renders every shot of a sequence in turn, each into its folder under the sequence's
+/// output (or `opts.out`, which replaces it), with `opts` otherwise; a stop ends it after the
+/// frames in flight. The shots were all validated when the sequence was loaded.
+pub fn run_sequence(
+    seq: &crate::io::sequence::Sequence,
+    opts: &RenderOptions,
+    progress: &dyn Progress,
+    mut each: impl FnMut(&crate::io::sequence::SequenceShot, &Summary),
+) -> Result<Vec<Summary>> {
+    let mut out = vec![];
+    for s in &seq.shots {
+        if opts.stop.requested().is_some() {
+            break;
+        }
+        let shot_opts = RenderOptions {
+            frames: s.frames_text.clone(),
+            out: Some(match &opts.out {
+                Some(root) => root.join(&s.shot.name),
+                None => s.out.clone(),
+            }),
+            stop: opts.stop.clone(),
+            ..opts.clone()
+        };
+        let summary = run_loaded(s.shot.clone(), &shot_opts, progress)?;
+        each(s, &summary);
+        let stopped = summary.stopped.is_some();
+        out.push(summary);
+        if stopped {
+            break;
+        }
+    }
+    Ok(out)
+}
+
 /// [`run`] of a shot already loaded (and perhaps changed: the report renders one shot with
 /// several settings).
 pub fn run_loaded(
@@ -441,8 +477,25 @@ pub fn run_loaded(
     };
 
     let graph = Graph::new(job.keys.clone(), &todo_frames);
+    // Only the worlds the frames read, into the cache (a farm's stage before the frames).
+    if opts.keys_only {
+        let cache = (!opts.no_cache).then(|| Cache::under(&output_folder(&todo)));
+        let tasks = execute::make_keys(&job, &graph, cache.as_ref(), progress)?;
+        return Ok(Summary {
+            requested: frames.len(),
+            skipped,
+            stale_removed,
+            tasks,
+            seconds: start.elapsed().as_secs_f64(),
+            ..Summary::default()
+        });
+    }
     progress.start(todo.len());
-    progress.start_tasks(graph.tasks.len() - todo.len());
+    // A world that never changes was made by Job::new: only a changing one's keys are tasks
+    // still to run.
+    if job.fixed().is_none() {
+        progress.start_tasks(graph.tasks.len() - todo.len());
+    }
     let render_start = Instant::now();
     let done = AtomicUsize::new(0);
     let frames_done = Mutex::new(vec![]);

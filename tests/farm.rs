@@ -1,0 +1,378 @@
+//! Farm jobs: `worldproj farm export` writes Open Job Description templates that `openjd
+//! check` accepts and `openjd run` runs (locally, offline) to the same frames as a plain
+//! render; sequences render locally; chunks are safe to run twice at once and end cleanly on
+//! SIGTERM. The OpenJD tests need `openjd` (openjd-cli from PyPI; `.ci/run` installs it in
+//! target/openjd-venv): they skip without it, except under CI.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+use common::{files_in, worldproj, worldproj_ok};
+use worldproj::io::image_file::read_image;
+
+/// The `openjd` command: $OPENJD, target/openjd-venv/bin/openjd, or `openjd` on PATH.
+fn openjd(test: &str) -> Option<PathBuf> {
+    let candidates = [
+        std::env::var_os("OPENJD").map(PathBuf::from),
+        Some(common::repo().join("target/openjd-venv/bin/openjd")),
+        Some(PathBuf::from("openjd")),
+    ];
+    for c in candidates.into_iter().flatten() {
+        if Command::new(&c)
+            .arg("--version")
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success())
+        {
+            return Some(c);
+        }
+    }
+    if std::env::var_os("CI").is_some() {
+        panic!("{test}: openjd is not installed (pip install openjd-cli; .ci/run does it)");
+    }
+    eprintln!("{test}: skipped, openjd is not installed (pip install openjd-cli)");
+    None
+}
+
+/// A small shot over the procedural sky, panning, with a shutter; `frames` its range.
+fn write_shot(dir: &Path, name: &str, frames: (i64, i64), yaw: f64) -> PathBuf {
+    let text = format!(
+        r#"Shot(
+    name: "{name}",
+    world: Sky(()),
+    camera: (lens: Perspective(fov: 60),
+             keys: [(frame: {a}, yaw: {yaw}, pitch: 10), (frame: {b}, yaw: {y2}, pitch: 10)]),
+    resolution: (64, 36),
+    frames: ({a}, {b}),
+    output: "out/{{shot}}.{{frame:04}}.exr",
+    shutter: (angle: 180),
+)"#,
+        a = frames.0,
+        b = frames.1,
+        y2 = yaw + 40.0,
+    );
+    let path = dir.join(format!("{name}.ron"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// A shot whose world is a scene rendered from models at key frames (a ball moving past a
+/// centre), frames 1-8, keys every 4.
+fn write_keyed_shot(dir: &Path) -> PathBuf {
+    let text = r#"Shot(
+    name: "keyed",
+    world: Scene(
+        objects: [(name: "ball", shape: Sphere(radius: 0.7), material: Env(diffuse: (0.8, 0.2, 0.1)),
+                   keys: [(frame: 1, position: (-2.0, 0.0, -4.0)), (frame: 8, position: (2.0, 0.0, -4.0))])],
+        sky: Sky(()),
+        centre: (0.0, 0.0, 0.0),
+        size: 32,
+        every: 4,
+    ),
+    camera: (lens: Perspective(fov: 70), keys: [(frame: 1, yaw: 0)]),
+    resolution: (48, 27),
+    frames: (1, 8),
+    output: "out/{shot}.{frame:04}.exr",
+)"#;
+    let path = dir.join("keyed.ron");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// The frames in `a` and `b` (EXR, by name) have the same pixels, bit for bit.
+fn same_frames(a: &Path, b: &Path, what: &str) {
+    let exr = |d: &Path| {
+        files_in(d)
+            .into_iter()
+            .filter(|f| f.ends_with(".exr"))
+            .collect::<Vec<_>>()
+    };
+    let names = exr(a);
+    assert!(!names.is_empty(), "{what}: no frames in {}", a.display());
+    assert_eq!(names, exr(b), "{what}: the same frames");
+    for n in &names {
+        let (x, y) = (
+            read_image(&a.join(n)).unwrap(),
+            read_image(&b.join(n)).unwrap(),
+        );
+        let bits = |i: &worldproj::world::Image| {
+            i.pixels
+                .iter()
+                .flat_map(|p| p.to_array().map(f32::to_bits))
+                .collect::<Vec<_>>()
+        };
+        assert!(bits(&x) == bits(&y), "{what}: {n} differs");
+    }
+}
+
+/// Runs every step of `template` in order with `openjd run`, the worldproj under test and
+/// `out` as the output root; each task's output must show OpenJD's progress lines.
+fn run_steps(openjd: &Path, template: &Path, steps: &[&str], out: &Path) {
+    for step in steps {
+        let o = Command::new(openjd)
+            .args(["run", s(template), "--step", step])
+            .args([
+                "-p",
+                &format!("Worldproj={}", env!("CARGO_BIN_EXE_worldproj")),
+            ])
+            .args(["-p", &format!("OutputRoot={}", out.display())])
+            .output()
+            .unwrap();
+        let text =
+            String::from_utf8_lossy(&o.stdout).to_string() + &String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "openjd run --step {step}:\n{text}");
+        assert!(
+            text.contains("openjd_progress: 100") && text.contains("openjd_status: "),
+            "step {step} reports progress:\n{text}"
+        );
+    }
+}
+
+/// A shot and a two-shot sequence exported with chunks: `openjd check` accepts the
+/// templates, and `openjd run` of every step gives the frames of a plain render.
+#[test]
+fn exported_templates_check_and_run_to_the_plain_frames() {
+    let Some(openjd) = openjd("exported_templates_check_and_run_to_the_plain_frames") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let a = write_shot(d, "alpha", (1, 5), 0.0);
+    let b = write_shot(d, "beta", (3, 9), 90.0);
+    let seq = d.join("reel.ron");
+    std::fs::write(
+        &seq,
+        r#"Sequence(name: "reel", output: "out/reel",
+            shots: [(path: "alpha.ron"), (path: "beta.ron", frames: "4-8")])"#,
+    )
+    .unwrap();
+    // The plain renders.
+    let plain = d.join("plain");
+    worldproj_ok(&["render", s(&a), "--out", s(&plain.join("alpha"))]);
+    worldproj_ok(&[
+        "render",
+        s(&b),
+        "--frames",
+        "4-8",
+        "--out",
+        s(&plain.join("beta")),
+    ]);
+    // A shot alone, chunks of 2.
+    let template = d.join("alpha.yaml");
+    worldproj_ok(&[
+        "farm",
+        "export",
+        s(&a),
+        "--out",
+        s(&template),
+        "--chunk",
+        "2",
+    ]);
+    let text = std::fs::read_to_string(&template).unwrap();
+    assert!(text.contains("specificationVersion: 'jobtemplate-2023-09'"));
+    assert!(text.contains("type: CHUNK[INT]") && text.contains("defaultTaskCount: 2"));
+    let check = Command::new(&openjd)
+        .args(["check", s(&template)])
+        .output()
+        .unwrap();
+    assert!(
+        check.status.success(),
+        "{}",
+        String::from_utf8_lossy(&check.stderr)
+    );
+    let farm = d.join("farm-alpha");
+    run_steps(&openjd, &template, &["alpha"], &farm);
+    same_frames(&farm.join("alpha"), &plain.join("alpha"), "the shot's job");
+    // The sequence: a step per shot, the sequence's own frame range.
+    let template = d.join("reel.yaml");
+    worldproj_ok(&[
+        "farm",
+        "export",
+        s(&seq),
+        "--out",
+        s(&template),
+        "--chunk",
+        "3",
+    ]);
+    let check = Command::new(&openjd)
+        .args(["check", s(&template)])
+        .output()
+        .unwrap();
+    assert!(
+        check.status.success(),
+        "{}",
+        String::from_utf8_lossy(&check.stderr)
+    );
+    let text = std::fs::read_to_string(&template).unwrap();
+    assert!(text.contains("range: \"4-8\""), "{text}");
+    let farm = d.join("farm-reel");
+    run_steps(&openjd, &template, &["alpha", "beta"], &farm);
+    same_frames(
+        &farm.join("alpha"),
+        &plain.join("alpha"),
+        "the sequence's first shot",
+    );
+    same_frames(
+        &farm.join("beta"),
+        &plain.join("beta"),
+        "the sequence's second shot",
+    );
+}
+
+/// A shot whose world is rendered from models at key frames gets a stage before its frames:
+/// a step that makes the worlds into the cache, on which the frames' step depends; the frame
+/// chunks then read every world from the cache and give a plain render's frames.
+#[test]
+fn a_keyed_world_is_a_stage_the_frame_chunks_depend_on() {
+    let Some(openjd) = openjd("a_keyed_world_is_a_stage_the_frame_chunks_depend_on") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let shot = write_keyed_shot(d);
+    let template = d.join("keyed.yaml");
+    worldproj_ok(&[
+        "farm",
+        "export",
+        s(&shot),
+        "--out",
+        s(&template),
+        "--chunk",
+        "3",
+    ]);
+    let text = std::fs::read_to_string(&template).unwrap();
+    assert!(
+        text.contains("- name: \"keyed worlds\"") && text.contains("dependsOn: \"keyed worlds\""),
+        "{text}"
+    );
+    let check = Command::new(&openjd)
+        .args(["check", s(&template)])
+        .output()
+        .unwrap();
+    assert!(
+        check.status.success(),
+        "{}",
+        String::from_utf8_lossy(&check.stderr)
+    );
+    let farm = d.join("farm");
+    run_steps(&openjd, &template, &["keyed worlds"], &farm);
+    // Keys 1, 4 and 8, made before any frame.
+    let cache = farm.join("keyed").join(worldproj::scheduler::CACHE_FOLDER);
+    assert_eq!(files_in(&cache).len(), 3, "{:?}", files_in(&cache));
+    assert!(!files_in(&farm.join("keyed"))
+        .iter()
+        .any(|f| f.ends_with(".exr")));
+    run_steps(&openjd, &template, &["keyed"], &farm);
+    let plain = d.join("plain");
+    worldproj_ok(&["render", s(&shot), "--out", s(&plain), "--no-cache"]);
+    same_frames(&farm.join("keyed"), &plain, "the keyed shot's job");
+}
+
+/// A sequence renders locally, shot by shot, into OUTPUT/SHOT; an error in any shot is
+/// reported before anything renders, and --frames is refused (exit 2: bad input).
+#[test]
+fn sequences_render_locally_and_are_checked_whole_first() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write_shot(d, "alpha", (1, 3), 0.0);
+    write_shot(d, "beta", (1, 4), 90.0);
+    let seq = d.join("reel.ron");
+    let text = r#"Sequence(name: "reel", output: "OUT",
+    shots: [(path: "alpha.ron"), (path: "beta.ron", frames: "2-3")])"#;
+    std::fs::write(&seq, text).unwrap();
+    let out = d.join("out");
+    worldproj_ok(&["render", s(&seq), "--out", s(&out)]);
+    assert_eq!(files_in(&out.join("alpha")).len(), 3);
+    assert_eq!(
+        files_in(&out.join("beta")),
+        ["beta.0002.exr", "beta.0003.exr"]
+    );
+    // A bad frame range in the second shot: nothing of the first is rendered either.
+    std::fs::write(&seq, text.replace("2-3", "2-30")).unwrap();
+    let fresh = d.join("fresh");
+    let o = worldproj(&["render", s(&seq), "--out", s(&fresh)]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("reel.ron:2:") && err.contains("frame 5 is outside"),
+        "{err}"
+    );
+    assert!(!fresh.exists(), "nothing rendered");
+    // An error inside a shot file names that file and place.
+    std::fs::write(d.join("beta.ron"), "Shot(name: \"beta\")").unwrap();
+    let o = worldproj(&["render", s(&seq), "--out", s(&fresh)]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("beta.ron:1:") && !fresh.exists(), "{err}");
+    let o = worldproj(&["render", s(&seq), "--frames", "1"]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+/// Two renders of the same chunk at once into one folder both succeed and leave the frames
+/// of one render; a chunk stopped by SIGTERM ends within 5 s with no partial file, and its
+/// retry (`--skip-existing`, as the exported tasks run) completes it.
+#[test]
+fn a_chunk_twice_at_once_and_a_chunk_stopped_then_retried() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let shot = write_shot(d, "gamma", (1, 40), 0.0);
+    let plain = d.join("plain");
+    worldproj_ok(&["render", s(&shot), "--frames", "1-40", "--out", s(&plain)]);
+    let spawn = |out: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_worldproj"))
+            .args(["render", s(&shot), "--frames", "1-40", "--out", s(out)])
+            .args(["--skip-existing", "--openjd", "--threads", "1"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let twice = d.join("twice");
+    let (x, y) = (spawn(&twice), spawn(&twice));
+    for c in [x, y] {
+        let o = c.wait_with_output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    same_frames(&twice, &plain, "the same chunk twice at once");
+    // SIGTERM mid-chunk.
+    let stopped = d.join("stopped");
+    let child = spawn(&stopped);
+    let t0 = std::time::Instant::now();
+    while !files_in(&stopped).iter().any(|f| f.ends_with(".exr")) {
+        assert!(t0.elapsed().as_secs() < 60, "no frame was written");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let signalled = std::time::Instant::now();
+    let killed = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let o = child.wait_with_output().unwrap();
+    let took = signalled.elapsed().as_secs_f64();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(took < 5.0, "SIGTERM took {took:.1} s");
+    assert_eq!(o.status.code(), Some(143), "{err}");
+    assert!(err.contains("stopped by SIGTERM"), "{err}");
+    assert!(
+        files_in(&stopped).iter().all(|f| !f.contains(".partial")),
+        "no partial file"
+    );
+    let done = files_in(&stopped)
+        .iter()
+        .filter(|f| f.ends_with(".exr"))
+        .count();
+    assert!(
+        done < 40,
+        "the chunk was stopped before its end ({done} frames)"
+    );
+    let retry = spawn(&stopped).wait_with_output().unwrap();
+    assert!(retry.status.success());
+    same_frames(&stopped, &plain, "stopped and retried");
+}
