@@ -146,11 +146,14 @@ fn exported_templates_check_and_run_to_the_plain_frames() {
     let d = dir.path();
     let a = write_shot(d, "alpha", (1, 5), 0.0);
     let b = write_shot(d, "beta", (3, 9), 90.0);
+    std::fs::create_dir(d.join("more")).unwrap();
+    let c = write_shot(&d.join("more"), "gamma", (1, 4), 200.0);
     let seq = d.join("reel.ron");
     std::fs::write(
         &seq,
         r#"Sequence(name: "reel", output: "out/reel",
-            shots: [(path: "alpha.ron"), (path: "beta.ron", frames: "4-8")])"#,
+            shots: [(path: "alpha.ron"), (path: "beta.ron", frames: "4-8"),
+                    (path: "more/gamma.ron")])"#,
     )
     .unwrap();
     // The plain renders.
@@ -164,6 +167,7 @@ fn exported_templates_check_and_run_to_the_plain_frames() {
         "--out",
         s(&plain.join("beta")),
     ]);
+    worldproj_ok(&["render", s(&c), "--out", s(&plain.join("gamma"))]);
     // A shot alone, chunks of 2.
     let template = d.join("alpha.yaml");
     worldproj_ok(&[
@@ -190,7 +194,7 @@ fn exported_templates_check_and_run_to_the_plain_frames() {
     let farm = d.join("farm-alpha");
     run_steps(&openjd, &template, &["alpha"], &farm);
     same_frames(&farm.join("alpha"), &plain.join("alpha"), "the shot's job");
-    // The sequence: a step per shot, the sequence's own frame range.
+    // The sequence of three: a step per shot, the sequence's own frame range.
     let template = d.join("reel.yaml");
     worldproj_ok(&[
         "farm",
@@ -212,17 +216,24 @@ fn exported_templates_check_and_run_to_the_plain_frames() {
     );
     let text = std::fs::read_to_string(&template).unwrap();
     assert!(text.contains("range: \"4-8\""), "{text}");
+    assert!(text.contains("{{Param.SceneDir}}/more/gamma.ron"), "{text}");
     let farm = d.join("farm-reel");
-    run_steps(&openjd, &template, &["alpha", "beta"], &farm);
-    same_frames(
-        &farm.join("alpha"),
-        &plain.join("alpha"),
-        "the sequence's first shot",
-    );
-    same_frames(
-        &farm.join("beta"),
-        &plain.join("beta"),
-        "the sequence's second shot",
+    run_steps(&openjd, &template, &["alpha", "beta", "gamma"], &farm);
+    for shot in ["alpha", "beta", "gamma"] {
+        same_frames(&farm.join(shot), &plain.join(shot), shot);
+    }
+    // The shipped reel validates and exports to a template openjd accepts.
+    let reel = d.join("shipped.yaml");
+    let shipped = common::repo().join("shots/reel.ron");
+    worldproj_ok(&["farm", "export", s(&shipped), "--out", s(&reel)]);
+    let check = Command::new(&openjd)
+        .args(["check", s(&reel)])
+        .output()
+        .unwrap();
+    assert!(
+        check.status.success(),
+        "{}",
+        String::from_utf8_lossy(&check.stderr)
     );
 }
 

@@ -71,7 +71,12 @@ keys = "\n".join(
     if not l.startswith("# ")
 ).strip().replace("](keys.png)", "](report/keys.png)")
 
+# The farm figures (report/farm.md, from tools/farm_overhead.py), without the title.
+farm = (root / "report" / "farm.md").read_text().strip()
+farm = "\n".join(l for l in farm.splitlines() if not l.startswith("# ")).strip()
+
 text = readme.read_text()
+text = put(text, "farm", farm)
 text = put(text, "keys", keys)
 text = put(text, "objects", objects)
 text = put(text, "worlds", worlds)
