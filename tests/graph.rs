@@ -501,3 +501,35 @@ fn a_scene_seen_only_looking_up_has_no_lower_half_baked() {
     }
     same_frames(&planned, &all, "planned faces against every face");
 }
+
+/// `--keys-only` makes every key's world into the cache and renders no frame; asked to stop,
+/// it starts no key and says it was stopped (so a farm's frames step does not follow it as if
+/// it had finished).
+#[test]
+fn keys_only_fills_the_cache_and_a_stop_is_reported() {
+    let (dir, shot) = setup(2.0, 24);
+    let out = dir.path().join("out");
+    let opts = RenderOptions {
+        out: Some(out.clone()),
+        keys_only: true,
+        ..RenderOptions::default()
+    };
+    let stopped = RenderOptions {
+        stop: {
+            let s = worldproj::scheduler::Stop::new();
+            s.request(15);
+            s
+        },
+        ..opts.clone()
+    };
+    let s = run(&shot, &stopped, &Silent).unwrap();
+    assert_eq!(s.stopped.map(|x| x.0), Some(15));
+    assert_eq!(s.tasks.worlds_made, 0);
+    let s = run(&shot, &opts, &Silent).unwrap();
+    assert_eq!((s.tasks.worlds_made, s.rendered, s.stopped), (4, 0, None));
+    assert_eq!(files_in(&out.join(CACHE_FOLDER)).len(), 4);
+    assert!(frame_names(&out).is_empty(), "no frame rendered");
+    // The frames then read every world from the cache.
+    let s = render(&shot, None, &out);
+    assert_eq!(s.tasks, counts(0, 4, 4, 12));
+}

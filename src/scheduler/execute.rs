@@ -196,6 +196,7 @@ pub(super) fn make_keys(
     graph: &Graph,
     cache: Option<&Cache>,
     progress: &dyn Progress,
+    stop: &super::Stop,
 ) -> Result<TaskCounts> {
     let keys: Vec<i64> = graph
         .tasks
@@ -214,6 +215,10 @@ pub(super) fn make_keys(
     let made = keys
         .par_iter()
         .map(|&k| -> Result<(usize, usize)> {
+            // A stop starts no new key (those in flight are finished and stored).
+            if stop.requested().is_some() {
+                return Ok((0, 0));
+            }
             let t0 = Instant::now();
             let mut n = (0, 0);
             let mut levels = vec![Level::Whole];

@@ -480,12 +480,20 @@ pub fn run_loaded(
     // Only the worlds the frames read, into the cache (a farm's stage before the frames).
     if opts.keys_only {
         let cache = (!opts.no_cache).then(|| Cache::under(&output_folder(&todo)));
-        let tasks = execute::make_keys(&job, &graph, cache.as_ref(), progress)?;
+        let tasks = execute::make_keys(&job, &graph, cache.as_ref(), progress, &opts.stop)?;
+        let planned = graph.count(TaskKind::World);
+        let made = tasks.worlds_made + tasks.worlds_cached;
         return Ok(Summary {
             requested: frames.len(),
             skipped,
             stale_removed,
             tasks,
+            // Stopped before every key was made: the frames' step must not start.
+            stopped: opts
+                .stop
+                .requested()
+                .filter(|_| made < planned * if job.far_per_key() { 2 } else { 1 })
+                .map(|reason| (reason, todo.len())),
             seconds: start.elapsed().as_secs_f64(),
             ..Summary::default()
         });
