@@ -112,6 +112,15 @@ fn same_frames(a: &Path, b: &Path, what: &str) {
     }
 }
 
+/// `openjd check` accepts `template`.
+fn openjd_check(openjd: &Path, template: &Path) {
+    let o = Command::new(openjd)
+        .args(["check", s(template)])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
 /// Runs every step of `template` in order with `openjd run`, the worldproj under test and
 /// `out` as the output root; each task's output must show OpenJD's progress lines.
 fn run_steps(openjd: &Path, template: &Path, steps: &[&str], out: &Path) {
@@ -182,15 +191,7 @@ fn exported_templates_check_and_run_to_the_plain_frames() {
     let text = std::fs::read_to_string(&template).unwrap();
     assert!(text.contains("specificationVersion: 'jobtemplate-2023-09'"));
     assert!(text.contains("type: CHUNK[INT]") && text.contains("defaultTaskCount: 2"));
-    let check = Command::new(&openjd)
-        .args(["check", s(&template)])
-        .output()
-        .unwrap();
-    assert!(
-        check.status.success(),
-        "{}",
-        String::from_utf8_lossy(&check.stderr)
-    );
+    openjd_check(&openjd, &template);
     let farm = d.join("farm-alpha");
     run_steps(&openjd, &template, &["alpha"], &farm);
     same_frames(&farm.join("alpha"), &plain.join("alpha"), "the shot's job");
@@ -205,15 +206,7 @@ fn exported_templates_check_and_run_to_the_plain_frames() {
         "--chunk",
         "3",
     ]);
-    let check = Command::new(&openjd)
-        .args(["check", s(&template)])
-        .output()
-        .unwrap();
-    assert!(
-        check.status.success(),
-        "{}",
-        String::from_utf8_lossy(&check.stderr)
-    );
+    openjd_check(&openjd, &template);
     let text = std::fs::read_to_string(&template).unwrap();
     assert!(text.contains("range: \"4-8\""), "{text}");
     assert!(text.contains("{{Param.SceneDir}}/more/gamma.ron"), "{text}");
@@ -226,15 +219,7 @@ fn exported_templates_check_and_run_to_the_plain_frames() {
     let reel = d.join("shipped.yaml");
     let shipped = common::repo().join("shots/reel.ron");
     worldproj_ok(&["farm", "export", s(&shipped), "--out", s(&reel)]);
-    let check = Command::new(&openjd)
-        .args(["check", s(&reel)])
-        .output()
-        .unwrap();
-    assert!(
-        check.status.success(),
-        "{}",
-        String::from_utf8_lossy(&check.stderr)
-    );
+    openjd_check(&openjd, &reel);
 }
 
 /// A shot whose world is rendered from models at key frames gets a stage before its frames:
@@ -263,15 +248,7 @@ fn a_keyed_world_is_a_stage_the_frame_chunks_depend_on() {
         text.contains("- name: \"keyed worlds\"") && text.contains("dependsOn: \"keyed worlds\""),
         "{text}"
     );
-    let check = Command::new(&openjd)
-        .args(["check", s(&template)])
-        .output()
-        .unwrap();
-    assert!(
-        check.status.success(),
-        "{}",
-        String::from_utf8_lossy(&check.stderr)
-    );
+    openjd_check(&openjd, &template);
     let farm = d.join("farm");
     run_steps(&openjd, &template, &["keyed worlds"], &farm);
     // Keys 1, 4 and 8, made before any frame.

@@ -21,6 +21,7 @@ use clap::{Args, Subcommand};
 use worldproj::io::atomic::write_text;
 use worldproj::io::sequence::{is_sequence_file, Sequence};
 use worldproj::io::shot::{Shot, WorldSpec};
+use worldproj::pipeline::frames::format_frames;
 
 #[derive(Subcommand)]
 pub enum FarmCommand {
@@ -46,7 +47,8 @@ pub fn run(c: FarmCommand) -> Result<()> {
     }
 }
 
-/// One shot of the job: its file, name and frames (an OpenJD range expression).
+/// One shot of the job: its file, name and frames (a range expression, which OpenJD's
+/// integer ranges read alike: `1-12,14`).
 struct JobShot {
     path: PathBuf,
     name: String,
@@ -67,7 +69,7 @@ fn export(a: ExportArgs) -> Result<()> {
             .map(|s| JobShot {
                 path: s.shot.path.clone(),
                 name: s.shot.name.clone(),
-                frames: range_expression(&s.frames),
+                frames: format_frames(&s.frames),
                 keyed: keyed(&s.shot),
             })
             .collect();
@@ -78,7 +80,7 @@ fn export(a: ExportArgs) -> Result<()> {
         let one = JobShot {
             path: shot.path.clone(),
             name: shot.name.clone(),
-            frames: range_expression(&frames),
+            frames: format_frames(&frames),
             keyed: keyed(&shot),
         };
         (shot.name, vec![one])
@@ -239,29 +241,6 @@ fn keyed(shot: &Shot) -> bool {
     matches!(&shot.world, WorldSpec::Scene(s) if s.changes(shot))
 }
 
-/// Frames as an OpenJD integer range expression: runs of consecutive frames as `a-b`,
-/// joined by commas.
-fn range_expression(frames: &[i64]) -> String {
-    let mut sorted = frames.to_vec();
-    sorted.sort_unstable();
-    sorted.dedup();
-    let mut parts = vec![];
-    let mut i = 0;
-    while i < sorted.len() {
-        let mut j = i;
-        while j + 1 < sorted.len() && sorted[j + 1] == sorted[j] + 1 {
-            j += 1;
-        }
-        parts.push(if i == j {
-            sorted[i].to_string()
-        } else {
-            format!("{}-{}", sorted[i], sorted[j])
-        });
-        i = j + 1;
-    }
-    parts.join(",")
-}
-
 /// A YAML double-quoted string.
 fn quote(s: &str) -> String {
     let mut out = String::from("\"");
@@ -320,9 +299,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn ranges_and_paths() {
-        assert_eq!(range_expression(&[1, 2, 3, 5, 7, 8]), "1-3,5,7-8");
-        assert_eq!(range_expression(&[4]), "4");
+    fn relative_paths_and_their_common_folder() {
         assert_eq!(
             relative(Path::new("/a/b/c/x.ron"), Path::new("/a/d")),
             PathBuf::from("../b/c/x.ron")

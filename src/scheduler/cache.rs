@@ -37,27 +37,29 @@ impl CacheKey {
     /// The key of `text`, the entry's inputs written out: two FNV-1a hashes of 64 bits with
     /// different offsets.
     pub fn of(text: &str) -> CacheKey {
-        let fnv = |offset: u64| {
-            text.bytes().fold(offset, |h, b| {
-                (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
-            })
-        };
+        let b = text.as_bytes();
         CacheKey(format!(
             "{:016x}{:016x}",
-            fnv(0xcbf2_9ce4_8422_2325),
-            fnv(0x6c62_272e_07bb_0142)
+            fnv1a(FNV_OFFSET, b),
+            fnv1a(0x6c62_272e_07bb_0142, b)
         ))
     }
 }
 
+/// FNV-1a's 64-bit offset basis.
+const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+
+/// 64-bit FNV-1a of `bytes`, continuing from `h`.
+fn fnv1a(h: u64, bytes: &[u8]) -> u64 {
+    bytes.iter().fold(h, |h, &b| {
+        (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
 /// A hash of a file's bytes (16 hex digits), or of the files of a folder, for cache keys.
 pub fn file_hash(path: &Path) -> Result<String> {
-    let mut h = 0xcbf2_9ce4_8422_2325u64;
-    let mut add = |bytes: &[u8]| {
-        for &b in bytes {
-            h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    };
+    let mut h = FNV_OFFSET;
+    let mut add = |bytes: &[u8]| h = fnv1a(h, bytes);
     if path.is_dir() {
         let mut names: Vec<PathBuf> = std::fs::read_dir(path)
             .map_err(|e| crate::error::Error::io(path, e))?

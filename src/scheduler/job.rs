@@ -526,7 +526,8 @@ impl Job {
             // Seen by the camera alone (no object reflects it, nothing near is shaded by
             // it): only the faces some frame of the shot sees are baked (all frames, so that
             // a key's world does not depend on the frames asked for).
-            if plan && job.objects.is_empty() && baker.near_objects().is_empty() {
+            let near = baker.near_objects();
+            if plan && job.objects.is_empty() && near.is_empty() {
                 let all: Vec<i64> = (job.shot.first..=job.shot.last).collect();
                 let views = sample_times(&job.shot, &all)
                     .into_iter()
@@ -538,7 +539,6 @@ impl Job {
             // The near level: the scene's near objects are rendered each frame with the
             // shot's own (and read diffuse maps like them).
             job.near_from = job.objects.len();
-            let near = baker.near_objects();
             let near_diffuse = reads_diffuse(&near);
             job.objects.extend(near);
             job.keys = Keys::of(&job.shot, reads_diffuse(&job.objects[..job.near_from]));

@@ -309,6 +309,7 @@ pub(super) fn plot_curve(path: &Path, curve: &[CurvePoint]) -> Result<()> {
 /// interpolation through N = 2 .. 20 (N = 1 has no error: its time is a dashed line).
 pub(super) fn plot_keys(path: &Path, rows: &[super::keys::KeyRow]) -> Result<()> {
     use plotters::prelude::*;
+    use worldproj::named::Named;
     use worldproj::shading::diffuse_keys::KeyInterp;
     register_font();
     let (w, h) = (900u32, 600u32);
@@ -355,7 +356,7 @@ pub(super) fn plot_keys(path: &Path, rows: &[super::keys::KeyRow]) -> Result<()>
                     colour.stroke_width(2),
                 ))
                 .map_err(plot_err)?
-                .label(format!("{interp:?}").to_lowercase())
+                .label(interp.name())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], colour));
             chart
                 .draw_series(pts.iter().map(|p| {

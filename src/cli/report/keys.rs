@@ -12,6 +12,7 @@ use anyhow::{bail, Result};
 use super::ReportOptions;
 use worldproj::io::image_file::read_image;
 use worldproj::io::shot::{DiffuseKeys, Shot, WorldSpec};
+use worldproj::named::Named;
 use worldproj::scheduler::{run_loaded, Job, RenderOptions, Silent};
 use worldproj::shading::diffuse::{equirect_normals, DiffuseMap};
 use worldproj::shading::diffuse_keys::{key_frames, key_weights, DiffuseBlend, KeyInterp};
@@ -107,7 +108,7 @@ pub(super) fn section(opts: &ReportOptions, shot_path: &Path) -> Result<(String,
                 max = max.max(x);
             }
             mean /= frames.len() as f64;
-            let out = scratch.join(format!("n{every}-{}", interp_name(interp)));
+            let out = scratch.join(format!("n{every}-{}", interp.name()));
             let render = RenderOptions {
                 out: Some(out.clone()),
                 no_cache: true,
@@ -120,7 +121,7 @@ pub(super) fn section(opts: &ReportOptions, shot_path: &Path) -> Result<(String,
             let frame_psnr = if every == 1 {
                 f64::INFINITY
             } else {
-                let base = scratch.join(format!("n1-{}", interp_name(interp)));
+                let base = scratch.join(format!("n1-{}", interp.name()));
                 let mut sum = 0.0;
                 for &f in &frames {
                     let name = keyed
@@ -196,7 +197,7 @@ pub(super) fn section(opts: &ReportOptions, shot_path: &Path) -> Result<(String,
             md,
             "| {} | {} | {} | {:.3}% | {:.2}% | {:.1} s | {:.2}x faster | {} |",
             r.every,
-            interp_name(r.interp),
+            r.interp.name(),
             r.worlds,
             r.mean_rel * 100.0,
             r.max_rel * 100.0,
@@ -231,11 +232,4 @@ pub(super) fn section(opts: &ReportOptions, shot_path: &Path) -> Result<(String,
          SHOT.ron --out DIR`)."
     )?;
     Ok((md, rows))
-}
-
-fn interp_name(i: KeyInterp) -> &'static str {
-    match i {
-        KeyInterp::Linear => "linear",
-        KeyInterp::Cubic => "cubic",
-    }
 }
