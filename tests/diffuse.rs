@@ -430,7 +430,7 @@ fn awkward_face_sizes() {
 /// linear blend is the constant in between; a static world's keys give its map everywhere.
 #[test]
 fn interpolated_diffuse_maps_at_keys_between_constants_and_for_a_static_world() {
-    use worldproj::shading::diffuse_keys::{key_frames, key_weights, DiffuseBlend, KeyInterp};
+    use worldproj::shading::diffuse_keys::{key_frames, DiffuseBlend, KeyInterp};
     let (l1, l2) = (Vec3::new(0.5, 1.0, 2.0), Vec3::new(3.0, 0.2, 1.0));
     let m1 = DiffuseMap::compute(&fill_cube(32, false, |_| l1), DiffuseMethod::default(), 32);
     let m2 = DiffuseMap::compute(&fill_cube(32, false, |_| l2), DiffuseMethod::default(), 32);
@@ -443,7 +443,7 @@ fn interpolated_diffuse_maps_at_keys_between_constants_and_for_a_static_world() 
     let maps = [&m1, &m2, &m3, &m3];
     for interp in [KeyInterp::Linear, KeyInterp::Cubic] {
         for (i, &k) in keys.iter().enumerate() {
-            let blend = DiffuseBlend::new(&maps, &key_weights(&keys, k as f64, interp));
+            let blend = DiffuseBlend::of_keys(&maps, &keys, k as f64, interp);
             for &n in &ns {
                 assert_eq!(blend.eval(n), maps[i].eval(n), "{interp:?} key {k}");
             }
@@ -452,7 +452,7 @@ fn interpolated_diffuse_maps_at_keys_between_constants_and_for_a_static_world() 
     // Linear between keys 1 and 10: (1 - s) D1 + s D2, and D of a constant world is it.
     for t in [1.5, 4.0, 9.9] {
         let s = ((t - 1.0) / 9.0) as f32;
-        let blend = DiffuseBlend::new(&maps, &key_weights(&keys, t, KeyInterp::Linear));
+        let blend = DiffuseBlend::of_keys(&maps, &keys, t, KeyInterp::Linear);
         let want = l1 * (1.0 - s) + l2 * s;
         for &n in &ns {
             assert!(
@@ -462,12 +462,11 @@ fn interpolated_diffuse_maps_at_keys_between_constants_and_for_a_static_world() 
             );
         }
     }
-    // A static world: every key the same map, every frame reads it (to float rounding, the
-    // cubic's weights summing to 1).
+    // A static world: every key the same map, every frame reads it (to float rounding).
     let same = [&m3, &m3, &m3, &m3];
     for interp in [KeyInterp::Linear, KeyInterp::Cubic] {
         for t in [2.0, 7.3, 15.0, 20.5] {
-            let blend = DiffuseBlend::new(&same, &key_weights(&keys, t, interp));
+            let blend = DiffuseBlend::of_keys(&same, &keys, t, interp);
             for &n in &ns {
                 assert!(rel_err(blend.eval(n), m3.eval(n)) < 1e-6, "{interp:?} {t}");
             }

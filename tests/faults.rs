@@ -439,6 +439,83 @@ fn skip_existing_trusts_only_this_shots_complete_frames() {
     );
 }
 
+/// `--skip-existing` knows this shot's frames however the shot was reached (step 10): the
+/// fingerprint names files by what they are, so a render from the shot's folder, through
+/// `..`, through a symbolic link, or by an absolute path from elsewhere skips the frames
+/// another spelling wrote, and every frame carries the same settings stamp.
+#[test]
+fn skip_existing_does_not_depend_on_how_the_shot_path_is_spelled() {
+    use worldproj::io::image_file::{read_exr_header, write_image, Display};
+    use worldproj::world::Image;
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path();
+    std::fs::create_dir_all(root.join("world")).unwrap();
+    std::fs::create_dir_all(root.join("shots/sub")).unwrap();
+    let mut sky = Image::new(32, 16);
+    for (i, p) in sky.pixels.iter_mut().enumerate() {
+        *p = glam::Vec3::new(
+            0.2 + (i % 32) as f32 / 32.0,
+            0.5,
+            1.0 - (i / 32) as f32 / 16.0,
+        );
+    }
+    write_image(&root.join("world/w.exr"), &sky, &Display::default()).unwrap();
+    let out = root.join("out");
+    let text = format!(
+        "Shot(name: \"spelled\", world: File(path: \"../world/w.exr\", projection: equirect),\n\
+         camera: (lens: Perspective(fov: 60), keys: [(frame: 1, yaw: 0), (frame: 3, yaw: -40)]),\n\
+         resolution: (24, 16), frames: (1, 3), output: \"{}/f_{{frame:04}}.exr\")\n",
+        s(&out).replace('\\', "/")
+    );
+    std::fs::write(root.join("shots/s.ron"), text).unwrap();
+    let render = |cwd: &Path, shot: &str| {
+        let o = Command::new(env!("CARGO_BIN_EXE_worldproj"))
+            .current_dir(cwd)
+            .args(["render", shot, "--skip-existing", "--no-progress-bar"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert!(o.status.success(), "{shot} from {}: {err}", cwd.display());
+        err
+    };
+    let abs = root.join("shots/s.ron");
+    let err = render(Path::new("/"), s(&abs));
+    assert!(err.contains("rendered 3 frames (0 skipped)"), "{err}");
+    let stamp = |f: i64| {
+        read_exr_header(&out.join(format!("f_{f:04}.exr")))
+            .unwrap()
+            .stamp
+            .unwrap()
+            .settings
+    };
+    let settings = stamp(1);
+    let mut spellings = vec![
+        (root.join("shots"), "s.ron".to_string()),
+        (root.join("shots/sub"), "../s.ron".to_string()),
+        (root.to_path_buf(), "shots/sub/../s.ron".to_string()),
+    ];
+    #[cfg(unix)]
+    let _link = {
+        let link = tempfile::tempdir().unwrap();
+        std::os::unix::fs::symlink(root.join("shots"), link.path().join("to")).unwrap();
+        spellings.push((link.path().to_path_buf(), "to/s.ron".to_string()));
+        link
+    };
+    for (cwd, shot) in &spellings {
+        let err = render(cwd, shot);
+        assert!(
+            err.contains("rendered 0 frames (3 skipped)"),
+            "{shot} from {}: {err}",
+            cwd.display()
+        );
+    }
+    // A frame rendered through another spelling carries the same stamp.
+    std::fs::remove_file(out.join("f_0002.exr")).unwrap();
+    let err = render(&spellings[1].0, &spellings[1].1);
+    assert!(err.contains("rendered 1 frame (2 skipped)"), "{err}");
+    assert_eq!(stamp(2), settings);
+}
+
 /// A shot whose frames and previews would name the same file is refused before anything is
 /// computed: the same pattern for both, or `--out` merging their two folders into one.
 #[test]
@@ -1017,4 +1094,144 @@ fn exr_frames_are_half_zip_by_default() {
     let back = read_image(&p).unwrap();
     assert_eq!(back.pixels[0], glam::Vec3::splat(65504.0));
     assert_eq!(back.pixels[1], glam::Vec3::ONE);
+}
+
+/// The attribute names of an OpenEXR file's (first) header, in the order the file holds
+/// them: read here from the bytes (a name, a type, a 4-byte size, the value), sharing no
+/// code with the writer.
+fn exr_attribute_names(bytes: &[u8]) -> Vec<String> {
+    let mut names = vec![];
+    let mut at = 8;
+    loop {
+        let end = at + bytes[at..].iter().position(|&c| c == 0).unwrap();
+        if end == at {
+            return names;
+        }
+        names.push(String::from_utf8(bytes[at..end].to_vec()).unwrap());
+        let ty_end = end + 1 + bytes[end + 1..].iter().position(|&c| c == 0).unwrap();
+        let size = u32::from_le_bytes(bytes[ty_end + 1..ty_end + 5].try_into().unwrap());
+        at = ty_end + 5 + size as usize;
+    }
+}
+
+/// The same frame rendered by separate processes is the same bytes (step 10: the EXR
+/// library wrote header attributes in a hash map's order, which changes from process to
+/// process): attributes are in order of their names, as OpenEXR's own library writes
+/// them, for a plain frame, a layered frame with objects and a converted world.
+#[test]
+fn identical_renders_write_identical_bytes() {
+    let dir = tempfile::tempdir().unwrap();
+    let pan = repo().join("shots/courtyard_pan.ron");
+    let objects = repo().join("shots/courtyard_objects.ron");
+    let mut files: Vec<Vec<Vec<u8>>> = vec![vec![]; 3];
+    for (run, files) in files.iter_mut().enumerate() {
+        let out = dir.path().join(format!("run{run}"));
+        for (shot, frame) in [
+            (&pan, "courtyard_pan.0001.exr"),
+            (&objects, "courtyard_objects.0001.exr"),
+        ] {
+            worldproj_ok(&[
+                "render",
+                s(shot),
+                "--frames",
+                "1",
+                "--out",
+                s(&out),
+                "--quiet",
+            ]);
+            files.push(std::fs::read(out.join(frame)).unwrap());
+        }
+        let cube = out.join("cube.exr");
+        worldproj_ok(&[
+            "convert",
+            s(&courtyard()),
+            s(&cube),
+            "--to",
+            "equirect",
+            "--width",
+            "64",
+            "--quiet",
+        ]);
+        files.push(std::fs::read(&cube).unwrap());
+    }
+    for (i, bytes) in files[0].iter().enumerate() {
+        let names = exr_attribute_names(bytes);
+        assert!(
+            names.iter().any(|n| n.starts_with("worldproj:")),
+            "{names:?}"
+        );
+        let mut sorted = names.clone();
+        sorted.sort();
+        assert_eq!(
+            names, sorted,
+            "file {i}: attributes in order of their names"
+        );
+        for (run, other) in files.iter().enumerate().skip(1) {
+            assert!(
+                bytes == &other[i],
+                "file {i} differs between runs 0 and {run}"
+            );
+        }
+    }
+    if have_tool(
+        "exrheader",
+        "identical_renders_write_identical_bytes",
+        "openexr",
+    ) {
+        let path = dir.path().join("run0/courtyard_objects.0001.exr");
+        let o = Command::new("exrheader").arg(&path).output().unwrap();
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            o.status.success(),
+            "exrheader reads the reordered header: {text}"
+        );
+        assert!(text.contains("worldproj:shot"), "{text}");
+    }
+}
+
+/// A shot's name may be any text (step 10: a non-ASCII name passed `check` and failed at
+/// the first EXR write): string attributes are written as UTF-8, which OpenEXR's own tools
+/// read back as written, and `--skip-existing` knows the frames by it.
+#[test]
+fn non_ascii_shot_names_are_written_as_utf8() {
+    use worldproj::io::image_file::read_exr_header;
+    let dir = tempfile::tempdir().unwrap();
+    let name = "Café «ночь» 日本 ü";
+    let text = std::fs::read_to_string(shot(dir.path(), PAN))
+        .unwrap()
+        .replace("name: \"faults\"", &format!("name: \"{name}\""))
+        .replace("f_{frame:04}", "{shot}_{frame:04}");
+    let path = dir.path().join("unicode.ron");
+    std::fs::write(&path, text).unwrap();
+    worldproj_ok(&["check", s(&path)]);
+    worldproj_ok(&["render", s(&path), "--frames", "1-2", "--quiet"]);
+    let frame = dir.path().join(format!("out/{name}_0001.exr"));
+    let stamp = read_exr_header(&frame).unwrap().stamp.unwrap();
+    assert_eq!(stamp.shot, name);
+    let bytes = std::fs::read(&frame).unwrap();
+    let utf8 = name.as_bytes();
+    assert!(
+        bytes.windows(utf8.len()).any(|w| w == utf8),
+        "the name's UTF-8 bytes are in the header"
+    );
+    let o = worldproj_ok(&["render", s(&path), "--frames", "1-2", "--skip-existing"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("rendered 0 frames (2 skipped)"), "{err}");
+    let info = worldproj_ok(&["info", s(&frame)]);
+    assert!(
+        String::from_utf8_lossy(&info.stdout).contains(&format!("of shot \"{name}\"")),
+        "info prints the name as written"
+    );
+    if have_tool(
+        "exrheader",
+        "non_ascii_shot_names_are_written_as_utf8",
+        "openexr",
+    ) {
+        let o = Command::new("exrheader").arg(&frame).output().unwrap();
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            text.contains(name),
+            "exrheader reads the name back as written: {text}"
+        );
+    }
 }

@@ -353,7 +353,7 @@ fn plan_prints_the_graph_and_renders_nothing() {
             .unwrap_or_else(|| panic!("no {task} in\n{text}"))
             .to_string()
     };
-    assert!(line("frame@5 ").contains("world@4, diffuse@4 x0.750, diffuse@8 x0.250"));
+    assert!(line("frame@5 ").contains("world@4, diffuse@4, diffuse@8"));
     assert!(line("diffuse@8 ").ends_with("world@8"));
     assert!(
         !text.contains("world@1 "),
@@ -532,4 +532,72 @@ fn keys_only_fills_the_cache_and_a_stop_is_reported() {
     // The frames then read every world from the cache.
     let s = render(&shot, None, &out);
     assert_eq!(s.tasks, counts(0, 4, 4, 12));
+}
+
+/// The cache names an entry by what its inputs are, not by how the shot's path was spelled
+/// (step 10): the same shot reached through `..`, through a symbolic link to its folder and
+/// by a relative path from another folder reads the entries the first run made, and no
+/// second copy of any entry is written. A model in the scene makes its path part of the
+/// inputs too.
+#[test]
+fn cache_entries_do_not_depend_on_how_the_shot_path_is_spelled() {
+    let (dir, shot) = setup(2.0, 24);
+    std::fs::copy(
+        common::repo().join("assets/models/box.obj"),
+        dir.path().join("box.obj"),
+    )
+    .unwrap();
+    let text = std::fs::read_to_string(&shot).unwrap().replacen(
+        "        objects: [\n",
+        "        objects: [\n            (name: \"crate\", shape: Mesh(path: \"box.obj\"), \
+         material: Env(diffuse: (0.5, 0.4, 0.3)), keys: [(frame: 1, position: (1.5, -0.5, -3.0))]),\n",
+        1,
+    );
+    std::fs::write(&shot, text).unwrap();
+    let out = dir.path().join("out");
+    let keys_only = RenderOptions {
+        out: Some(out.clone()),
+        keys_only: true,
+        ..RenderOptions::default()
+    };
+    let first = run(&shot, &keys_only, &Silent).unwrap();
+    assert_eq!(first.tasks.worlds_made, 4);
+    let entries = files_in(&out.join(CACHE_FOLDER));
+    assert_eq!(entries.len(), 4);
+
+    std::fs::create_dir(dir.path().join("sub")).unwrap();
+    let dotted = dir.path().join("sub/../shot.ron");
+    let s = run(&dotted, &keys_only, &Silent).unwrap();
+    assert_eq!((s.tasks.worlds_made, s.tasks.worlds_cached), (0, 4));
+    #[cfg(unix)]
+    let link = {
+        let link = tempfile::tempdir().unwrap();
+        std::os::unix::fs::symlink(dir.path(), link.path().join("to")).unwrap();
+        link
+    };
+    // A relative path from another folder, through the binary (the current folder is the
+    // process's): through the symbolic link, and from the shot's own folder.
+    let mut runs = vec![(dir.path().join("sub"), PathBuf::from("../shot.ron"))];
+    #[cfg(unix)]
+    runs.push((link.path().to_path_buf(), PathBuf::from("to/shot.ron")));
+    for (cwd, spelled) in runs {
+        let o = Command::new(env!("CARGO_BIN_EXE_worldproj"))
+            .current_dir(&cwd)
+            .arg("render")
+            .arg(&spelled)
+            .arg("--out")
+            .arg(&out)
+            .args(["--keys-only", "--no-progress-bar"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{err}");
+        assert!(
+            err.contains("0 worlds made, 4 read from the cache"),
+            "{} from {}: {err}",
+            spelled.display(),
+            cwd.display()
+        );
+    }
+    assert_eq!(files_in(&out.join(CACHE_FOLDER)), entries, "no second copy");
 }

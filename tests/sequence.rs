@@ -206,3 +206,82 @@ fn a_sequence_frame_builds_only_what_it_reads_and_frames_are_unchanged() {
         );
     }
 }
+
+/// The smallest sample of every channel of a layered EXR frame, by name (read by the exr
+/// crate, not by worldproj's reader, which reads R, G, B alone).
+fn channel_minima(path: &Path) -> Vec<(String, f32)> {
+    use exr::prelude::{read_all_flat_layers_from_file, FlatSamples};
+    let img = read_all_flat_layers_from_file(path).unwrap();
+    let mut out = vec![];
+    for layer in &img.layer_data {
+        for c in &layer.channel_data.list {
+            let min = match &c.sample_data {
+                FlatSamples::F16(v) => v.iter().map(|x| x.to_f32()).fold(f32::INFINITY, f32::min),
+                FlatSamples::F32(v) => v.iter().copied().fold(f32::INFINITY, f32::min),
+                FlatSamples::U32(v) => v.iter().map(|&x| x as f32).fold(f32::INFINITY, f32::min),
+            };
+            out.push((c.name.to_string(), min));
+        }
+    }
+    out
+}
+
+/// Cubic diffuse keys never write negative radiance (step 10: a world of 10 for three
+/// frames and then 0, keys every 4, gave a Catmull-Rom dip to -0.64 on frames 5-7). The
+/// monotone cubic keeps each frame between the two keys around it: a matte ball is black
+/// where both keys are black, and dims monotonically across the step.
+#[test]
+fn cubic_diffuse_keys_never_write_negative_radiance() {
+    let dir = tempfile::tempdir().unwrap();
+    let level = |f: i64| if f <= 3 { 10.0 } else { 0.0 };
+    for f in 1..=9 {
+        let mut img = Image::new(64, 32);
+        img.pixels.fill(Vec3::splat(level(f)));
+        write_image(
+            &dir.path().join(format!("sky.{f:04}.exr")),
+            &img,
+            &Default::default(),
+        )
+        .unwrap();
+    }
+    let text = std::fs::read_to_string(shot(dir.path()))
+        .unwrap()
+        .replace(
+            "(every: 3, interpolate: linear)",
+            "(every: 4, interpolate: cubic)",
+        )
+        .replace("frames: (1, 6)", "frames: (1, 9)")
+        .replace("(frame: 6, yaw: 10)", "(frame: 9, yaw: 10)");
+    let path = dir.path().join("cubic.ron");
+    std::fs::write(&path, text).unwrap();
+    let out = dir.path().join("out");
+    let opts = RenderOptions {
+        out: Some(out.clone()),
+        ..RenderOptions::default()
+    };
+    run(&path, &opts, &Silent).unwrap();
+    let mut last = f32::INFINITY;
+    for f in 1..=9 {
+        let file = out.join(format!("f_{f:04}.exr"));
+        let colours = channel_minima(&file);
+        assert!(colours.iter().any(|(n, _)| n == "objects.R"), "{colours:?}");
+        // Colour and alpha (normals are signed).
+        for (name, min) in colours.iter().filter(|(n, _)| !n.starts_with("N.")) {
+            assert!(*min >= 0.0, "frame {f}: {name} down to {min}");
+        }
+        // The ball's centre: D of a constant world is the world, here between the keys.
+        let ball = read_image(&file).unwrap().pixels[16 * 48 + 24].x;
+        assert!(
+            (0.0..=10.0 * 1.001).contains(&ball),
+            "frame {f}: ball {ball}"
+        );
+        assert!(
+            ball <= last * 1.001,
+            "frame {f}: {ball} after {last}: not dimming"
+        );
+        if (4..=9).contains(&f) {
+            assert_eq!(ball, 0.0, "frame {f}: both keys around it are black");
+        }
+        last = ball;
+    }
+}

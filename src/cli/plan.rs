@@ -100,11 +100,7 @@ fn describe(shot: &Shot, graph: &Graph) -> String {
         let reads = t
             .reads
             .iter()
-            .zip(&t.weights)
-            .map(|(&r, &w)| match graph.tasks[r].kind {
-                TaskKind::Diffuse if w != 1.0 => format!("{} x{w:.3}", label(r)),
-                _ => label(r),
-            })
+            .map(|&r| label(r))
             .collect::<Vec<_>>()
             .join(", ");
         let _ = writeln!(

@@ -551,23 +551,20 @@ fn exr_header(
     use exr::prelude::*;
     let mut attributes = LayerAttributes::default();
     if let Some(name) = tags.projection {
-        let text = Text::new_or_none(name)
-            .ok_or_else(|| format!("projection name {name:?} is not an OpenEXR string"))?;
-        attributes
-            .other
-            .insert(Text::from(PROJECTION_ATTRIBUTE), AttributeValue::Text(text));
+        attributes.other.insert(
+            Text::from(PROJECTION_ATTRIBUTE),
+            AttributeValue::Text(utf8_text(name)),
+        );
     }
     if let Some(st) = &tags.stamp {
-        let text =
-            |v: &str| Text::new_or_none(v).ok_or_else(|| format!("{v:?} is not an OpenEXR string"));
         let frame = i32::try_from(st.frame)
             .map_err(|_| format!("frame {} does not fit OpenEXR's integer", st.frame))?;
         for (name, value) in [
-            (SHOT_ATTRIBUTE, AttributeValue::Text(text(&st.shot)?)),
+            (SHOT_ATTRIBUTE, AttributeValue::Text(utf8_text(&st.shot))),
             (FRAME_ATTRIBUTE, AttributeValue::I32(frame)),
             (
                 SETTINGS_ATTRIBUTE,
-                AttributeValue::Text(text(&st.settings)?),
+                AttributeValue::Text(utf8_text(&st.settings)),
             ),
         ] {
             attributes.other.insert(Text::from(name), value);
@@ -589,6 +586,109 @@ fn exr_header(
         line_order: LineOrder::Increasing,
     };
     Ok((attributes, encoding))
+}
+
+/// A string attribute's value as its UTF-8 bytes. OpenEXR's strings are bytes, and UTF-8 is
+/// what OpenEXR's own tools write and read; the `exr` crate's `Text::new_or_none` would
+/// write Latin-1 instead, and refuse anything beyond it.
+fn utf8_text(s: &str) -> exr::prelude::Text {
+    exr::prelude::Text::from_slice_unchecked(s.as_bytes())
+}
+
+/// A string attribute read back: UTF-8 (as written by [`utf8_text`] and OpenEXR's tools),
+/// or, for bytes that are not, Latin-1 (what older writers meant by a byte string).
+fn text_of(t: &exr::prelude::Text) -> String {
+    match std::str::from_utf8(t.bytes()) {
+        Ok(s) => s.to_string(),
+        Err(_) => t.bytes().iter().map(|&b| b as char).collect(),
+    }
+}
+
+/// Rewrites the header of the OpenEXR file at `path` with its attributes in order of their
+/// names, as OpenEXR's own library writes them. The `exr` crate writes them in the order of
+/// a hash map, which changes from process to process, so the same frame would otherwise be
+/// different bytes each run. An attribute's record is moved whole, so the header keeps its
+/// length and the offset tables after it stay right.
+fn sort_exr_attributes(path: &Path) -> std::result::Result<(), String> {
+    use std::io::{Read, Seek, SeekFrom, Write};
+    let fail = |e: std::io::Error| format!("cannot reorder the OpenEXR header: {e}");
+    let mut file = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .open(path)
+        .map_err(fail)?;
+    // Headers are small; read more until every header is whole.
+    let mut bytes = vec![];
+    let mut chunk = 1 << 16;
+    let headers = loop {
+        let mut more = vec![0u8; chunk];
+        let n = file.read(&mut more).map_err(fail)?;
+        bytes.extend_from_slice(&more[..n]);
+        match exr_header_records(&bytes) {
+            Some(h) => break h,
+            None if n == 0 => return Err("cannot reorder the OpenEXR header: it ends early".into()),
+            None => chunk *= 2,
+        }
+    };
+    let mut sorted = bytes.clone();
+    for records in headers {
+        let start = records.first().map_or(0, |r| r.start);
+        // A record starts with its name, ended by a zero byte.
+        let name = |r: &std::ops::Range<usize>| bytes[r.clone()].split(|&c| c == 0).next();
+        let mut order = records.clone();
+        order.sort_by(|a, b| name(a).cmp(&name(b)));
+        let mut at = start;
+        for r in order {
+            let len = r.len();
+            sorted[at..at + len].copy_from_slice(&bytes[r]);
+            at += len;
+        }
+    }
+    if sorted != bytes {
+        file.seek(SeekFrom::Start(0)).map_err(fail)?;
+        file.write_all(&sorted).map_err(fail)?;
+    }
+    Ok(())
+}
+
+/// The byte ranges of each header's attribute records (name, type, size and value) in the
+/// start of an OpenEXR file, one list per header (a multi-part file has several, ended by
+/// an empty one); `None` if `bytes` ends before the headers do.
+fn exr_header_records(bytes: &[u8]) -> Option<Vec<Vec<std::ops::Range<usize>>>> {
+    let multipart = bytes.get(4..8)?[1] & 0x10 != 0;
+    let cstr_end = |at: usize| {
+        bytes
+            .get(at..)?
+            .iter()
+            .position(|&c| c == 0)
+            .map(|i| at + i)
+    };
+    let mut at = 8;
+    let mut headers = vec![];
+    loop {
+        let mut records = vec![];
+        loop {
+            let name_end = cstr_end(at)?;
+            if name_end == at {
+                at += 1;
+                break;
+            }
+            let type_end = cstr_end(name_end + 1)?;
+            let size = bytes.get(type_end + 1..type_end + 5)?;
+            let size = u32::from_le_bytes(size.try_into().ok()?) as usize;
+            let end = type_end + 5 + size;
+            bytes.get(..end)?;
+            records.push(at..end);
+            at = end;
+        }
+        let empty = records.is_empty();
+        if !empty {
+            headers.push(records);
+        }
+        if !multipart || empty {
+            return Some(headers);
+        }
+    }
 }
 
 fn write_exr(tmp: &Path, img: &Image, tags: &Tags) -> std::result::Result<(), String> {
@@ -613,7 +713,8 @@ fn write_exr(tmp: &Path, img: &Image, tags: &Tags) -> std::result::Result<(), St
             .write()
             .to_file(tmp)
     };
-    written.map_err(|e| format!("cannot write OpenEXR: {e}"))
+    written.map_err(|e| format!("cannot write OpenEXR: {e}"))?;
+    sort_exr_attributes(tmp)
 }
 
 /// The channels of a frame with near objects, by name: `R, G, B, A` (the composite; A is
@@ -697,7 +798,8 @@ fn write_layered(
     ))
     .write()
     .to_file(tmp)
-    .map_err(|e| format!("cannot write OpenEXR: {e}"))
+    .map_err(|e| format!("cannot write OpenEXR: {e}"))?;
+    sort_exr_attributes(tmp)
 }
 
 /// How an OpenEXR file stores its pixels.
@@ -819,7 +921,7 @@ pub fn read_exr_header(path: &Path) -> Result<ExrHeader> {
             .find_map(|attrs| attrs.get(name.as_bytes()))
     };
     let text = |name: &str| match attr(name) {
-        Some(AttributeValue::Text(t)) => Some(t.to_string()),
+        Some(AttributeValue::Text(t)) => Some(text_of(t)),
         _ => None,
     };
     let projection = text(PROJECTION_ATTRIBUTE);

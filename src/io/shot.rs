@@ -535,11 +535,16 @@ impl Shot {
     /// resolution, filter, bake, shutter and preview settings, and whether motion blur is
     /// on), not of where the shot file lies, its frame range or its output names: 16 hex
     /// digits of FNV-1a over the validated settings. Written into every EXR frame, so that
-    /// `--skip-existing` knows a frame of this shot from one of another. A world file edited
-    /// in place keeps its fingerprint (its path is what the shot names).
+    /// `--skip-existing` knows a frame of this shot from one of another. Files are named by
+    /// what they are, not by how the shot was reached: each path is resolved to the file it
+    /// names ([`file_identity`]), so the same shot run from another folder, through a
+    /// relative or an absolute path, or by a farm's worker, has the same fingerprint. A
+    /// world file edited in place keeps its fingerprint (the shot names the file, not its
+    /// contents).
     pub fn fingerprint(&self, motion_blur: bool) -> String {
         let mut s = self.clone();
         s.path = PathBuf::new();
+        s.resolve_file_identities();
         (s.first, s.last) = (0, 0);
         s.output = String::new();
         // The compression changes the file, not its pixels (DWAA aside, which is lossy).
@@ -554,6 +559,53 @@ impl Shot {
             (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
         });
         format!("{hash:016x}")
+    }
+}
+
+impl Shot {
+    /// Replaces every file the shot names by its identity ([`file_identity`]) and forgets
+    /// the places of paths in the shot file, for [`Shot::fingerprint`].
+    fn resolve_file_identities(&mut self) {
+        fn world(w: &mut WorldSpec) {
+            match w {
+                WorldSpec::File(src) | WorldSpec::Sequence(src) => {
+                    src.path = file_identity(&src.path)
+                }
+                WorldSpec::Scene(scene) => {
+                    world(&mut scene.sky);
+                    scene.sky_place = (0, 0);
+                    scene.objects.iter_mut().for_each(object);
+                }
+                WorldSpec::Sky(_) => {}
+            }
+        }
+        fn object(o: &mut ObjectSpec) {
+            if let ShapeSpec::Mesh { path, place } = &mut o.shape {
+                *path = file_identity(path);
+                *place = (0, 0);
+            }
+        }
+        world(&mut self.world);
+        self.objects.iter_mut().for_each(object);
+    }
+}
+
+/// What a path names, whatever the current folder and however it is spelled: the canonical
+/// path (absolute, symbolic links and `.` / `..` resolved) of the file, or, for a pattern
+/// that names several files (`sky.{frame:04}.exr`, a six-file cube's `sky_{face}.exr`), of
+/// its folder joined with the pattern's file name. A path whose folder does not exist is
+/// made absolute against the current folder.
+pub fn file_identity(path: &Path) -> PathBuf {
+    if let Ok(p) = std::fs::canonicalize(path) {
+        return p;
+    }
+    let folder = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    match (std::fs::canonicalize(folder), path.file_name()) {
+        (Ok(d), Some(name)) => d.join(name),
+        _ => std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf()),
     }
 }
 

@@ -144,12 +144,14 @@ pub(super) fn run_waves(
             let world = FrameWorld {
                 env,
                 far: fars.get(&k).or(job.far()),
-                diffuse: DiffuseBlend::weighted(
+                diffuse: DiffuseBlend::at(
                     graph
                         .keys
                         .diffuse_of(o.frame)
                         .into_iter()
-                        .map(|(k, w)| (&maps[&k], w)),
+                        .map(|k| (&maps[&k], k)),
+                    o.frame as f64,
+                    graph.keys.interp,
                 ),
             };
             let frame = job.render_frame_in(o.frame, !opts.no_motion_blur, &world)?;

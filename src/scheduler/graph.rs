@@ -13,7 +13,7 @@
 use std::collections::BTreeSet;
 
 use crate::io::shot::{Shot, WorldSpec};
-use crate::shading::diffuse_keys::{key_frames, key_weights, KeyInterp};
+use crate::shading::diffuse_keys::{key_frames, key_reads, KeyInterp};
 use crate::shading::Material;
 
 /// What a task makes.
@@ -46,8 +46,6 @@ pub struct Task {
     pub kind: TaskKind,
     pub frame: i64,
     pub reads: Vec<usize>,
-    /// With a diffuse read, its weight (in `reads`' order; 1 for the world).
-    pub weights: Vec<f64>,
 }
 
 /// When a shot's world and its diffuse maps are made.
@@ -111,11 +109,12 @@ impl Keys {
         }
     }
 
-    /// The diffuse keys frame `frame` reads, with their weights (summing to 1).
-    pub fn diffuse_of(&self, frame: i64) -> Vec<(i64, f64)> {
-        key_weights(&self.diffuse, frame as f64, self.interp)
+    /// The diffuse keys frame `frame` reads, in increasing frames
+    /// ([`crate::shading::diffuse_keys::DiffuseBlend::at`] interpolates them).
+    pub fn diffuse_of(&self, frame: i64) -> Vec<i64> {
+        key_reads(&self.diffuse, frame as f64, self.interp)
             .into_iter()
-            .map(|(i, w)| (self.diffuse[i], w))
+            .map(|i| self.diffuse[i])
             .collect()
     }
 }
@@ -181,11 +180,7 @@ impl Graph {
     /// keys it reads and the worlds those are made from; no other key.
     pub fn new(keys: Keys, frames: &[i64]) -> Graph {
         let frames: BTreeSet<i64> = frames.iter().copied().collect();
-        let diffuse: BTreeSet<i64> = frames
-            .iter()
-            .flat_map(|&f| keys.diffuse_of(f))
-            .map(|(k, _)| k)
-            .collect();
+        let diffuse: BTreeSet<i64> = frames.iter().flat_map(|&f| keys.diffuse_of(f)).collect();
         let worlds: BTreeSet<i64> = frames
             .iter()
             .map(|&f| keys.world_of(f))
@@ -203,7 +198,6 @@ impl Graph {
                 kind: TaskKind::World,
                 frame: k,
                 reads: vec![],
-                weights: vec![],
             });
         }
         for &k in &diffuse {
@@ -212,21 +206,17 @@ impl Graph {
                 kind: TaskKind::Diffuse,
                 frame: k,
                 reads: vec![world],
-                weights: vec![1.0],
             });
         }
         for &f in &frames {
             let mut reads = vec![index(&tasks, TaskKind::World, keys.world_of(f))];
-            let mut weights = vec![1.0];
-            for (k, w) in keys.diffuse_of(f) {
+            for k in keys.diffuse_of(f) {
                 reads.push(index(&tasks, TaskKind::Diffuse, k));
-                weights.push(w);
             }
             tasks.push(Task {
                 kind: TaskKind::Frame,
                 frame: f,
                 reads,
-                weights,
             });
         }
         Graph { keys, tasks }
@@ -264,7 +254,6 @@ impl Graph {
                     .frames
                     .iter()
                     .flat_map(|&f| self.keys.diffuse_of(f))
-                    .map(|(k, _)| k)
                     .collect();
                 w.make_diffuse = diffuse
                     .iter()
@@ -355,7 +344,7 @@ mod tests {
                     }
                     for &f in &w.frames {
                         assert!(worlds.contains(&k.world_of(f)));
-                        for (d, _) in k.diffuse_of(f) {
+                        for d in k.diffuse_of(f) {
                             assert!(diffuse.contains(&d), "frame {f} before diffuse {d}");
                         }
                         seen_frames.push(f);
@@ -373,11 +362,7 @@ mod tests {
                     "all let go at the end"
                 );
                 // Exactly the keys the frames read (and the worlds of those diffuse keys).
-                let read: BTreeSet<i64> = frames
-                    .iter()
-                    .flat_map(|&f| k.diffuse_of(f))
-                    .map(|x| x.0)
-                    .collect();
+                let read: BTreeSet<i64> = frames.iter().flat_map(|&f| k.diffuse_of(f)).collect();
                 assert_eq!(g.count(TaskKind::Diffuse), read.len());
                 let world_read: BTreeSet<i64> = frames
                     .iter()

@@ -1,6 +1,8 @@
 //! [`Job`]: one shot ready to render: validated, planned, its world loaded once and prepared
 //! for the shot's filter, its camera path built.
 
+use std::path::PathBuf;
+
 use glam::{DMat3, DVec2, DVec3};
 
 use super::cache::{file_hash, CacheKey};
@@ -12,7 +14,9 @@ use crate::filter::{
 };
 use crate::io::prepared::{prepared_face, ReadStats, TILE};
 use crate::io::shot::{ObjectSpec, SceneCentre, SceneSpec, ShapeSpec, Shot, WorldSpec};
-use crate::io::spec::{flat_projection, load_world_part, LensOptions, NanPolicy, Part};
+use crate::io::spec::{
+    flat_projection, load_world_part, LensOptions, NanPolicy, Part, WorldSource,
+};
 use crate::math::geom::FaceSet;
 use crate::pipeline::camera::CameraPath;
 use crate::pipeline::motion::{render_motion_cached, MotionOptions};
@@ -79,8 +83,11 @@ struct SceneBaker {
     objects: Vec<SceneObject>,
     /// The path of the object the centre follows.
     follower: Option<ObjectPath>,
-    /// The inputs every bake shares, written out (version, sky file, size, lights, models).
+    /// The inputs every bake shares, written out (version, sky file, size, lights), files
+    /// by their bytes, never by their paths' spelling.
     inputs: String,
+    /// Each of `spec.objects`' shape for the cache key: a model by its file's bytes.
+    shape_keys: Vec<String>,
     /// With a near/far split, which of `objects` are near (rendered each frame instead).
     near: Option<Vec<bool>>,
     /// The faces baked: all, unless only the camera reads the world and planning found
@@ -321,15 +328,23 @@ impl SceneBaker {
         );
         match &scene.sky {
             WorldSpec::File(src) => {
-                inputs += &format!("sky {src:?} {}\n", source_hash(&src.path)?);
+                // How the file is read (projection, layout, rotation...), and its bytes.
+                let how = WorldSource {
+                    path: PathBuf::new(),
+                    ..src.clone()
+                };
+                inputs += &format!("sky {how:?} {}\n", source_hash(&src.path)?);
             }
             other => inputs += &format!("sky {other:?}\n"),
         }
-        for o in &scene.objects {
-            if let ShapeSpec::Mesh { path, .. } = &o.shape {
-                inputs += &format!("model {} {}\n", path.display(), file_hash(path)?);
-            }
-        }
+        let shape_keys = scene
+            .objects
+            .iter()
+            .map(|o| match &o.shape {
+                ShapeSpec::Mesh { path, .. } => Ok(format!("model {}", file_hash(path)?)),
+                shape => Ok(format!("{shape:?}")),
+            })
+            .collect::<Result<Vec<_>>>()?;
         let mut baker = SceneBaker {
             spec: scene.clone(),
             sky,
@@ -337,6 +352,7 @@ impl SceneBaker {
             objects,
             follower,
             inputs,
+            shape_keys,
             near: None,
             faces: FaceSet::ALL,
         };
@@ -404,14 +420,13 @@ impl SceneBaker {
             self.faces,
             self.centre_at(t)
         );
-        for (i, (spec, o)) in self.spec.objects.iter().zip(&self.objects).enumerate() {
+        for (i, (shape, o)) in self.shape_keys.iter().zip(&self.objects).enumerate() {
             if !self.in_level(i, level) {
                 continue;
             }
             text += &format!(
-                "object {:?} {:?} {:?} {:?}\n",
+                "object {:?} {shape} {:?} {:?}\n",
                 o.name,
-                spec.shape,
                 o.material,
                 o.path.at(t)
             );
@@ -863,12 +878,14 @@ impl Job {
                 .keys
                 .diffuse_of(frame)
                 .into_iter()
-                .map(|(k, w)| Ok((self.load_key(k, true)?.diffuse, w)))
+                .map(|k| Ok((self.load_key(k, true)?.diffuse, k)))
                 .collect::<Result<Vec<_>>>()?;
             let frame_world = FrameWorld {
                 env: &world.sampler,
-                diffuse: DiffuseBlend::weighted(
-                    maps.iter().filter_map(|(m, w)| m.as_ref().map(|m| (m, *w))),
+                diffuse: DiffuseBlend::at(
+                    maps.iter().filter_map(|(m, k)| m.as_ref().map(|m| (m, *k))),
+                    frame as f64,
+                    self.keys.interp,
                 ),
                 far: None,
             };
@@ -885,11 +902,15 @@ impl Job {
             .keys
             .diffuse_of(frame)
             .into_iter()
-            .map(|(k, w)| Ok((Self::diffuse_of(&self.make_world(k, Level::Whole)?), w)))
+            .map(|k| Ok((Self::diffuse_of(&self.make_world(k, Level::Whole)?), k)))
             .collect::<Result<Vec<_>>>()?;
         let frame_world = FrameWorld {
             env: &world.sampler,
-            diffuse: DiffuseBlend::weighted(maps.iter().map(|(m, w)| (m, *w))),
+            diffuse: DiffuseBlend::at(
+                maps.iter().map(|(m, k)| (m, *k)),
+                frame as f64,
+                self.keys.interp,
+            ),
             far: far.as_ref().or(self.far.as_ref()),
         };
         self.render_frame_in(frame, motion_blur, &frame_world)

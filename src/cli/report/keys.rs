@@ -15,7 +15,7 @@ use worldproj::io::shot::{DiffuseKeys, Shot, WorldSpec};
 use worldproj::named::Named;
 use worldproj::scheduler::{run_loaded, Job, RenderOptions, Silent};
 use worldproj::shading::diffuse::{equirect_normals, DiffuseMap};
-use worldproj::shading::diffuse_keys::{key_frames, key_weights, DiffuseBlend, KeyInterp};
+use worldproj::shading::diffuse_keys::{key_frames, DiffuseBlend, KeyInterp};
 use worldproj::validation::metrics::compare;
 
 /// One setting's figures.
@@ -102,7 +102,7 @@ pub(super) fn section(opts: &ReportOptions, shot_path: &Path) -> Result<(String,
                 .collect();
             let (mut mean, mut max) = (0.0, 0.0f64);
             for (i, &f) in frames.iter().enumerate() {
-                let blend = DiffuseBlend::new(&key_maps, &key_weights(&keys, f as f64, interp));
+                let blend = DiffuseBlend::of_keys(&key_maps, &keys, f as f64, interp);
                 let (m, x) = rel_errors(&blend, &reference[i], &normals);
                 mean += m;
                 max = max.max(x);
