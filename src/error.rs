@@ -33,6 +33,12 @@ pub enum Error {
     /// A parameter (option, shot value, image size) is out of range or inconsistent.
     #[error("{0}")]
     Invalid(String),
+    /// `inner`, with what it happened to: the shot, the frame, what was already written.
+    /// The inner error's message is part of this one (not a separate `source`), so printing
+    /// the chain names it once; whether it is bad input is the inner error's
+    /// ([`Error::is_bad_input`]).
+    #[error("{context}: {inner}")]
+    Context { context: String, inner: Box<Error> },
     /// A requested size would need more memory than the configured limit allows.
     #[error("{what} of {width}x{height} is too large ({limit})")]
     TooLarge {
@@ -70,5 +76,29 @@ impl Error {
 
     pub fn invalid(msg: impl Into<String>) -> Self {
         Error::Invalid(msg.into())
+    }
+
+    /// This error, said of `context` (the shot, the frame: "shot.ron:3:12: world sequence
+    /// frame 2").
+    pub fn context(self, context: impl Into<String>) -> Self {
+        Error::Context {
+            context: context.into(),
+            inner: Box::new(self),
+        }
+    }
+
+    /// Whether the error is the input's fault (a shot, sequence or option that does not
+    /// validate, an input that does not decode, a size over the limits), so that running
+    /// again cannot help; else it is the run's (a file that could not be read or written),
+    /// and a retry may succeed. The command line exits 2 for the first, 1 for the second.
+    pub fn is_bad_input(&self) -> bool {
+        match self {
+            Error::Shot { .. }
+            | Error::Invalid(_)
+            | Error::TooLarge { .. }
+            | Error::Decode { .. } => true,
+            Error::Context { inner, .. } => inner.is_bad_input(),
+            Error::Io { .. } | Error::Encode { .. } => false,
+        }
     }
 }

@@ -34,9 +34,7 @@ fn main() -> ExitCode {
 fn exit_code(e: &anyhow::Error) -> u8 {
     use worldproj::error::Error;
     match e.chain().find_map(|c| c.downcast_ref::<Error>()) {
-        Some(
-            Error::Shot { .. } | Error::Invalid(_) | Error::TooLarge { .. } | Error::Decode { .. },
-        ) => 2,
+        Some(e) if e.is_bad_input() => 2,
         _ => 1,
     }
 }

@@ -643,7 +643,20 @@ fn bad_objects_are_refused_at_their_place() {
         ),
         (
             r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(specular: (1.0, -1.0, 1.0)), keys: [(frame: 1)]),"#.into(),
-            "must not be negative",
+            "must be from 0 to 1 per channel",
+        ),
+        // Step 10: a reflectance over 1 (1e38 wrote +inf into float frames).
+        (
+            r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(specular: (1e38, 1.0, 1.0)), keys: [(frame: 1)]),"#.into(),
+            "specular (100000000000000000000000000000000000000, 1, 1) must be from 0 to 1 per channel",
+        ),
+        (
+            r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(diffuse: (0.5, 1.5, 0.5)), keys: [(frame: 1)]),"#.into(),
+            "diffuse (0.5, 1.5, 0.5) must be from 0 to 1 per channel",
+        ),
+        (
+            r#"        (name: "b", shape: Sphere(radius: 1.0), material: Chrome(table: [(0.0, (1e30, 1.0, 1.0))]), keys: [(frame: 1)]),"#.into(),
+            "chrome table: entry 0: colour",
         ),
         (
             r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(ior: 0.5), keys: [(frame: 1)]),"#.into(),
@@ -1501,11 +1514,15 @@ fn glass_and_lights_parse_and_bad_lights_are_placed() {
         ),
         (
             "Point(position: (0.0, 0.0, 0.0), intensity: -1.0)",
-            "light 1: intensity must not be negative",
+            "light 1: intensity must be from 0 to 1e9",
+        ),
+        (
+            "Point(position: (0.0, 0.0, 0.0), intensity: 1e38)",
+            "light 1: intensity must be from 0 to 1e9",
         ),
         (
             "Point(position: (0.0, 0.0, 0.0), colour: (1.0, -1.0, 0.0), intensity: 1.0)",
-            "must not be negative",
+            "must be from 0 to 1e9 per channel",
         ),
         ("Spot(position: (0.0, 0.0, 0.0), intensity: 1.0)", "Spot"),
     ] {

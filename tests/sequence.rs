@@ -285,3 +285,51 @@ fn cubic_diffuse_keys_never_write_negative_radiance() {
         last = ball;
     }
 }
+
+/// `check` decodes every frame a render would read, and `render` refuses a bad one before
+/// the first frame is written (step 10: a truncated frame 2 passed `check`, and `render`
+/// wrote frame 1 before failing with a message naming only the image). The message names
+/// the shot's file and the place of its world, the frame and the file; the exit is 2 (bad
+/// input), and nothing is written. A frame holding NaN is refused the same way.
+#[test]
+fn check_and_render_refuse_a_bad_sequence_frame_before_any_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    write_sequence(dir.path(), 6, 64);
+    let path = shot(dir.path());
+    let out = dir.path().join("out");
+    let bad = dir.path().join("sky.0002.exr");
+    let whole = std::fs::read(&bad).unwrap();
+    let mut nan = Image::new(64, 32);
+    nan.pixels.fill(Vec3::ONE);
+    nan.pixels[100] = Vec3::new(f32::NAN, 0.0, 0.0);
+    for what in ["truncated", "NaN"] {
+        match what {
+            "truncated" => std::fs::write(&bad, &whole[..whole.len() / 2]).unwrap(),
+            _ => write_image(&bad, &nan, &Default::default()).unwrap(),
+        }
+        for command in ["check", "render"] {
+            let o = worldproj(&[
+                command,
+                path.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ]);
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(2), "{what} {command}: {err}");
+            assert!(
+                err.contains("shot.ron:3:")
+                    && err.contains("world sequence frame 2")
+                    && err.contains("sky.0002.exr"),
+                "{what} {command}: {err}"
+            );
+            assert!(
+                !out.exists() || files_in(&out).is_empty(),
+                "{what} {command}: nothing written"
+            );
+        }
+    }
+    // Frames that read neither frame 2 nor a diffuse key made from it render.
+    std::fs::write(&bad, &whole).unwrap();
+    let o = worldproj(&["check", path.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}

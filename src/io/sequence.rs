@@ -78,12 +78,12 @@ pub fn is_sequence_text(text: &str) -> bool {
 /// Whether the file at `path` is a sequence (read errors say no: loading it as a shot
 /// reports them).
 pub fn is_sequence_file(path: &Path) -> bool {
-    std::fs::read_to_string(path).is_ok_and(|t| is_sequence_text(&t))
+    super::shot::read_text(path).is_ok_and(|t| is_sequence_text(&t))
 }
 
 impl Sequence {
     pub fn load(path: &Path) -> Result<Sequence> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = super::shot::read_text(path)?;
         let at = |line: usize, col: usize, msg: String| Error::Shot {
             path: path.to_path_buf(),
             line,

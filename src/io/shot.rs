@@ -503,6 +503,9 @@ pub struct Shot {
     pub name: String,
     pub path: PathBuf,
     pub world: WorldSpec,
+    /// The place (line, column) of the world's path (else of `world:`) in the shot file, for
+    /// errors found when the world is read.
+    pub world_place: (usize, usize),
     pub lens: ShotLens,
     pub keys: Vec<Keyframe>,
     pub rotation: RotationInterp,
@@ -586,6 +589,7 @@ impl Shot {
             }
         }
         world(&mut self.world);
+        self.world_place = (0, 0);
         self.objects.iter_mut().for_each(object);
     }
 }
@@ -637,6 +641,37 @@ fn check_sequence_pattern(p: &str) -> std::result::Result<(), String> {
     Ok(())
 }
 
+/// The text of a shot or sequence file: UTF-8, a byte-order mark at its start skipped (as
+/// editors on Windows write it). Bytes that are not UTF-8 are refused at their line and
+/// column, as bad input.
+pub fn read_text(path: &Path) -> Result<String> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = bytes.strip_prefix("\u{feff}".as_bytes()).unwrap_or(&bytes);
+    match std::str::from_utf8(bytes) {
+        Ok(text) => Ok(text.to_string()),
+        Err(e) => {
+            let good = std::str::from_utf8(&bytes[..e.valid_up_to()]).unwrap_or_default();
+            let (line, col) = line_col(good, good.len());
+            Err(Error::Shot {
+                path: path.to_path_buf(),
+                line,
+                col,
+                msg: format!(
+                    "byte 0x{:02x} is not UTF-8 text (shot and sequence files are UTF-8; save \
+                     the file as UTF-8)",
+                    bytes[e.valid_up_to()]
+                ),
+            })
+        }
+    }
+}
+
+/// The brightest radiance (and light intensity) a shot may give: a billion, far above any
+/// real scene in scene-linear units (a sun of 1e5 in a world of 1), and far enough below
+/// f32's 3.4e38 that the products shading forms stay finite, so a frame never holds
+/// infinity however its values are written.
+pub const MAX_RADIANCE: f64 = 1e9;
+
 /// The 1-based line and column of byte `offset` in `text`.
 fn line_col(text: &str, offset: usize) -> (usize, usize) {
     let before = &text[..offset.min(text.len())];
@@ -678,7 +713,7 @@ impl Shot {
     /// Reads, parses and validates a shot file. Touches no image files except to check that
     /// the world file exists.
     pub fn load(path: &Path) -> Result<Shot> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = read_text(path)?;
         Self::parse(path, &text)
     }
 
@@ -705,6 +740,10 @@ impl Shot {
         let (width, height) = r.resolution(&raw)?;
         let many = raw.frames.0 != raw.frames.1;
         check_pattern(&raw.output, many, false).map_err(|m| r.err("output", "\"", m))?;
+        let world_place = match &raw.world {
+            raw::World::File { path, .. } => place_of(text, "world", &format!("\"{path}\"")),
+            _ => place_of(text, "world", ":"),
+        };
         let world = r.world(raw.world)?;
         let bake_size = match raw.bake_size {
             Some(n) => {
@@ -763,6 +802,7 @@ impl Shot {
             lights,
             diffuse,
             world,
+            world_place,
             name: raw.name,
             path: path.to_path_buf(),
             lens,
@@ -851,7 +891,26 @@ impl Resolver<'_> {
     /// Where the world comes from; a file must exist (relative to the shot file).
     fn world(&self, world: raw::World) -> Result<WorldSpec> {
         let (p, projection, layout, faces, below_horizon) = match world {
-            raw::World::Sky(sky) => return Ok(WorldSpec::Sky(sky)),
+            raw::World::Sky(sky) => {
+                let radiances = [sky.zenith, sky.horizon, sky.ground, [sky.sun_radiance; 3]];
+                let angles = [sky.sun_azimuth, sky.sun_elevation, sky.sun_radius];
+                if radiances
+                    .iter()
+                    .flatten()
+                    .any(|&x| !(0.0..=MAX_RADIANCE).contains(&(x as f64)))
+                    || angles.iter().any(|x| !x.is_finite())
+                {
+                    return Err(self.err(
+                        "world",
+                        "Sky",
+                        format!(
+                            "Sky: zenith, horizon, ground and sun_radiance must be from 0 to \
+                             {MAX_RADIANCE:e} and the sun's angles finite"
+                        ),
+                    ));
+                }
+                return Ok(WorldSpec::Sky(sky));
+            }
             raw::World::Scene {
                 objects,
                 sky,
@@ -913,12 +972,29 @@ impl Resolver<'_> {
             }
             return Ok(WorldSpec::Sequence(source(full)));
         }
-        let exists = if looks_like_six(&full) {
-            six_paths(&full)[0].1.exists()
-        } else {
-            full.exists()
-        };
-        if !exists {
+        if looks_like_six(&full) {
+            // Every face a cube reads: all six, or five for a half-cube (no -Y).
+            let missing: Vec<PathBuf> = six_paths(&full)
+                .into_iter()
+                .filter(|(face, p)| *face != crate::math::geom::CubeFace::NegY && !p.is_file())
+                .map(|(_, p)| p)
+                .collect();
+            if let Some(first) = missing.first() {
+                return Err(self.err(
+                    "world",
+                    &format!("\"{p}\""),
+                    format!(
+                        "six-file cube: {} does not exist{} (a cube needs the files _px, _nx, \
+                         _py, _pz and _nz, and _ny unless it is a half-cube)",
+                        first.display(),
+                        match missing.len() {
+                            1 => String::new(),
+                            n => format!(", nor {} other face file(s)", n - 1),
+                        }
+                    ),
+                ));
+            }
+        } else if !full.exists() {
             return Err(self.err(
                 "world",
                 &format!("\"{p}\""),
@@ -1119,6 +1195,14 @@ impl Resolver<'_> {
                         "a scene's sky is a File or a Sky, not a Scene".into(),
                     ))
                 }
+                raw::World::File { path, .. } if path.contains('{') => {
+                    return Err(at(
+                        "sky",
+                        "a scene's sky is one file, not a sequence (a scene is rendered at its \
+                         key frames, not every frame)"
+                            .into(),
+                    ))
+                }
                 other => match self.world(other)? {
                     WorldSpec::Sequence(_) => return Err(at(
                         "sky",
@@ -1246,13 +1330,16 @@ impl Resolver<'_> {
                     roughness,
                     ior,
                 } => {
+                    // Reflectances: the share of light reflected, so 0 to 1 (beyond, a
+                    // bright world times a huge colour is infinity in a float frame).
                     let rgb = |c: (Finite, Finite, Finite), what: &str| {
                         let v = [c.0 .0, c.1 .0, c.2 .0];
-                        if v.iter().any(|&x| x < 0.0) {
+                        if v.iter().any(|&x| !(0.0..=1.0).contains(&x)) {
                             return Err(here(
                                 what,
                                 format!(
-                                    "{what} ({}, {}, {}) must not be negative",
+                                    "{what} ({}, {}, {}) must be from 0 to 1 per channel (a \
+                                     reflectance: the share of the light reflected)",
                                     v[0], v[1], v[2]
                                 ),
                             ));
@@ -1292,6 +1379,18 @@ impl Resolver<'_> {
                     let table = match table {
                         None => ChromeTable::preset(),
                         Some(t) => {
+                            if let Some((i, (_, c))) = t.iter().enumerate().find(|(_, (_, c))| {
+                                [c.0 .0, c.1 .0, c.2 .0].iter().any(|&x| x > MAX_RADIANCE)
+                            }) {
+                                return Err(here(
+                                    "table",
+                                    format!(
+                                        "chrome table: entry {i}: colour ({}, {}, {}) is over \
+                                         {MAX_RADIANCE:e}, the brightest radiance a shot may give",
+                                        c.0 .0, c.1 .0, c.2 .0
+                                    ),
+                                ));
+                            }
                             let entries: Vec<(f64, glam::Vec3)> = t
                                 .iter()
                                 .map(|(e, c)| {
@@ -1363,20 +1462,23 @@ impl Resolver<'_> {
                 None => Ok(glam::Vec3::ONE),
                 Some((r, g, b)) => {
                     let v = [r.0, g.0, b.0];
-                    if v.iter().any(|&x| x < 0.0) {
+                    if v.iter().any(|&x| !(0.0..=MAX_RADIANCE).contains(&x)) {
                         return Err(here(
                             "colour",
-                            format!("colour ({}, {}, {}) must not be negative", v[0], v[1], v[2]),
+                            format!(
+                                "colour ({}, {}, {}) must be from 0 to {MAX_RADIANCE:e} per channel",
+                                v[0], v[1], v[2]
+                            ),
                         ));
                     }
                     Ok(glam::DVec3::from_array(v).as_vec3())
                 }
             };
             let intensity = |w: Finite| {
-                if w.0 < 0.0 {
+                if !(0.0..=MAX_RADIANCE).contains(&w.0) {
                     return Err(here(
                         "intensity",
-                        format!("intensity must not be negative, got {}", w.0),
+                        format!("intensity must be from 0 to {MAX_RADIANCE:e}, got {}", w.0),
                     ));
                 }
                 Ok(w.0)

@@ -154,7 +154,9 @@ pub(super) fn run_waves(
                     graph.keys.interp,
                 ),
             };
-            let frame = job.render_frame_in(o.frame, !opts.no_motion_blur, &world)?;
+            let frame = job
+                .render_frame_in(o.frame, !opts.no_motion_blur, &world)
+                .map_err(|e| e.context(format!("frame {}", o.frame)))?;
             write(o, frame, t0.elapsed().as_secs_f64())
         })?;
         counts.frames += frames.len();

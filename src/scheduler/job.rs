@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 
 use glam::{DMat3, DVec2, DVec3};
+use rayon::prelude::*;
 
 use super::cache::{file_hash, CacheKey};
 use super::graph::Keys;
@@ -241,30 +242,58 @@ fn load_world(spec: &WorldSpec, part: Option<Part>) -> Result<(World, Option<Rea
 }
 
 /// Before anything renders: every file of a world sequence is as large as the first (read
-/// from their headers), so a frame that does not belong is found by name.
-fn check_sequence(shot: &Shot, src: &crate::io::spec::WorldSource) -> Result<()> {
+/// from their headers), so a frame that does not belong is found by name; and the files of
+/// the frames in `reads` (those a render reads: its frames and their diffuse keys) decode
+/// whole and hold no NaN or infinity, so a bad file is refused before the first frame is
+/// written, not after. Errors name the shot (file and place of its world), the frame and
+/// the file.
+fn check_sequence(
+    shot: &Shot,
+    src: &crate::io::spec::WorldSource,
+    reads: &std::collections::BTreeSet<i64>,
+) -> Result<()> {
+    let frame_error = |f: i64, e: Error| {
+        let (line, col) = shot.world_place;
+        e.context(format!(
+            "{}:{line}:{col}: world sequence frame {f}",
+            shot.path.display()
+        ))
+    };
     let mut first: Option<(i64, (usize, usize))> = None;
     for f in shot.first..=shot.last {
         let path = WorldSpec::frame_source(src, f).path;
-        let dims = crate::io::image_file::read_dimensions(&path)?;
+        let dims = crate::io::image_file::read_dimensions(&path).map_err(|e| frame_error(f, e))?;
         match first {
             None => first = Some((f, dims)),
             Some((f0, d0)) if d0 != dims => {
-                return Err(Error::invalid(format!(
-                    "{}: world sequence frame {f} ({}) is {}x{}, but frame {f0} is {}x{}: \
-                     every frame of a sequence has one size",
-                    shot.path.display(),
-                    path.display(),
-                    dims.0,
-                    dims.1,
-                    d0.0,
-                    d0.1
-                )))
+                return Err(frame_error(
+                    f,
+                    Error::invalid(format!(
+                        "{} is {}x{}, but frame {f0} is {}x{}: every frame of a sequence has \
+                         one size",
+                        path.display(),
+                        dims.0,
+                        dims.1,
+                        d0.0,
+                        d0.1
+                    )),
+                ))
             }
             Some(_) => {}
         }
     }
-    Ok(())
+    // Decoded in parallel, one file a thread at a time; the first bad frame is reported.
+    let reads: Vec<i64> = reads.iter().copied().collect();
+    let decoded: Vec<Result<()>> = reads
+        .par_iter()
+        .map(|&f| {
+            let spec = WorldSpec::File(WorldSpec::frame_source(src, f));
+            load_world(&spec, None)
+                .map(drop)
+                .map_err(|e| frame_error(f, e))
+        })
+        .collect();
+    decoded.into_iter().collect()
 }
 
 /// `scene` (`shot`'s world) rendered from its models into a cube at frame time `frame`: its
@@ -573,7 +602,11 @@ impl Job {
             return Ok(job);
         }
         if let WorldSpec::Sequence(src) = &job.shot.world {
-            check_sequence(&job.shot, src)?;
+            let reads = frames
+                .iter()
+                .flat_map(|&f| std::iter::once(f).chain(job.keys.diffuse_of(f)))
+                .collect();
+            check_sequence(&job.shot, src, &reads)?;
             job.sequence = Some(src.clone());
             return Ok(job);
         }
@@ -585,7 +618,10 @@ impl Job {
     fn load_fixed(&mut self, frames: &[i64], plan: bool) -> Result<()> {
         let world = self.shot.world.clone();
         let diffuse = !self.keys.diffuse.is_empty();
-        let (fixed, loaded) = self.load_planned(&world, frames, plan, diffuse)?;
+        let (line, col) = self.shot.world_place;
+        let (fixed, loaded) = self
+            .load_planned(&world, frames, plan, diffuse)
+            .map_err(|e| e.context(format!("{}:{line}:{col}: world", self.shot.path.display())))?;
         self.loaded = loaded;
         self.fixed = Some(fixed);
         Ok(())
@@ -691,7 +727,16 @@ impl Job {
         // Frame k alone reads world k: only what it reads is built (planning is off when
         // objects reflect it).
         let spec = WorldSpec::File(WorldSpec::frame_source(src, k));
-        Ok(self.load_planned(&spec, &[k], self.plan, diffuse)?.0)
+        let (line, col) = self.shot.world_place;
+        Ok(self
+            .load_planned(&spec, &[k], self.plan, diffuse)
+            .map_err(|e| {
+                e.context(format!(
+                    "{}:{line}:{col}: world sequence frame {k}",
+                    self.shot.path.display()
+                ))
+            })?
+            .0)
     }
 
     /// The world, when it never changes.

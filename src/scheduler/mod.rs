@@ -540,22 +540,28 @@ pub fn run_loaded(
         });
         Ok(())
     };
-    let mut tasks = TaskCounts::default();
-    if let Some(world) = job.fixed_frame_world() {
+    let rendered = if let Some(world) = job.fixed_frame_world() {
         // The world was made once, by Job::new.
-        tasks.worlds_made = 1;
-        tasks.diffuse_made = usize::from(job.fixed().is_some_and(|f| f.diffuse.is_some()));
-        todo.par_iter().try_for_each(|o| -> Result<()> {
-            if opts.stop.requested().is_some() {
-                return Ok(());
-            }
-            let t0 = Instant::now();
-            let frame = job.render_frame_in(o.frame, !opts.no_motion_blur, &world)?;
-            write_frame(o, frame, t0.elapsed().as_secs_f64())
-        })?;
+        let tasks = TaskCounts {
+            worlds_made: 1,
+            diffuse_made: usize::from(job.fixed().is_some_and(|f| f.diffuse.is_some())),
+            ..TaskCounts::default()
+        };
+        todo.par_iter()
+            .try_for_each(|o| -> Result<()> {
+                if opts.stop.requested().is_some() {
+                    return Ok(());
+                }
+                let t0 = Instant::now();
+                let frame = job
+                    .render_frame_in(o.frame, !opts.no_motion_blur, &world)
+                    .map_err(|e| e.context(format!("frame {}", o.frame)))?;
+                write_frame(o, frame, t0.elapsed().as_secs_f64())
+            })
+            .map(|()| tasks)
     } else {
         let cache = (!opts.no_cache).then(|| Cache::under(&output_folder(&todo)));
-        tasks = run_waves(
+        run_waves(
             &job,
             &graph,
             &todo,
@@ -563,8 +569,28 @@ pub fn run_loaded(
             cache.as_ref(),
             progress,
             &write_frame,
-        )?;
-    }
+        )
+    };
+    // A failure after frames were written says which, so the user knows what is there.
+    let mut tasks = rendered.map_err(|e| {
+        let mut written = frames_done
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone();
+        written.sort_unstable();
+        let done = match written.as_slice() {
+            [] => "no frame was written".to_string(),
+            f => format!(
+                "frames {} are written (--skip-existing keeps them)",
+                crate::pipeline::frames::format_frames(f)
+            ),
+        };
+        e.context(format!(
+            "{}: shot {:?} stopped, {done}",
+            shot_path.display(),
+            job.shot.name
+        ))
+    })?;
     progress.finish();
     let render_seconds = render_start.elapsed().as_secs_f64();
     let mut frames_done = frames_done.into_inner().unwrap_or_else(|e| e.into_inner());
