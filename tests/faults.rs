@@ -292,6 +292,54 @@ fn interrupted_renders_leave_complete_frames_and_no_temporary() {
     }
 }
 
+/// A sequence stopped by SIGTERM in its second shot says what every shot wrote (step 10:
+/// it said "no frame was written" of a reel whose first shot had written all its frames).
+#[test]
+fn a_stopped_sequence_says_what_each_shot_wrote() {
+    let dir = tempfile::tempdir().unwrap();
+    let first = shot(dir.path(), PAN);
+    let long = long_shot(dir.path());
+    let third = std::fs::read_to_string(&first)
+        .unwrap()
+        .replace("name: \"faults\"", "name: \"third\"");
+    std::fs::write(dir.path().join("third.ron"), third).unwrap();
+    let seq = dir.path().join("reel.ron");
+    std::fs::write(
+        &seq,
+        format!(
+            "Sequence(name: \"reel\", output: \"{}\", shots: [(path: \"shot.ron\"), \
+             (path: \"long.ron\"), (path: \"third.ron\", frames: \"2\")])\n",
+            s(&dir.path().join("reel")).replace('\\', "/")
+        ),
+    )
+    .unwrap();
+    let child = Command::new(env!("CARGO_BIN_EXE_worldproj"))
+        .args(["render", s(&seq), "--no-progress-bar"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_for_a_frame(&dir.path().join("reel/long"));
+    let killed = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(143), "{err}");
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("stopped by SIGTERM: "))
+        .unwrap_or_else(|| panic!("no stop message:\n{err}"));
+    assert!(
+        line.contains("faults: frames 1-4 are written; long: frames "),
+        "{line}"
+    );
+    assert!(line.contains("not rendered; third: not started"), "{line}");
+    assert_eq!(files_in(&dir.path().join("reel/faults")), ALL);
+}
+
 /// After a SIGKILL, the next render of the same outputs removes the temporaries the dead
 /// process left (its PID is not alive and it has not been written for a while), and only
 /// those: a live process's, a fresh one's and another file's stay.

@@ -98,11 +98,21 @@ pub fn check(a: CheckArgs) -> Result<()> {
         ..RenderOptions::default()
     };
     let summary = scheduler::run(&a.shot, &opts, &scheduler::Silent)?;
+    let world = match summary.world_keys {
+        // Nothing is made by a check: its size is the render's to tell.
+        Some(keys) => format!(
+            "the world changes: it is made at {} as frames need it",
+            count(keys, "key frame")
+        ),
+        None => format!(
+            "the world takes {:.1} MiB as the filter reads it",
+            summary.world_mib
+        ),
+    };
     say!(
-        "{}: ok: {} to render; the world takes {:.1} MiB as the filter reads it",
+        "{}: ok: {} to render; {world}",
         a.shot.display(),
         count(summary.requested, "frame"),
-        summary.world_mib
     )?;
     Ok(())
 }
@@ -156,15 +166,29 @@ pub fn run(a: RenderArgs) -> Result<()> {
             count(seq.shots.len(), "shot"),
             seq.shots.iter().map(|s| s.frames.len()).sum::<usize>()
         );
-        let mut stopped = None;
         let summaries = scheduler::run_sequence(&seq, &opts, progress, |s, summary| {
             note!("shot {:?} ({}):", s.shot.name, s.shot.path.display());
-            if let Err(e) = summarise(summary) {
-                stopped = Some(e);
-            }
+            report(summary);
         })?;
-        if let Some(e) = stopped {
-            return Err(e);
+        // Stopped in a shot or between two: what every shot has written.
+        if let Some(signal) = opts.stop.requested() {
+            let unfinished =
+                summaries.len() < seq.shots.len() || summaries.iter().any(|s| s.stopped.is_some());
+            if unfinished {
+                let shots: Vec<String> = seq
+                    .shots
+                    .iter()
+                    .enumerate()
+                    .map(|(i, s)| {
+                        let done = match summaries.get(i) {
+                            None => "not started".to_string(),
+                            Some(summary) => written(summary),
+                        };
+                        format!("{}: {done}", s.shot.name)
+                    })
+                    .collect();
+                return Err(stopped_by(signal, &shots.join("; ")));
+            }
         }
         let rendered: usize = summaries.iter().map(|s| s.rendered).sum();
         let skipped: usize = summaries.iter().map(|s| s.skipped).sum();
@@ -177,12 +201,48 @@ pub fn run(a: RenderArgs) -> Result<()> {
         return Ok(());
     }
     let summary = scheduler::run(&a.shot, &opts, progress)?;
-    summarise(&summary)
+    report(&summary);
+    match summary.stopped {
+        Some((signal, _)) => Err(stopped_by(signal, &written(&summary))),
+        None => Ok(()),
+    }
 }
 
-/// Says what a render did; a render stopped by a signal is an error with the exit code
-/// 128 + the signal's number, naming the frames written.
-fn summarise(summary: &scheduler::Summary) -> Result<()> {
+/// The frames a render wrote (and those it did not, when stopped), in words.
+fn written(summary: &scheduler::Summary) -> String {
+    let done = match summary.frames_done.as_slice() {
+        [] if summary.rendered == 0 && summary.skipped > 0 => {
+            format!("{} already there", count(summary.skipped, "frame"))
+        }
+        [] => "no frame was written".to_string(),
+        f => format!("frames {} are written", format_frames(f)),
+    };
+    match summary.stopped {
+        Some((_, left)) => format!("{done}, {left} not rendered"),
+        None => done,
+    }
+}
+
+/// A render stopped by signal `signal`: an error with the exit code 128 + its number,
+/// saying what was written.
+fn stopped_by(signal: usize, written: &str) -> anyhow::Error {
+    let name = if signal == SIGTERM as usize {
+        "SIGTERM"
+    } else {
+        "SIGINT"
+    };
+    Exit {
+        code: 128 + signal as u8,
+        message: format!(
+            "stopped by {name}: {written} (no partial file is left; render again with \
+             --skip-existing to go on)"
+        ),
+    }
+    .into()
+}
+
+/// Says what a render did.
+fn report(summary: &scheduler::Summary) {
     for (frame, why) in &summary.redone {
         note!("frame {frame} rendered again: {why}");
     }
@@ -198,14 +258,18 @@ fn summarise(summary: &scheduler::Summary) -> Result<()> {
             count(summary.stale_removed, "temporary file")
         );
     }
+    let world = match summary.world_keys {
+        _ if summary.rendered == 0 && summary.world_mib == 0.0 => "no world loaded".to_string(),
+        Some(_) => format!("worlds up to {:.1} MiB each", summary.world_mib),
+        None => format!("world {:.1} MiB", summary.world_mib),
+    };
     note!(
-        "rendered {} ({} skipped) in {:.2} s on {}, {:.1} megapixels/s; world {:.1} MiB{}",
+        "rendered {} ({} skipped) in {:.2} s on {}, {:.1} megapixels/s; {world}{}",
         count(summary.rendered, "frame"),
         summary.skipped,
         summary.seconds,
         count(rayon::current_num_threads(), "thread"),
         summary.megapixels_per_second,
-        summary.world_mib,
         match summary.tiles {
             Some((r, t)) => format!(" (prepared world: {r} of {t} tiles of the faces read)"),
             None => String::new(),
@@ -220,26 +284,6 @@ fn summarise(summary: &scheduler::Summary) -> Result<()> {
             count(t.diffuse_made, "diffuse map")
         );
     }
-    if let Some((signal, left)) = summary.stopped {
-        let name = if signal == SIGTERM as usize {
-            "SIGTERM"
-        } else {
-            "SIGINT"
-        };
-        let done = match summary.frames_done.as_slice() {
-            [] => "no frame was written".to_string(),
-            f => format!("frames {} are written", format_frames(f)),
-        };
-        return Err(Exit {
-            code: 128 + signal as u8,
-            message: format!(
-                "stopped by {name}: {done}, {left} not rendered (no partial file is left; \
-                 render again with --skip-existing to go on)"
-            ),
-        }
-        .into());
-    }
-    Ok(())
 }
 
 /// `n` and a noun, plural unless `n` is 1: "1 frame", "2 frames".

@@ -2,6 +2,11 @@
 
 use crate::error::{Error, Result};
 
+/// The frame numbers a render writes: 0 to `i32::MAX`. They name the output files, where a
+/// frame below 0 would read `base.-001.exr` and sort out of order, and each EXR frame
+/// carries its number as OpenEXR's 32-bit integer.
+pub const FRAME_NUMBERS: std::ops::RangeInclusive<i64> = 0..=i32::MAX as i64;
+
 /// Largest number of frames one expression may name.
 pub const MAX_FRAMES: usize = 1_000_000;
 

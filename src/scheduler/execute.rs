@@ -28,7 +28,9 @@ struct Made {
     from_cache: bool,
 }
 
-/// Runs `graph` for `todo` (frames in the graph's order), writing each frame with `write`.
+/// Runs `graph` for `todo` (frames in the graph's order), writing each frame with `write`;
+/// returns the tasks run and the texel memory of the largest key world made (its far level
+/// included), in bytes.
 pub(super) fn run_waves(
     job: &Job,
     graph: &Graph,
@@ -37,8 +39,9 @@ pub(super) fn run_waves(
     cache: Option<&Cache>,
     progress: &dyn Progress,
     write: &(dyn Fn(&Output, Frame, f64) -> Result<()> + Sync),
-) -> Result<TaskCounts> {
+) -> Result<(TaskCounts, usize)> {
     let mut counts = TaskCounts::default();
+    let mut largest = 0;
     // Temporaries that killed renders left where this run's entries go.
     if let Some(c) = cache {
         let entries: Vec<std::path::PathBuf> = graph
@@ -114,6 +117,10 @@ pub(super) fn run_waves(
             })
             .collect::<Result<Vec<_>>>()?;
         for m in made {
+            largest = largest.max(
+                m.sampler.as_ref().map_or(0, Sampler::bytes)
+                    + m.far.as_ref().map_or(0, |f| f.sampler.bytes()),
+            );
             if m.from_cache {
                 counts.worlds_cached += 1;
             } else {
@@ -168,7 +175,7 @@ pub(super) fn run_waves(
             maps.remove(k);
         }
     }
-    Ok(counts)
+    Ok((counts, largest))
 }
 
 /// The world of `level` at key `k`: from the cache when an entry is there, else rendered

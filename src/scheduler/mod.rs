@@ -28,7 +28,7 @@ use crate::io::image_file::{
     ExrCompression, Format, Stamp, Tags,
 };
 use crate::io::shot::Shot;
-use crate::pipeline::frames::parse_frames;
+use crate::pipeline::frames::{parse_frames, FRAME_NUMBERS};
 use crate::world::Image;
 use execute::run_waves;
 use graph::{Graph, TaskKind};
@@ -102,8 +102,11 @@ pub struct Summary {
     pub skipped: usize,
     pub seconds: f64,
     pub megapixels_per_second: f64,
-    /// Texel memory of the world as prepared for the filter (image or cube, plus pyramid).
+    /// Texel memory of the world as prepared for the filter (image or cube, plus pyramid);
+    /// of a world that changes, the largest key world made (0 when none was: a check).
     pub world_mib: f64,
+    /// When the world changes over the shot: the number of key frames it is made at.
+    pub world_keys: Option<usize>,
     /// Of a prepared world: tiles read, and tiles in the faces read.
     pub tiles: Option<(usize, usize)>,
     /// The frames written, sorted.
@@ -360,6 +363,22 @@ pub fn run_loaded(
         Some(s) => parse_frames(s)?,
         None => (shot.first..=shot.last).collect(),
     };
+    if let Some(f) = frames.iter().find(|f| !FRAME_NUMBERS.contains(*f)) {
+        return Err(Error::invalid(format!(
+            "{}: frame {f} is not from {} to {}: frames number output files, where a frame \
+             below 0 would name base.-001.exr, and EXR frames hold their number as a 32-bit \
+             integer",
+            shot_path.display(),
+            FRAME_NUMBERS.start(),
+            FRAME_NUMBERS.end()
+        )));
+    }
+    if opts.keys_only && opts.no_cache {
+        return Err(Error::invalid(
+            "--keys-only makes the key worlds into the cache and --no-cache keeps no cache: \
+             together they would make every world and keep none (give one of them)",
+        ));
+    }
     if !opts.hold {
         if let Some(f) = frames
             .iter()
@@ -447,6 +466,9 @@ pub fn run_loaded(
             redone,
             seconds: start.elapsed().as_secs_f64(),
             world_mib: job.as_ref().map_or(0.0, Job::world_mib),
+            world_keys: job
+                .as_ref()
+                .and_then(|j| j.keys.changes.then_some(j.keys.world.len())),
             ..Summary::default()
         });
     }
@@ -558,7 +580,7 @@ pub fn run_loaded(
                     .map_err(|e| e.context(format!("frame {}", o.frame)))?;
                 write_frame(o, frame, t0.elapsed().as_secs_f64())
             })
-            .map(|()| tasks)
+            .map(|()| (tasks, job.world_bytes()))
     } else {
         let cache = (!opts.no_cache).then(|| Cache::under(&output_folder(&todo)));
         run_waves(
@@ -572,7 +594,7 @@ pub fn run_loaded(
         )
     };
     // A failure after frames were written says which, so the user knows what is there.
-    let mut tasks = rendered.map_err(|e| {
+    let (mut tasks, world_bytes) = rendered.map_err(|e| {
         let mut written = frames_done
             .lock()
             .unwrap_or_else(|e| e.into_inner())
@@ -614,7 +636,8 @@ pub fn run_loaded(
         previews_only: previews_only.len(),
         skipped,
         seconds: start.elapsed().as_secs_f64(),
-        world_mib: job.world_mib(),
+        world_mib: world_bytes as f64 / (1 << 20) as f64,
+        world_keys: job.keys.changes.then_some(job.keys.world.len()),
         tiles: job
             .loaded
             .as_ref()
