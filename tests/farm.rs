@@ -2,7 +2,8 @@
 //! check` accepts and `openjd run` runs (locally, offline) to the same frames as a plain
 //! render; sequences render locally; chunks are safe to run twice at once and end cleanly on
 //! SIGTERM. The OpenJD tests need `openjd` (openjd-cli from PyPI; `.ci/run` installs it in
-//! target/openjd-venv): they skip without it, except under CI.
+//! target/openjd-venv): without it they say `SKIPPED` on standard output, except under CI,
+//! where they fail.
 
 mod common;
 
@@ -12,29 +13,34 @@ use std::process::{Command, Stdio};
 use common::{files_in, worldproj, worldproj_ok};
 use worldproj::io::image_file::read_image;
 
-/// The `openjd` command: $OPENJD, target/openjd-venv/bin/openjd, or `openjd` on PATH.
+/// How to install openjd where these tests look first.
+const INSTALL_OPENJD: &str =
+    "python3 -m venv target/openjd-venv && target/openjd-venv/bin/pip install openjd-cli; \
+     .ci/run does it";
+
+/// The `openjd` command: $OPENJD when set (only it: a wrong one must not quietly fall back),
+/// else target/openjd-venv/bin/openjd, else `openjd` on PATH. `None`, with a loud skip
+/// ([`common::skip`]), when none runs; under CI that fails the test.
 fn openjd(test: &str) -> Option<PathBuf> {
-    let candidates = [
-        std::env::var_os("OPENJD").map(PathBuf::from),
-        Some(common::repo().join("target/openjd-venv/bin/openjd")),
-        Some(PathBuf::from("openjd")),
-    ];
-    for c in candidates.into_iter().flatten() {
-        if Command::new(&c)
+    let candidates = match std::env::var_os("OPENJD").filter(|v| !v.is_empty()) {
+        Some(p) => vec![PathBuf::from(p)],
+        None => vec![
+            common::repo().join("target/openjd-venv/bin/openjd"),
+            PathBuf::from("openjd"),
+        ],
+    };
+    let found = candidates.into_iter().find(|c| {
+        Command::new(c)
             .arg("--version")
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .status()
             .is_ok_and(|s| s.success())
-        {
-            return Some(c);
-        }
+    });
+    if found.is_none() {
+        common::skip(test, "openjd is not installed", INSTALL_OPENJD);
     }
-    if std::env::var_os("CI").is_some() {
-        panic!("{test}: openjd is not installed (pip install openjd-cli; .ci/run does it)");
-    }
-    eprintln!("{test}: skipped, openjd is not installed (pip install openjd-cli)");
-    None
+    found
 }
 
 /// A small shot over the procedural sky, panning, with a shutter; `frames` its range.
@@ -363,4 +369,44 @@ fn a_chunk_twice_at_once_and_a_chunk_stopped_then_retried() {
     let retry = spawn(&stopped).wait_with_output().unwrap();
     assert!(retry.status.success());
     same_frames(&stopped, &plain, "stopped and retried");
+}
+
+/// Without openjd the OpenJD tests skip loudly: `SKIPPED TEST: ...` and the install command on
+/// standard output, which `cargo test` shows for a passing test; under CI they fail instead.
+/// (This test runs one of them in a child process with an $OPENJD that does not exist.)
+#[test]
+fn a_missing_openjd_is_a_loud_skip_outside_ci_and_a_failure_under_ci() {
+    let me = std::env::current_exe().unwrap();
+    let victim = "a_keyed_world_is_a_stage_the_frame_chunks_depend_on";
+    let run = |ci: Option<&str>| {
+        let mut c = Command::new(&me);
+        c.args([victim, "--exact", "--test-threads=1"])
+            .env("OPENJD", "/nonexistent/openjd");
+        match ci {
+            Some(v) => c.env("CI", v),
+            None => c.env_remove("CI"),
+        };
+        let o = c.output().unwrap();
+        let out = String::from_utf8_lossy(&o.stdout).to_string();
+        (
+            o.status.success(),
+            out + &String::from_utf8_lossy(&o.stderr),
+        )
+    };
+    let (ok, text) = run(None);
+    assert!(ok, "{text}");
+    assert!(
+        text.contains(&format!("SKIPPED {victim}: openjd is not installed"))
+            && text.contains("pip install openjd-cli")
+            && text.contains("1 passed"),
+        "{text}"
+    );
+    for ci in ["true", "1"] {
+        let (ok, text) = run(Some(ci));
+        assert!(!ok, "CI={ci}: {text}");
+        assert!(
+            text.contains("openjd is not installed, and under CI it must be installed"),
+            "{text}"
+        );
+    }
 }

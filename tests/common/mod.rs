@@ -39,40 +39,56 @@ pub fn worldproj_ok(args: &[&str]) -> Output {
     out
 }
 
-/// Whether `tool` runs (`tool -h` exits, whatever its status); prints why `test` is skipped
-/// when it does not. Under CI a missing tool fails the test (`.ci/run` installs the Debian
-/// package `package`).
+/// Whether the tests run under CI: `CI` set to anything but `false` or empty, as CI services
+/// and `.ci/run` set it. There a tool a test needs must be installed.
+pub fn under_ci() -> bool {
+    std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "false")
+}
+
+/// Says that `test` skips what needs a missing tool: `why` (what is missing) and `install`
+/// (how to install it). Under CI ([`under_ci`]) it fails the test instead. Outside CI it
+/// writes `SKIPPED test: why (install)` to the process's standard output itself: the test
+/// harness captures `println!` and `eprintln!` and shows them only for failed tests, so a
+/// skip printed that way would pass unseen.
+pub fn skip(test: &str, why: &str, install: &str) {
+    assert!(
+        !under_ci(),
+        "{test}: {why}, and under CI it must be installed ({install})"
+    );
+    use std::io::Write as _;
+    let mut out = std::io::stdout().lock();
+    let _ = writeln!(out, "SKIPPED {test}: {why} ({install})");
+    let _ = out.flush();
+}
+
+/// Whether `tool` runs (`tool -h` exits, whatever its status); says why `test` is skipped
+/// when it does not ([`skip`]; under CI a missing tool fails the test: `.ci/run` installs the
+/// Debian package `package`).
 pub fn have_tool(tool: &str, test: &str, package: &str) -> bool {
     let ok = Command::new(tool).arg("-h").output().is_ok();
-    let ci = std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "false");
-    assert!(
-        ok || !ci,
-        "{test}: {tool} is not installed, and under CI it must be (apt-get install {package})"
-    );
     if !ok {
-        println!("SKIPPED {test}: {tool} is not installed (apt-get install {package})");
+        skip(
+            test,
+            &format!("{tool} is not installed"),
+            &format!("apt-get install {package}"),
+        );
     }
     ok
 }
 
-/// Whether ffmpeg is on PATH; prints why a test is skipped when it is not. Under CI (`CI`
-/// set to anything but `false` or empty, as CI services and `.ci/run` do) a missing ffmpeg
-/// fails the test instead: there the interop tests must run.
+/// Whether ffmpeg is on PATH; says why a test is skipped when it is not ([`skip`]: under CI
+/// a missing ffmpeg fails the test instead, since there the interop tests must run).
 pub fn have_ffmpeg(test: &str) -> bool {
     let ok = Command::new("ffmpeg")
         .arg("-version")
         .output()
         .map(|o| o.status.success())
         .unwrap_or(false);
-    let ci = std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "false");
-    assert!(
-        ok || !ci,
-        "{test}: ffmpeg is not installed, and under CI the interop tests must run \
-         (.ci/run installs it; apt-get install ffmpeg)"
-    );
     if !ok {
-        println!(
-            "SKIPPED {test}: ffmpeg is not installed (CI installs it; apt-get install ffmpeg)"
+        skip(
+            test,
+            "ffmpeg is not installed",
+            "apt-get install ffmpeg; .ci/run installs it",
         );
     }
     ok
