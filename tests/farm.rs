@@ -371,6 +371,43 @@ fn a_chunk_twice_at_once_and_a_chunk_stopped_then_retried() {
     same_frames(&stopped, &plain, "stopped and retried");
 }
 
+/// `worldproj farm export INPUT --out OUT` and its flags.
+fn export(input: &Path, out: &Path, flags: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_worldproj"))
+        .args(["farm", "export"])
+        .arg(input)
+        .arg("--out")
+        .arg(out)
+        .args(flags)
+        .output()
+        .unwrap()
+}
+
+/// Bad options to `farm export` are bad input (exit 2: a farm should not retry); a template
+/// that cannot be written, as in a folder that does not exist, is a failed run (exit 1).
+#[test]
+fn export_refusals_exit_2_and_unwritable_templates_exit_1() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let shot = write_shot(d, "alpha", (1, 3), 0.0);
+    let o = export(&shot, &d.join("job.yaml"), &["--chunk", "0"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("--chunk 0"), "{err}");
+    assert!(!d.join("job.yaml").exists());
+    let o = export(&shot, &d.join("missing/job.yaml"), &[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("missing") && err.contains("does not exist"),
+        "{err}"
+    );
+    // A shot that does not validate is bad input too.
+    std::fs::write(d.join("broken.ron"), "Shot(name: \"broken\")").unwrap();
+    let o = export(&d.join("broken.ron"), &d.join("job.yaml"), &[]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
 /// Without openjd the OpenJD tests skip loudly: `SKIPPED TEST: ...` and the install command on
 /// standard output, which `cargo test` shows for a passing test; under CI they fail instead.
 /// (This test runs one of them in a child process with an $OPENJD that does not exist.)

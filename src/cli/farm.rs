@@ -18,6 +18,7 @@ use std::path::{Component, Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 
+use worldproj::error::Error;
 use worldproj::io::atomic::write_text;
 use worldproj::io::sequence::{is_sequence_file, Sequence};
 use worldproj::io::shot::{Shot, WorldSpec};
@@ -58,8 +59,9 @@ struct JobShot {
 }
 
 fn export(a: ExportArgs) -> Result<()> {
+    // Bad options are bad input (exit 2), refused before anything is read.
     if a.chunk == 0 {
-        bail!("--chunk must be at least 1");
+        return Err(Error::invalid("--chunk 0: a task needs at least 1 frame").into());
     }
     let (name, shots) = if is_sequence_file(&a.input) {
         let seq = Sequence::load(&a.input)?;
@@ -93,6 +95,8 @@ fn export(a: ExportArgs) -> Result<()> {
     };
     let files: Vec<PathBuf> = shots.iter().map(|s| abs(&s.path)).collect::<Result<_>>()?;
     let scene_dir = common_folder(&files);
+    // A missing folder for the template is not bad input but a file that cannot be written
+    // (exit 1), as for any other output: make it, and the same export succeeds.
     let out_dir = match a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         Some(d) if !d.is_dir() => bail!(
             "--out {}: the folder {} does not exist",
