@@ -1,9 +1,9 @@
-//! Farm jobs: `worldproj farm export` writes Open Job Description templates that `openjd
-//! check` accepts and `openjd run` runs (locally, offline) to the same frames as a plain
-//! render; sequences render locally; chunks are safe to run twice at once and end cleanly on
-//! SIGTERM. The OpenJD tests need `openjd` (openjd-cli from PyPI; `.ci/run` installs it in
-//! target/openjd-venv): without it they say `SKIPPED` on standard output, except under CI,
-//! where they fail.
+//! Farm jobs: `worldproj farm export` writes Open Job Description templates, JSON or YAML by
+//! the extension, that `openjd check` accepts and `openjd run` runs (locally, offline) to the
+//! same frames as a plain render; sequences render locally; chunks are safe to run twice at
+//! once and end cleanly on SIGTERM. The OpenJD tests need `openjd` (openjd-cli from PyPI;
+//! `.ci/run` installs it in target/openjd-venv): without it they say `SKIPPED` on standard
+//! output, except under CI, where they fail.
 
 mod common;
 
@@ -39,6 +39,24 @@ fn openjd(test: &str) -> Option<PathBuf> {
     });
     if found.is_none() {
         common::skip(test, "openjd is not installed", INSTALL_OPENJD);
+    }
+    found
+}
+
+/// A Python that reads both JSON and YAML: the one beside `openjd` (openjd-cli needs PyYAML,
+/// so its venv has it), else `python3`. `None`, with a loud skip, when neither has PyYAML.
+fn python_with_yaml(test: &str, openjd: &Path) -> Option<PathBuf> {
+    let candidates = [openjd.with_file_name("python3"), PathBuf::from("python3")];
+    let found = candidates.into_iter().find(|p| {
+        Command::new(p)
+            .args(["-c", "import json, yaml"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success())
+    });
+    if found.is_none() {
+        common::skip(test, "no python3 with PyYAML", "pip install pyyaml");
     }
     found
 }
@@ -195,8 +213,8 @@ fn exported_templates_check_and_run_to_the_plain_frames() {
         "2",
     ]);
     let text = std::fs::read_to_string(&template).unwrap();
-    assert!(text.contains("specificationVersion: 'jobtemplate-2023-09'"));
-    assert!(text.contains("type: CHUNK[INT]") && text.contains("defaultTaskCount: 2"));
+    assert!(text.contains("specificationVersion: \"jobtemplate-2023-09\""));
+    assert!(text.contains("type: \"CHUNK[INT]\"") && text.contains("defaultTaskCount: 2"));
     openjd_check(&openjd, &template);
     let farm = d.join("farm-alpha");
     run_steps(&openjd, &template, &["alpha"], &farm);
@@ -381,6 +399,96 @@ fn export(input: &Path, out: &Path, flags: &[&str]) -> std::process::Output {
         .args(flags)
         .output()
         .unwrap()
+}
+
+/// A JSON file, parsed.
+fn read_json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap();
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}\n{text}", path.display()))
+}
+
+/// The JSON template `json` and each YAML template in `yamls` hold the same data, read by
+/// Python's json and PyYAML (independent readers of both formats).
+fn same_data(python: &Path, json: &Path, yamls: &[&Path]) {
+    let script = "import json, sys, yaml\n\
+                  j = json.load(open(sys.argv[1], encoding='utf-8'))\n\
+                  for y in sys.argv[2:]:\n    \
+                      d = yaml.safe_load(open(y, encoding='utf-8'))\n    \
+                      assert d == j, (y, d, j)\n\
+                  print('same', len(j['steps']))\n";
+    let o = Command::new(python)
+        .args(["-c", script, s(json)])
+        .args(yamls.iter().map(|p| s(p)))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// `--out JOB.json` writes JSON and `.yaml` / `.yml` YAML (any case, as openjd-cli reads
+/// them), the same data in each; both pass `openjd check`. Another extension, or none, is
+/// refused (exit 2) and nothing is written.
+#[test]
+fn templates_are_json_or_yaml_by_the_extension() {
+    let test = "templates_are_json_or_yaml_by_the_extension";
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write_keyed_shot(d);
+    write_shot(d, "alpha", (1, 5), 0.0);
+    let seq = d.join("reel.ron");
+    std::fs::write(
+        &seq,
+        r#"Sequence(name: "reel", output: "out",
+            shots: [(path: "keyed.ron"), (path: "alpha.ron", frames: "2-4")])"#,
+    )
+    .unwrap();
+    let outs = ["job.json", "job.yaml", "job.yml", "JOB.JSON", "JOB.YAML"].map(|f| d.join(f));
+    for out in &outs {
+        worldproj_ok(&["farm", "export", s(&seq), "--out", s(out), "--chunk", "3"]);
+    }
+    // The JSON ones are JSON, and say what the YAML ones say.
+    let v = read_json(&outs[0]);
+    assert_eq!(v, read_json(&outs[3]));
+    let steps: Vec<&str> = v["steps"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(steps, ["keyed worlds", "keyed", "alpha"]);
+    assert_eq!(
+        v["steps"][1]["dependencies"][0]["dependsOn"],
+        "keyed worlds"
+    );
+    let frames = &v["steps"][2]["parameterSpace"]["taskParameterDefinitions"][0];
+    assert_eq!(frames["type"], "CHUNK[INT]");
+    assert_eq!(frames["range"], "2-4");
+    assert_eq!(frames["chunks"]["defaultTaskCount"], 3);
+    let yaml = std::fs::read_to_string(&outs[1]).unwrap();
+    assert!(
+        yaml.starts_with("specificationVersion: \"jobtemplate-2023-09\"\n"),
+        "{yaml}"
+    );
+    // Other extensions.
+    for bad in ["job.txt", "job", "job.yaml.bak"] {
+        let out = d.join(bad);
+        let o = export(&seq, &out, &[]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{bad}: {err}");
+        assert!(
+            err.contains(bad) && err.contains(".json") && err.contains(".yaml, .yml"),
+            "{err}"
+        );
+        assert!(!out.exists());
+    }
+    let Some(openjd) = openjd(test) else {
+        return;
+    };
+    for out in &outs {
+        openjd_check(&openjd, out);
+    }
+    if let Some(python) = python_with_yaml(test, &openjd) {
+        same_data(&python, &outs[0], &[&outs[1], &outs[2], &outs[4]]);
+    }
 }
 
 /// Bad options to `farm export` are bad input (exit 2: a farm should not retry); a template

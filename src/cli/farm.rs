@@ -11,12 +11,18 @@
 //! `worldproj render SHOT --frames CHUNK --out ROOT/SHOT --skip-existing --openjd`: a retry
 //! or a second host on the same chunk finds the frames already written, and the farm's
 //! monitor reads `openjd_progress` and `openjd_status` lines.
+//!
+//! The template is built as typed structs ([`JobTemplate`]) and written through serde_json:
+//! as JSON (`--out JOB.json`) or, that same JSON re-written in block style, as YAML
+//! (`.yaml`, `.yml`; [`yaml`]), so no user string is ever pasted into the document's syntax.
 
-use std::fmt::Write as _;
+mod yaml;
+
 use std::path::{Component, Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
+use serde::Serialize;
 
 use worldproj::error::Error;
 use worldproj::io::atomic::write_text;
@@ -34,7 +40,7 @@ pub enum FarmCommand {
 pub struct ExportArgs {
     /// A shot file or a sequence file (RON).
     input: PathBuf,
-    /// The job template to write (YAML).
+    /// The job template to write: JSON for `.json`, YAML for `.yaml` or `.yml`.
     #[arg(long)]
     out: PathBuf,
     /// Frames per task.
@@ -48,6 +54,9 @@ pub fn run(c: FarmCommand) -> Result<()> {
     }
 }
 
+/// What a shot's worlds stage is called: its name and this.
+const WORLDS_SUFFIX: &str = " worlds";
+
 /// One shot of the job: its file, name and frames (a range expression, which OpenJD's
 /// integer ranges read alike: `1-12,14`).
 struct JobShot {
@@ -58,11 +67,39 @@ struct JobShot {
     keyed: bool,
 }
 
+/// The template's two forms, told by the output's extension as openjd-cli tells them.
+#[derive(Clone, Copy)]
+enum Format {
+    Json,
+    Yaml,
+}
+
+impl Format {
+    fn of(out: &Path) -> Result<Format> {
+        let ext = out.extension().map(|e| e.to_string_lossy().to_lowercase());
+        match ext.as_deref() {
+            Some("json") => Ok(Format::Json),
+            Some("yaml" | "yml") => Ok(Format::Yaml),
+            other => Err(Error::invalid(format!(
+                "--out {}: {}; a job template is written as JSON (.json) or YAML (.yaml, .yml), \
+                 chosen by the extension",
+                out.display(),
+                match other {
+                    Some(e) => format!("the extension .{e} names neither format"),
+                    None => "the file has no extension".into(),
+                }
+            ))
+            .into()),
+        }
+    }
+}
+
 fn export(a: ExportArgs) -> Result<()> {
     // Bad options are bad input (exit 2), refused before anything is read.
     if a.chunk == 0 {
         return Err(Error::invalid("--chunk 0: a task needs at least 1 frame").into());
     }
+    let format = Format::of(&a.out)?;
     let (name, shots) = if is_sequence_file(&a.input) {
         let seq = Sequence::load(&a.input)?;
         let shots = seq
@@ -106,118 +143,32 @@ fn export(a: ExportArgs) -> Result<()> {
         Some(d) => abs(d)?,
         None => std::env::current_dir()?,
     };
+    // Parameter defaults are plain strings to OpenJD (not format strings): the folder's path
+    // needs only to be text.
     let scene_default = relative(&scene_dir, &out_dir);
-    let mut y = String::new();
-    writeln!(y, "specificationVersion: 'jobtemplate-2023-09'")?;
-    writeln!(y, "extensions:\n  - TASK_CHUNKING")?;
-    writeln!(y, "name: {}", quote(&name))?;
-    writeln!(
-        y,
-        "description: {}",
-        quote(&format!(
-            "worldproj {}: {} shot(s), chunks of {} frames. Written by `worldproj farm export`.",
-            env!("CARGO_PKG_VERSION"),
-            shots.len(),
-            a.chunk
-        ))
-    )?;
-    writeln!(y, "parameterDefinitions:")?;
-    writeln!(y, "  - name: Worldproj")?;
-    writeln!(y, "    type: STRING")?;
-    writeln!(
-        y,
-        "    description: The worldproj executable on the host (a path, or a name on PATH)."
-    )?;
-    writeln!(y, "    default: worldproj")?;
-    writeln!(y, "  - name: SceneDir")?;
-    writeln!(y, "    type: PATH")?;
-    writeln!(y, "    objectType: DIRECTORY")?;
-    writeln!(y, "    dataFlow: IN")?;
-    writeln!(
-        y,
-        "    description: The folder the shot files are read from (their assets relative to them)."
-    )?;
-    // OpenJD joins a relative default to the template's folder and refuses one that walks
-    // up from it: a template beside or above the shots has a default, others ask for it.
-    if scene_default
+    let scene_default = scene_default
         .components()
         .all(|c| matches!(c, Component::Normal(_) | Component::CurDir))
-    {
-        writeln!(y, "    default: {}", quote(&path_text(&scene_default)))?;
-    }
-    writeln!(y, "  - name: OutputRoot")?;
-    writeln!(y, "    type: PATH")?;
-    writeln!(y, "    objectType: DIRECTORY")?;
-    writeln!(y, "    dataFlow: OUT")?;
-    writeln!(
-        y,
-        "    description: Each shot's frames go to OutputRoot/SHOT."
-    )?;
-    writeln!(y, "    default: {}", quote(&format!("out/{name}")))?;
-    writeln!(y, "steps:")?;
+        .then(|| path_text(&scene_default).ok_or_else(|| not_text(&scene_dir)))
+        .transpose()?;
+    let mut shot_args = vec![];
     for (s, file) in shots.iter().zip(&files) {
-        let shot_arg = format!(
-            "{{{{Param.SceneDir}}}}/{}",
-            path_text(&relative(file, &scene_dir))
-        );
-        let out_arg = format!("{{{{Param.OutputRoot}}}}/{}", s.name);
-        if s.keyed {
-            writeln!(y, "  - name: {}", quote(&format!("{} worlds", s.name)))?;
-            writeln!(
-                y,
-                "    description: The shot's worlds rendered from models at its key frames, into the cache its frame chunks read."
-            )?;
-            action(
-                &mut y,
-                &[
-                    "render",
-                    &shot_arg,
-                    "--frames",
-                    &s.frames,
-                    "--out",
-                    &out_arg,
-                    "--keys-only",
-                    "--openjd",
-                ],
-            )?;
-        }
-        writeln!(y, "  - name: {}", quote(&s.name))?;
-        if s.keyed {
-            writeln!(y, "    dependencies:")?;
-            writeln!(
-                y,
-                "      - dependsOn: {}",
-                quote(&format!("{} worlds", s.name))
-            )?;
-        }
-        writeln!(y, "    parameterSpace:")?;
-        writeln!(y, "      taskParameterDefinitions:")?;
-        writeln!(y, "        - name: Frames")?;
-        writeln!(y, "          type: CHUNK[INT]")?;
-        writeln!(y, "          range: {}", quote(&s.frames))?;
-        writeln!(y, "          chunks:")?;
-        writeln!(y, "            defaultTaskCount: {}", a.chunk)?;
-        writeln!(y, "            rangeConstraint: CONTIGUOUS")?;
-        action(
-            &mut y,
-            &[
-                "render",
-                &shot_arg,
-                "--frames",
-                "{{Task.Param.Frames}}",
-                "--out",
-                &out_arg,
-                "--skip-existing",
-                "--openjd",
-            ],
-        )?;
+        let rel = relative(file, &scene_dir);
+        let text = path_text(&rel).ok_or_else(|| not_text(&s.path))?;
+        shot_args.push(format!("{{{{Param.SceneDir}}}}/{text}"));
     }
-    write_text(&a.out, &y)?;
+    let template = JobTemplate::new(&name, &shots, &shot_args, scene_default, a.chunk);
+    let json = serde_json::to_string_pretty(&template)?;
+    let text = match format {
+        Format::Json => json + "\n",
+        Format::Yaml => yaml::from_json(&json)?,
+    };
+    write_text(&a.out, &text)?;
     if !super::quiet() {
         eprintln!(
             "wrote {}: {} step(s) for {} shot(s), chunks of {} frames",
             a.out.display(),
-            shots.len() + shots.iter().filter(|s| s.keyed).count(),
+            template.steps.len(),
             shots.len(),
             a.chunk
         );
@@ -225,19 +176,242 @@ fn export(a: ExportArgs) -> Result<()> {
     Ok(())
 }
 
+/// The error for a path that is not Unicode text (a template is).
+fn not_text(path: &Path) -> anyhow::Error {
+    Error::invalid(format!(
+        "{}: the path is not valid Unicode, which a job template cannot hold",
+        path.display()
+    ))
+    .into()
+}
+
+/// The job template (`jobtemplate-2023-09`), field for field as OpenJD names them and in the
+/// order its documents write them; serde_json writes it, and [`yaml`] re-writes that as YAML.
+#[derive(Serialize)]
+#[serde(rename_all = "camelCase")]
+struct JobTemplate {
+    specification_version: &'static str,
+    extensions: Vec<&'static str>,
+    /// A format string.
+    name: String,
+    description: String,
+    parameter_definitions: Vec<ParameterDefinition>,
+    steps: Vec<Step>,
+}
+
+#[derive(Serialize)]
+#[serde(rename_all = "camelCase")]
+struct ParameterDefinition {
+    name: &'static str,
+    #[serde(rename = "type")]
+    kind: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    object_type: Option<&'static str>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    data_flow: Option<&'static str>,
+    description: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    default: Option<String>,
+}
+
+#[derive(Serialize)]
+#[serde(rename_all = "camelCase")]
+struct Step {
+    name: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    description: Option<&'static str>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    dependencies: Vec<Dependency>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    parameter_space: Option<ParameterSpace>,
+    script: Script,
+}
+
+#[derive(Serialize)]
+#[serde(rename_all = "camelCase")]
+struct Dependency {
+    depends_on: String,
+}
+
+#[derive(Serialize)]
+#[serde(rename_all = "camelCase")]
+struct ParameterSpace {
+    task_parameter_definitions: Vec<TaskParameter>,
+}
+
+#[derive(Serialize)]
+#[serde(rename_all = "camelCase")]
+struct TaskParameter {
+    name: &'static str,
+    #[serde(rename = "type")]
+    kind: &'static str,
+    range: String,
+    chunks: Chunks,
+}
+
+#[derive(Serialize)]
+#[serde(rename_all = "camelCase")]
+struct Chunks {
+    default_task_count: usize,
+    range_constraint: &'static str,
+}
+
+#[derive(Serialize)]
+#[serde(rename_all = "camelCase")]
+struct Script {
+    actions: Actions,
+}
+
+#[derive(Serialize)]
+#[serde(rename_all = "camelCase")]
+struct Actions {
+    on_run: Action,
+}
+
+#[derive(Serialize)]
+#[serde(rename_all = "camelCase")]
+struct Action {
+    /// Format strings, as are the args.
+    command: &'static str,
+    args: Vec<String>,
+    cancelation: Cancelation,
+}
+
+#[derive(Serialize)]
+#[serde(rename_all = "camelCase")]
+struct Cancelation {
+    mode: &'static str,
+    notify_period_in_seconds: u32,
+}
+
+impl JobTemplate {
+    /// The job `name` of `shots`, each read as `shot_args`, chunks of `chunk` frames;
+    /// `scene_default` the SceneDir default when the template lies at or above the shots.
+    fn new(
+        name: &str,
+        shots: &[JobShot],
+        shot_args: &[String],
+        scene_default: Option<String>,
+        chunk: usize,
+    ) -> JobTemplate {
+        let parameters = vec![
+            ParameterDefinition {
+                name: "Worldproj",
+                kind: "STRING",
+                object_type: None,
+                data_flow: None,
+                description: "The worldproj executable on the host (a path, or a name on PATH).",
+                default: Some("worldproj".into()),
+            },
+            ParameterDefinition {
+                name: "SceneDir",
+                kind: "PATH",
+                object_type: Some("DIRECTORY"),
+                data_flow: Some("IN"),
+                description:
+                    "The folder the shot files are read from (their assets relative to them).",
+                // OpenJD joins a relative default to the template's folder and refuses one
+                // that walks up from it: a template beside or above the shots has a default,
+                // others ask for it.
+                default: scene_default,
+            },
+            ParameterDefinition {
+                name: "OutputRoot",
+                kind: "PATH",
+                object_type: Some("DIRECTORY"),
+                data_flow: Some("OUT"),
+                description: "Each shot's frames go to OutputRoot/SHOT.",
+                default: Some(format!("out/{name}")),
+            },
+        ];
+        let mut steps = vec![];
+        for (s, shot_arg) in shots.iter().zip(shot_args) {
+            let out_arg = format!("{{{{Param.OutputRoot}}}}/{}", s.name);
+            let worlds = format!("{}{WORLDS_SUFFIX}", s.name);
+            if s.keyed {
+                steps.push(Step {
+                    name: worlds.clone(),
+                    description: Some(
+                        "The shot's worlds rendered from models at its key frames, into the \
+                         cache its frame chunks read.",
+                    ),
+                    dependencies: vec![],
+                    parameter_space: None,
+                    script: script(&[
+                        "render",
+                        shot_arg,
+                        "--frames",
+                        &s.frames,
+                        "--out",
+                        &out_arg,
+                        "--keys-only",
+                        "--openjd",
+                    ]),
+                });
+            }
+            steps.push(Step {
+                name: s.name.clone(),
+                description: None,
+                dependencies: if s.keyed {
+                    vec![Dependency { depends_on: worlds }]
+                } else {
+                    vec![]
+                },
+                parameter_space: Some(ParameterSpace {
+                    task_parameter_definitions: vec![TaskParameter {
+                        name: "Frames",
+                        kind: "CHUNK[INT]",
+                        range: s.frames.clone(),
+                        chunks: Chunks {
+                            default_task_count: chunk,
+                            range_constraint: "CONTIGUOUS",
+                        },
+                    }],
+                }),
+                script: script(&[
+                    "render",
+                    shot_arg,
+                    "--frames",
+                    "{{Task.Param.Frames}}",
+                    "--out",
+                    &out_arg,
+                    "--skip-existing",
+                    "--openjd",
+                ]),
+            });
+        }
+        JobTemplate {
+            specification_version: "jobtemplate-2023-09",
+            extensions: vec!["TASK_CHUNKING"],
+            name: name.to_string(),
+            description: format!(
+                "worldproj {}: {} shot(s), chunks of {} frames. Written by `worldproj farm \
+                 export`.",
+                env!("CARGO_PKG_VERSION"),
+                shots.len(),
+                chunk
+            ),
+            parameter_definitions: parameters,
+            steps,
+        }
+    }
+}
+
 /// A step's script: `{{Param.Worldproj}} ARGS`, told to stop (SIGTERM) on cancelation and
 /// given 30 s before it is killed.
-fn action(y: &mut String, args: &[&str]) -> Result<()> {
-    writeln!(y, "    script:")?;
-    writeln!(y, "      actions:")?;
-    writeln!(y, "        onRun:")?;
-    writeln!(y, "          command: {}", quote("{{Param.Worldproj}}"))?;
-    let args: Vec<String> = args.iter().map(|a| quote(a)).collect();
-    writeln!(y, "          args: [{}]", args.join(", "))?;
-    writeln!(y, "          cancelation:")?;
-    writeln!(y, "            mode: NOTIFY_THEN_TERMINATE")?;
-    writeln!(y, "            notifyPeriodInSeconds: 30")?;
-    Ok(())
+fn script(args: &[&str]) -> Script {
+    Script {
+        actions: Actions {
+            on_run: Action {
+                command: "{{Param.Worldproj}}",
+                args: args.iter().map(|a| a.to_string()).collect(),
+                cancelation: Cancelation {
+                    mode: "NOTIFY_THEN_TERMINATE",
+                    notify_period_in_seconds: 30,
+                },
+            },
+        },
+    }
 }
 
 /// Whether `shot`'s world is rendered from models at key frames.
@@ -245,29 +419,12 @@ fn keyed(shot: &Shot) -> bool {
     matches!(&shot.world, WorldSpec::Scene(s) if s.changes(shot))
 }
 
-/// A YAML double-quoted string.
-fn quote(s: &str) -> String {
-    let mut out = String::from("\"");
-    for c in s.chars() {
-        match c {
-            '"' => out.push_str("\\\""),
-            '\\' => out.push_str("\\\\"),
-            '\n' => out.push_str("\\n"),
-            c => out.push(c),
-        }
-    }
-    out.push('"');
-    out
-}
-
-/// A path with forward slashes.
-fn path_text(p: &Path) -> String {
-    let s = p.to_string_lossy().replace('\\', "/");
-    if s.is_empty() {
-        ".".into()
-    } else {
-        s
-    }
+/// A relative path as the template writes it: its parts joined by `/` (a backslash in a
+/// Unix file name stays a character of it), `.` when empty; `None` when it is not Unicode.
+fn path_text(p: &Path) -> Option<String> {
+    let parts: Option<Vec<&str>> = p.components().map(|c| c.as_os_str().to_str()).collect();
+    let s = parts?.join("/");
+    Some(if s.is_empty() { ".".into() } else { s })
 }
 
 /// The deepest folder holding every one of `files` (absolute paths).
