@@ -1,9 +1,10 @@
 //! Farm jobs: `worldproj farm export` writes Open Job Description templates, JSON or YAML by
 //! the extension, that `openjd check` accepts and `openjd run` runs (locally, offline) to the
-//! same frames as a plain render; sequences render locally; chunks are safe to run twice at
-//! once and end cleanly on SIGTERM. The OpenJD tests need `openjd` (openjd-cli from PyPI;
-//! `.ci/run` installs it in target/openjd-venv): without it they say `SKIPPED` on standard
-//! output, except under CI, where they fail.
+//! same frames as a plain render; names OpenJD would read otherwise than as written are
+//! refused; sequences render locally; chunks are safe to run twice at once and end cleanly on
+//! SIGTERM. The OpenJD tests need `openjd` (openjd-cli from PyPI; `.ci/run` installs it in
+//! target/openjd-venv): without it they say `SKIPPED` on standard output, except under CI,
+//! where they fail.
 
 mod common;
 
@@ -61,11 +62,31 @@ fn python_with_yaml(test: &str, openjd: &Path) -> Option<PathBuf> {
     found
 }
 
+/// `name` as a RON string literal.
+fn ron_string(name: &str) -> String {
+    let mut out = String::from("\"");
+    for c in name.chars() {
+        match c {
+            '"' => out.push_str("\\\""),
+            '\\' => out.push_str("\\\\"),
+            '\t' => out.push_str("\\t"),
+            '\n' => out.push_str("\\n"),
+            c => out.push(c),
+        }
+    }
+    out + "\""
+}
+
 /// A small shot over the procedural sky, panning, with a shutter; `frames` its range.
 fn write_shot(dir: &Path, name: &str, frames: (i64, i64), yaw: f64) -> PathBuf {
+    write_shot_at(&dir.join(format!("{name}.ron")), name, frames, yaw)
+}
+
+/// [`write_shot`] to the file `path`.
+fn write_shot_at(path: &Path, name: &str, frames: (i64, i64), yaw: f64) -> PathBuf {
     let text = format!(
         r#"Shot(
-    name: "{name}",
+    name: {name},
     world: Sky(()),
     camera: (lens: Perspective(fov: 60),
              keys: [(frame: {a}, yaw: {yaw}, pitch: 10), (frame: {b}, yaw: {y2}, pitch: 10)]),
@@ -74,20 +95,25 @@ fn write_shot(dir: &Path, name: &str, frames: (i64, i64), yaw: f64) -> PathBuf {
     output: "out/{{shot}}.{{frame:04}}.exr",
     shutter: (angle: 180),
 )"#,
+        name = ron_string(name),
         a = frames.0,
         b = frames.1,
         y2 = yaw + 40.0,
     );
-    let path = dir.join(format!("{name}.ron"));
-    std::fs::write(&path, text).unwrap();
-    path
+    std::fs::write(path, text).unwrap();
+    path.to_path_buf()
 }
 
 /// A shot whose world is a scene rendered from models at key frames (a ball moving past a
-/// centre), frames 1-8, keys every 4.
+/// centre), frames 1-8, keys every 4: `keyed.ron`, named `keyed`.
 fn write_keyed_shot(dir: &Path) -> PathBuf {
+    write_keyed_shot_named(dir, "keyed")
+}
+
+/// [`write_keyed_shot`] named `name`, in `NAME.ron`.
+fn write_keyed_shot_named(dir: &Path, name: &str) -> PathBuf {
     let text = r#"Shot(
-    name: "keyed",
+    name: NAME,
     world: Scene(
         objects: [(name: "ball", shape: Sphere(radius: 0.7), material: Env(diffuse: (0.8, 0.2, 0.1)),
                    keys: [(frame: 1, position: (-2.0, 0.0, -4.0)), (frame: 8, position: (2.0, 0.0, -4.0))])],
@@ -100,8 +126,9 @@ fn write_keyed_shot(dir: &Path) -> PathBuf {
     resolution: (48, 27),
     frames: (1, 8),
     output: "out/{shot}.{frame:04}.exr",
-)"#;
-    let path = dir.join("keyed.ron");
+)"#
+    .replace("NAME", &ron_string(name));
+    let path = dir.join(format!("{name}.ron"));
     std::fs::write(&path, text).unwrap();
     path
 }
@@ -407,6 +434,17 @@ fn read_json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}\n{text}", path.display()))
 }
 
+/// `openjd check` refuses `template`, saying `why`.
+fn openjd_refuses(openjd: &Path, template: &Path, why: &str) {
+    let o = Command::new(openjd)
+        .args(["check", s(template)])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout).to_string() + &String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "openjd check accepted it:\n{text}");
+    assert!(text.contains(why), "openjd check says {why:?}:\n{text}");
+}
+
 /// The JSON template `json` and each YAML template in `yamls` hold the same data, read by
 /// Python's json and PyYAML (independent readers of both formats).
 fn same_data(python: &Path, json: &Path, yamls: &[&Path]) {
@@ -422,6 +460,222 @@ fn same_data(python: &Path, json: &Path, yamls: &[&Path]) {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// OpenJD's format strings read `{{ ... }}` in the job's name, the command and its arguments
+/// as an expression and have no escape for it: a shot or sequence name or a shot path with a
+/// brace (or a control character, which OpenJD refuses) would send frames elsewhere, or make
+/// a template openjd refuses. Export refuses them (exit 2, naming the file and the name or
+/// path) and writes nothing.
+#[test]
+fn names_and_paths_openjd_would_read_as_expressions_are_refused_at_export() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let refused = |input: &Path, needles: &[&str]| {
+        for ext in ["yaml", "json"] {
+            let out = d.join(format!("job.{ext}"));
+            let o = export(input, &out, &[]);
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(2), "{}: {err}", input.display());
+            for n in needles {
+                assert!(err.contains(n), "{n:?} in: {err}");
+            }
+            assert!(!out.exists(), "no template is written: {err}");
+        }
+    };
+    // Shot names, which land in the job's name and each task's `--out OutputRoot/NAME`.
+    let names = [
+        ("a{{Param.X}}b", "'{'"),
+        ("a\"b{{Param.Worldproj}}", "'{'"),
+        ("a}b", "'}'"),
+        ("a\tb", "a control character"),
+        ("..", "names no folder of its own"),
+    ];
+    for (i, (name, why)) in names.into_iter().enumerate() {
+        let shot = write_shot_at(&d.join(format!("shot{i}.ron")), name, (1, 2), 0.0);
+        refused(&shot, &[s(&shot), &format!("{name:?}"), why]);
+    }
+    // A sequence's name.
+    write_shot(d, "alpha", (1, 2), 0.0);
+    let seq = d.join("reel.ron");
+    std::fs::write(
+        &seq,
+        r#"Sequence(name: "reel{{Param.OutputRoot}}", output: "out",
+            shots: [(path: "alpha.ron")])"#,
+    )
+    .unwrap();
+    refused(&seq, &[s(&seq), "\"reel{{Param.OutputRoot}}\""]);
+    // A shot's path as the template writes it (relative to SceneDir): a folder, a file name.
+    std::fs::create_dir(d.join("{{Param.Worldproj}}")).unwrap();
+    let beta = write_shot(&d.join("{{Param.Worldproj}}"), "beta", (1, 2), 0.0);
+    std::fs::write(
+        &seq,
+        r#"Sequence(name: "reel", output: "out",
+            shots: [(path: "alpha.ron"), (path: "{{Param.Worldproj}}/beta.ron")])"#,
+    )
+    .unwrap();
+    refused(&seq, &[s(&beta), "\"{{Param.Worldproj}}/beta.ron\""]);
+    let gamma = write_shot_at(&d.join("x}.ron"), "gamma", (1, 2), 0.0);
+    refused(&gamma, &[s(&gamma), "\"x}.ron\"", "'}'"]);
+    // A path that is not Unicode cannot be written in a template at all.
+    #[cfg(unix)]
+    {
+        use std::os::unix::ffi::OsStrExt as _;
+        let name = std::ffi::OsStr::from_bytes(b"bad\xff.ron");
+        let bad = write_shot_at(&d.join(name), "delta", (1, 2), 0.0);
+        refused(&bad, &["not valid Unicode"]);
+    }
+}
+
+/// Names over OpenJD's limits (a step's name 64 characters, the job's 128, without the
+/// FEATURE_BUNDLE_1 extension) and names that would make two steps alike are refused at
+/// export; names at the limits export to templates `openjd check` accepts, and the same
+/// templates with one character more are refused by `openjd check` itself.
+#[test]
+fn names_over_openjds_limits_are_refused_at_export() {
+    let test = "names_over_openjds_limits_are_refused_at_export";
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let refused = |input: &Path, needles: &[&str]| {
+        let o = export(input, &d.join("refused.json"), &[]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        for n in needles {
+            assert!(err.contains(n), "{n:?} in: {err}");
+        }
+    };
+    // A shot's step: its name.
+    let at = write_shot_at(&d.join("at.ron"), &"s".repeat(64), (1, 2), 0.0);
+    let over = write_shot_at(&d.join("over.ron"), &"s".repeat(65), (1, 2), 0.0);
+    refused(&over, &[s(&over), "65 characters", "at most 64"]);
+    // A keyed shot's worlds stage: `NAME worlds`.
+    let keyed_at = write_keyed_shot_named(d, &"k".repeat(57));
+    let keyed_over = write_keyed_shot_named(d, &"k".repeat(58));
+    refused(&keyed_over, &[s(&keyed_over), "worlds", "at most 64"]);
+    // The job: a sequence's name.
+    let seq = |file: &str, name: &str, shots: &str| {
+        let path = d.join(file);
+        let text = format!(
+            "Sequence(name: {}, output: \"out\", shots: [{shots}])",
+            ron_string(name)
+        );
+        std::fs::write(&path, text).unwrap();
+        path
+    };
+    let seq_at = seq("seq_at.ron", &"q".repeat(128), "(path: \"at.ron\")");
+    let seq_over = seq("seq_over.ron", &"q".repeat(129), "(path: \"at.ron\")");
+    refused(&seq_over, &[s(&seq_over), "129 characters", "at most 128"]);
+    // Two steps alike: a keyed shot's worlds stage and a shot named as it.
+    write_keyed_shot_named(d, "dup");
+    write_shot(d, "dup worlds", (1, 2), 0.0);
+    let dup = seq(
+        "dup_seq.ron",
+        "dup",
+        "(path: \"dup.ron\"), (path: \"dup worlds.ron\")",
+    );
+    refused(&dup, &["\"dup worlds\"", "both"]);
+    let Some(openjd) = openjd(test) else {
+        return;
+    };
+    // At the limits: accepted by openjd; one more character: refused by openjd too.
+    let longer = |template: &Path, pointers: &[&str]| {
+        let mut v = read_json(template);
+        for p in pointers {
+            let x = v.pointer_mut(p).unwrap();
+            *x = serde_json::Value::String(format!("{}x", x.as_str().unwrap()));
+        }
+        let path = d.join("longer.json");
+        std::fs::write(&path, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+        path
+    };
+    for (input, pointers, why) in [
+        (&at, &["/steps/0/name"][..], "at most 64"),
+        (
+            &keyed_at,
+            &["/steps/0/name", "/steps/1/dependencies/0/dependsOn"][..],
+            "at most 64",
+        ),
+        (&seq_at, &["/name"][..], "at most 128"),
+    ] {
+        let template = d.join("at.json");
+        worldproj_ok(&["farm", "export", s(input), "--out", s(&template)]);
+        openjd_check(&openjd, &template);
+        openjd_refuses(&openjd, &longer(&template, pointers), why);
+    }
+}
+
+/// Quotes, backslashes, spaces and letters beyond ASCII in shot names, a sequence's name and
+/// the shot files' paths are written as they are: both formats pass `openjd check`, name
+/// the steps and folders as written, and `openjd run` puts each shot's frames, a plain
+/// render's, in OutputRoot/NAME.
+#[test]
+fn names_and_paths_with_quotes_and_accents_run_as_written() {
+    let test = "names_and_paths_with_quotes_and_accents_run_as_written";
+    let Some(openjd) = openjd(test) else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let folder = "my \"shots\" é";
+    // A backslash is a character of a Unix file name (on Windows it would part the path).
+    let file = if cfg!(unix) {
+        "take\\1 ü.ron"
+    } else {
+        "take 1 ü.ron"
+    };
+    let name = "it's \"über\" 1";
+    std::fs::create_dir(d.join(folder)).unwrap();
+    let odd = write_shot_at(&d.join(folder).join(file), name, (1, 3), 30.0);
+    let alpha = write_shot(d, "alpha", (1, 2), 0.0);
+    // (Names hold no slash or backslash: shot and sequence files refuse them.)
+    let seq_name = "reel \"α\" ü";
+    let seq = d.join("reel.ron");
+    std::fs::write(
+        &seq,
+        format!(
+            "Sequence(name: {}, output: \"out\", shots: [(path: {}), (path: \"alpha.ron\")])",
+            ron_string(seq_name),
+            ron_string(&format!("{folder}/{file}"))
+        ),
+    )
+    .unwrap();
+    let plain = d.join("plain");
+    worldproj_ok(&["render", s(&odd), "--out", s(&plain.join(name))]);
+    worldproj_ok(&["render", s(&alpha), "--out", s(&plain.join("alpha"))]);
+    let (json, yaml) = (d.join("reel.json"), d.join("reel.yaml"));
+    for t in [&json, &yaml] {
+        worldproj_ok(&["farm", "export", s(&seq), "--out", s(t), "--chunk", "2"]);
+        openjd_check(&openjd, t);
+    }
+    let v = read_json(&json);
+    assert_eq!(v["name"], seq_name);
+    assert_eq!(v["steps"][0]["name"], name);
+    let args = &v["steps"][0]["script"]["actions"]["onRun"]["args"];
+    assert_eq!(args[1], format!("{{{{Param.SceneDir}}}}/{folder}/{file}"));
+    assert_eq!(args[5], format!("{{{{Param.OutputRoot}}}}/{name}"));
+    if let Some(python) = python_with_yaml(test, &openjd) {
+        same_data(&python, &json, &[&yaml]);
+    }
+    let farm = d.join("farm json");
+    run_steps(&openjd, &json, &[name, "alpha"], &farm);
+    same_frames(
+        &farm.join(name),
+        &plain.join(name),
+        "the JSON job's odd shot",
+    );
+    same_frames(
+        &farm.join("alpha"),
+        &plain.join("alpha"),
+        "the JSON job's alpha",
+    );
+    let farm = d.join("farm yaml");
+    run_steps(&openjd, &yaml, &[name], &farm);
+    same_frames(
+        &farm.join(name),
+        &plain.join(name),
+        "the YAML job's odd shot",
+    );
+    assert_eq!(files_in(&farm), [name], "nothing but the shot's folder");
 }
 
 /// `--out JOB.json` writes JSON and `.yaml` / `.yml` YAML (any case, as openjd-cli reads

@@ -15,6 +15,14 @@
 //! The template is built as typed structs ([`JobTemplate`]) and written through serde_json:
 //! as JSON (`--out JOB.json`) or, that same JSON re-written in block style, as YAML
 //! (`.yaml`, `.yml`; [`yaml`]), so no user string is ever pasted into the document's syntax.
+//! OpenJD itself reads the job's name, the command and its arguments as *format strings*, in
+//! which `{{ ... }}` is an expression and which have no escape for `{{`; so every user string
+//! that lands there (the shot and sequence names, the shot files' paths) is checked first
+//! ([`safe_text`]), and one with `{`, `}` or a control character is refused, as are names
+//! over OpenJD's length limits, names that would make two steps alike and names that are not
+//! a folder of their own (`.`, `..`): a refusal at export (exit 2) rather than a template
+//! that `openjd check` refuses or that sends frames elsewhere. Quotes, backslashes, spaces
+//! and any other letters are written as they are.
 
 mod yaml;
 
@@ -53,6 +61,11 @@ pub fn run(c: FarmCommand) -> Result<()> {
         FarmCommand::Export(a) => export(a),
     }
 }
+
+/// The longest job name and step name OpenJD allows (Template Schemas 2023-09, without the
+/// `FEATURE_BUNDLE_1` extension, which raises them but which not every farm supports).
+const MAX_JOB_NAME: usize = 128;
+const MAX_STEP_NAME: usize = 64;
 
 /// What a shot's worlds stage is called: its name and this.
 const WORLDS_SUFFIX: &str = " worlds";
@@ -100,7 +113,7 @@ fn export(a: ExportArgs) -> Result<()> {
         return Err(Error::invalid("--chunk 0: a task needs at least 1 frame").into());
     }
     let format = Format::of(&a.out)?;
-    let (name, shots) = if is_sequence_file(&a.input) {
+    let (job_file, job_what, name, shots) = if is_sequence_file(&a.input) {
         let seq = Sequence::load(&a.input)?;
         let shots = seq
             .shots
@@ -112,7 +125,7 @@ fn export(a: ExportArgs) -> Result<()> {
                 keyed: keyed(&s.shot),
             })
             .collect();
-        (seq.name, shots)
+        (seq.path, "sequence name", seq.name, shots)
     } else {
         let shot = Shot::load(&a.input)?;
         let frames: Vec<i64> = (shot.first..=shot.last).collect();
@@ -122,8 +135,9 @@ fn export(a: ExportArgs) -> Result<()> {
             frames: format_frames(&frames),
             keyed: keyed(&shot),
         };
-        (shot.name, vec![one])
+        (shot.path, "shot name", shot.name, vec![one])
     };
+    check_names(&job_file, job_what, &name, &shots)?;
     // Paths in the template: the shot files relative to a folder holding them all (a job
     // parameter), that folder relative to the template (OpenJD joins a relative default to
     // the template's folder).
@@ -155,6 +169,7 @@ fn export(a: ExportArgs) -> Result<()> {
     for (s, file) in shots.iter().zip(&files) {
         let rel = relative(file, &scene_dir);
         let text = path_text(&rel).ok_or_else(|| not_text(&s.path))?;
+        safe_text(&s.path, "its path relative to SceneDir", &text)?;
         shot_args.push(format!("{{{{Param.SceneDir}}}}/{text}"));
     }
     let template = JobTemplate::new(&name, &shots, &shot_args, scene_default, a.chunk);
@@ -174,6 +189,98 @@ fn export(a: ExportArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// Refuses a job whose names OpenJD would not take as written: the job's (`what`: the
+/// sequence's or the shot's name, read from `file`) and each step's (a shot's name, and its
+/// worlds stage's), which must also be distinct.
+fn check_names(file: &Path, what: &str, job: &str, shots: &[JobShot]) -> Result<()> {
+    safe_name(file, what, job)?;
+    let long = job.chars().count();
+    if long > MAX_JOB_NAME {
+        return Err(Error::invalid(format!(
+            "{}: {what} {job:?} is {long} characters; OpenJD allows at most {MAX_JOB_NAME} \
+             in a job name",
+            file.display()
+        ))
+        .into());
+    }
+    let mut steps: Vec<(String, &Path)> = vec![];
+    for s in shots {
+        safe_name(&s.path, "shot name", &s.name)?;
+        let mut names = vec![s.name.clone()];
+        if s.keyed {
+            names.push(format!("{}{WORLDS_SUFFIX}", s.name));
+        }
+        for step in names {
+            let long = step.chars().count();
+            if long > MAX_STEP_NAME {
+                let stage = if step == s.name {
+                    String::new()
+                } else {
+                    format!(" (its worlds stage, step {step:?})")
+                };
+                return Err(Error::invalid(format!(
+                    "{}: shot name {:?}{stage} makes a step name of {long} characters; OpenJD \
+                     allows at most {MAX_STEP_NAME} in a step name",
+                    s.path.display(),
+                    s.name,
+                ))
+                .into());
+            }
+            if let Some((_, other)) = steps.iter().find(|(n, _)| *n == step) {
+                return Err(Error::invalid(format!(
+                    "{}: the step name {step:?} is taken by both this shot and {}; OpenJD's \
+                     step names must differ (a keyed shot's worlds stage is `NAME{WORLDS_SUFFIX}`)",
+                    s.path.display(),
+                    other.display()
+                ))
+                .into());
+            }
+            steps.push((step, &s.path));
+        }
+    }
+    Ok(())
+}
+
+/// A name that is a safe format string ([`safe_text`]) and a folder of its own under
+/// OutputRoot (its shots' frames go to `OutputRoot/NAME`).
+fn safe_name(file: &Path, what: &str, name: &str) -> Result<()> {
+    safe_text(file, what, name)?;
+    if name == "." || name == ".." {
+        return Err(Error::invalid(format!(
+            "{}: {what} {name:?} names no folder of its own (its frames go to OutputRoot/NAME)",
+            file.display()
+        ))
+        .into());
+    }
+    Ok(())
+}
+
+/// Refuses `text` (`what`, read from `file`) if OpenJD would not read it as written in a
+/// format string: `{` and `}` (`{{ ... }}` is an expression, and there is no escape for it)
+/// and control characters (which OpenJD refuses in names and commands).
+fn safe_text(file: &Path, what: &str, text: &str) -> Result<()> {
+    let Some(c) = text
+        .chars()
+        .find(|&c| c == '{' || c == '}' || c.is_control())
+    else {
+        return Ok(());
+    };
+    let why = if c.is_control() {
+        format!("a control character ({c:?}), which OpenJD refuses in names and arguments")
+    } else {
+        format!(
+            "'{c}': OpenJD reads {{{{...}}}} in a job's name and arguments as an expression and \
+             has no escape for it, so shot and sequence names and shot paths in a farm job may \
+             not hold {{ or }}"
+        )
+    };
+    Err(Error::invalid(format!(
+        "{}: {what} {text:?} contains {why}",
+        file.display()
+    ))
+    .into())
 }
 
 /// The error for a path that is not Unicode text (a template is).
@@ -285,8 +392,9 @@ struct Cancelation {
 }
 
 impl JobTemplate {
-    /// The job `name` of `shots`, each read as `shot_args`, chunks of `chunk` frames;
-    /// `scene_default` the SceneDir default when the template lies at or above the shots.
+    /// The job `name` of `shots` (their names checked by [`check_names`]), each read as
+    /// `shot_args` (format strings, checked), chunks of `chunk` frames; `scene_default` the
+    /// SceneDir default when the template lies at or above the shots.
     fn new(
         name: &str,
         shots: &[JobShot],
