@@ -39,6 +39,10 @@ pub enum Error {
     /// ([`Error::is_bad_input`]).
     #[error("{context}: {inner}")]
     Context { context: String, inner: Box<Error> },
+    /// Work was abandoned because a stop was asked (a signal): not a failure; the caller
+    /// reports what was done.
+    #[error("stopped before it was done")]
+    Stopped,
     /// A requested size would need more memory than the configured limit allows.
     #[error("{what} of {width}x{height} is too large ({limit})")]
     TooLarge {
@@ -98,7 +102,7 @@ impl Error {
             | Error::TooLarge { .. }
             | Error::Decode { .. } => true,
             Error::Context { inner, .. } => inner.is_bad_input(),
-            Error::Io { .. } | Error::Encode { .. } => false,
+            Error::Io { .. } | Error::Encode { .. } | Error::Stopped => false,
         }
     }
 }

@@ -340,6 +340,75 @@ fn a_stopped_sequence_says_what_each_shot_wrote() {
     assert_eq!(files_in(&dir.path().join("reel/faults")), ALL);
 }
 
+/// A signal while a key world is being rendered from models is answered at once, and the
+/// bake ends at its next face (step 10: Ctrl-C gave no word for seconds, the bake ran to
+/// its end and was stored). Nothing is written: no frame, no cache entry.
+#[test]
+fn a_signal_during_a_world_bake_is_answered_and_ends_it() {
+    use std::io::{BufRead, BufReader};
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_worldproj"))
+        .args(["render"])
+        .arg(repo().join("shots/plate1_flyby.ron"))
+        .args(["--frames", "1", "--no-progress-bar", "--out"])
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
+    let mut seen = vec![];
+    // The progress says when the bake of frame 1's world (seconds of work) starts.
+    for l in lines.by_ref() {
+        let l = l.unwrap();
+        seen.push(l.clone());
+        if l == "world at key frame 1: making" {
+            break;
+        }
+    }
+    assert!(
+        seen.last().is_some_and(|l| l.ends_with("making")),
+        "{seen:?}"
+    );
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let t0 = std::time::Instant::now();
+    let killed = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let rest: Vec<String> = lines.map(|l| l.unwrap()).collect();
+    let status = child.wait().unwrap();
+    let seconds = t0.elapsed().as_secs_f64();
+    assert_eq!(status.code(), Some(130), "{rest:?}");
+    assert!(
+        rest.first()
+            .is_some_and(|l| l.starts_with("SIGINT: stopping")),
+        "the signal is answered first: {rest:?}"
+    );
+    assert!(
+        rest.iter()
+            .any(|l| l.starts_with("stopped by SIGINT: no frame was written")),
+        "{rest:?}"
+    );
+    assert!(
+        !rest
+            .iter()
+            .any(|l| l.contains("world at key frame 1:") && !l.ends_with("making")),
+        "the bake did not finish: {rest:?}"
+    );
+    let cache: Vec<String> = files_in(&out.join(".worldproj-cache"));
+    assert!(cache.is_empty(), "no world stored: {cache:?}");
+    assert!(
+        files_in(&out).iter().all(|f| f == ".worldproj-cache"),
+        "{:?}",
+        files_in(&out)
+    );
+    // A face of plate1_flyby's 1024^2 cube takes about a second here; the whole cube 6.
+    assert!(seconds < 30.0, "{seconds} s");
+}
+
 /// After a SIGKILL, the next render of the same outputs removes the temporaries the dead
 /// process left (its PID is not alive and it has not been written for a while), and only
 /// those: a live process's, a fresh one's and another file's stay.

@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::Args;
 
+use worldproj::io::sequence::{is_sequence_file, Sequence};
 use worldproj::io::shot::{SceneCentre, Shot, WorldSpec};
 use worldproj::named::Named;
 use worldproj::pipeline::frames::parse_frames;
@@ -14,7 +15,7 @@ use worldproj::scheduler::graph::{plan_shot, task_cost, Graph, TaskKind};
 
 #[derive(Args)]
 pub struct PlanArgs {
-    /// Shot file (RON).
+    /// Shot or sequence file (RON).
     shot: PathBuf,
     /// Frames to plan, e.g. `1-100`, `1-10,20-30` [default: the shot's range].
     #[arg(long)]
@@ -22,13 +23,37 @@ pub struct PlanArgs {
 }
 
 pub fn run(a: PlanArgs) -> Result<()> {
+    if is_sequence_file(&a.shot) {
+        if a.frames.is_some() {
+            return Err(worldproj::error::Error::invalid(format!(
+                "{}: --frames is for a shot; a sequence gives each shot's frames itself",
+                a.shot.display()
+            ))
+            .into());
+        }
+        // Each shot's plan in turn, with the frames the sequence renders of it.
+        let seq = Sequence::load(&a.shot)?;
+        say!(
+            "sequence {:?} ({}): {} shot(s)\n",
+            seq.name,
+            seq.path.display(),
+            seq.shots.len()
+        )?;
+        for s in &seq.shots {
+            let graph = plan_shot(&s.shot, &s.frames);
+            say!("{}", describe(&s.shot, &graph))?;
+        }
+        return Ok(());
+    }
     let shot = Shot::load(&a.shot)?;
     let frames = match &a.frames {
         Some(s) => parse_frames(s)?,
         None => (shot.first..=shot.last).collect(),
     };
     let graph = plan_shot(&shot, &frames);
-    print!("{}", describe(&shot, &graph));
+    // A closed reader (`plan | head`) ends the command quietly, as `info` does.
+    use std::io::Write as _;
+    write!(std::io::stdout(), "{}", describe(&shot, &graph))?;
     Ok(())
 }
 

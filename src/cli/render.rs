@@ -71,7 +71,7 @@ pub struct RenderArgs {
 
 #[derive(Args)]
 pub struct CheckArgs {
-    /// Shot file (RON).
+    /// Shot or sequence file (RON).
     shot: PathBuf,
     /// Frames to check, as `render --frames` [default: the shot's range].
     #[arg(long)]
@@ -87,8 +87,17 @@ pub struct CheckArgs {
     filter: Option<Filter>,
 }
 
-/// `worldproj check`: everything `render` validates, and nothing rendered or written.
+/// `worldproj check`: everything `render` validates, and nothing rendered or written; of a
+/// sequence, every shot (stopping at the first error, as a render does before rendering).
 pub fn check(a: CheckArgs) -> Result<()> {
+    let sequence = is_sequence_file(&a.shot);
+    if sequence && a.frames.is_some() {
+        return Err(worldproj::error::Error::invalid(format!(
+            "{}: --frames is for a shot; a sequence gives each shot's frames itself",
+            a.shot.display()
+        ))
+        .into());
+    }
     let opts = RenderOptions {
         frames: a.frames,
         out: a.out,
@@ -97,7 +106,30 @@ pub fn check(a: CheckArgs) -> Result<()> {
         check_only: true,
         ..RenderOptions::default()
     };
+    if sequence {
+        let seq = Sequence::load(&a.shot)?;
+        let mut lines = vec![];
+        scheduler::run_sequence(&seq, &opts, &scheduler::Silent, |s, summary| {
+            lines.push(check_line(&s.shot.path, summary));
+        })?;
+        for l in lines {
+            say!("{l}")?;
+        }
+        say!(
+            "{}: ok: sequence {:?}, {}",
+            a.shot.display(),
+            seq.name,
+            count(seq.shots.len(), "shot")
+        )?;
+        return Ok(());
+    }
     let summary = scheduler::run(&a.shot, &opts, &scheduler::Silent)?;
+    say!("{}", check_line(&a.shot, &summary))?;
+    Ok(())
+}
+
+/// `check`'s line for one shot.
+fn check_line(shot: &std::path::Path, summary: &scheduler::Summary) -> String {
     let world = match summary.world_keys {
         // Nothing is made by a check: its size is the render's to tell.
         Some(keys) => format!(
@@ -109,12 +141,11 @@ pub fn check(a: CheckArgs) -> Result<()> {
             summary.world_mib
         ),
     };
-    say!(
+    format!(
         "{}: ok: {} to render; {world}",
-        a.shot.display(),
+        shot.display(),
         count(summary.requested, "frame"),
-    )?;
-    Ok(())
+    )
 }
 
 pub fn run(a: RenderArgs) -> Result<()> {
@@ -143,6 +174,9 @@ pub fn run(a: RenderArgs) -> Result<()> {
             .and_then(|_| flag::register_usize(signal, opts.stop.cell(), signal as usize))
             .context("installing the signal handlers")?;
     }
+    // The first signal is answered at once, though the frames and worlds in flight take a
+    // while to finish.
+    let _answer = Answer::spawn(opts.stop.clone());
     let bar = !a.no_progress_bar && std::io::stderr().is_terminal();
     let (bar_progress, lines, openjd) = (Bar::default(), Lines::default(), OpenJd::default());
     let progress: &dyn Progress = match (a.openjd, bar) {
@@ -208,6 +242,45 @@ pub fn run(a: RenderArgs) -> Result<()> {
     }
 }
 
+/// A thread that says, as soon as a stop is asked, that the render is stopping; it ends
+/// when dropped (the render is over).
+struct Answer(Arc<AtomicBool>);
+
+impl Answer {
+    fn spawn(stop: Stop) -> Answer {
+        let running = Arc::new(AtomicBool::new(true));
+        let r = running.clone();
+        std::thread::spawn(move || {
+            while r.load(std::sync::atomic::Ordering::Relaxed) {
+                if let Some(signal) = stop.requested() {
+                    warn!(
+                        "{}: stopping (the frames in flight are finished and written, a world \
+                         being made is left unmade; a second signal ends at once)",
+                        signal_name(signal)
+                    );
+                    return;
+                }
+                std::thread::sleep(std::time::Duration::from_millis(50));
+            }
+        });
+        Answer(running)
+    }
+}
+
+impl Drop for Answer {
+    fn drop(&mut self) {
+        self.0.store(false, std::sync::atomic::Ordering::Relaxed);
+    }
+}
+
+fn signal_name(signal: usize) -> &'static str {
+    if signal == SIGTERM as usize {
+        "SIGTERM"
+    } else {
+        "SIGINT"
+    }
+}
+
 /// The frames a render wrote (and those it did not, when stopped), in words.
 fn written(summary: &scheduler::Summary) -> String {
     let done = match summary.frames_done.as_slice() {
@@ -226,11 +299,7 @@ fn written(summary: &scheduler::Summary) -> String {
 /// A render stopped by signal `signal`: an error with the exit code 128 + its number,
 /// saying what was written.
 fn stopped_by(signal: usize, written: &str) -> anyhow::Error {
-    let name = if signal == SIGTERM as usize {
-        "SIGTERM"
-    } else {
-        "SIGINT"
-    };
+    let name = signal_name(signal);
     Exit {
         code: 128 + signal as u8,
         message: format!(
@@ -295,54 +364,102 @@ fn count(n: usize, noun: &str) -> String {
     }
 }
 
-/// An indicatif bar with the frame count and ETA, and the other tasks (worlds, diffuse
-/// maps) done of those planned.
+/// An indicatif bar over the frames and the other tasks (worlds, diffuse maps) together,
+/// so that a render whose first seconds go to baking worlds shows them moving; it names the
+/// task in progress, and gives an ETA once something is done.
 #[derive(Default)]
 struct Bar(Mutex<BarState>);
 
 #[derive(Default)]
 struct BarState {
     bar: Option<indicatif::ProgressBar>,
+    frames: usize,
+    frames_done: usize,
     tasks: usize,
     tasks_done: usize,
+    /// The task started last and not done, e.g. `world@10`.
+    current: Option<String>,
 }
 
 impl BarState {
-    fn show_tasks(&self) {
-        if let (Some(b), true) = (&self.bar, self.tasks > 0) {
-            b.set_message(format!("  tasks {}/{}", self.tasks_done, self.tasks));
+    /// The bar, made the first time anything is reported.
+    fn bar(&mut self) -> &indicatif::ProgressBar {
+        self.bar.get_or_insert_with(|| {
+            let b = indicatif::ProgressBar::new(0);
+            b.set_style(Self::style(false));
+            b.enable_steady_tick(std::time::Duration::from_millis(250));
+            b
+        })
+    }
+
+    fn style(eta: bool) -> indicatif::ProgressStyle {
+        let template = if eta {
+            "{bar:40} {msg}  {elapsed_precise} elapsed, ETA {eta}"
+        } else {
+            "{bar:40} {msg}  {elapsed_precise} elapsed"
+        };
+        indicatif::ProgressStyle::with_template(template).expect("static template")
+    }
+
+    /// Shows the counts; `stepped` when a frame or task was just done.
+    fn show(&mut self, stepped: bool) {
+        let mut msg = String::new();
+        if self.frames > 0 {
+            msg += &format!("{}/{} frames", self.frames_done, self.frames);
         }
+        if self.tasks > 0 {
+            if !msg.is_empty() {
+                msg += ", ";
+            }
+            msg += &format!("tasks {}/{}", self.tasks_done, self.tasks);
+        }
+        if let Some(c) = &self.current {
+            msg += &format!(" (making {c})");
+        }
+        let total = (self.frames + self.tasks) as u64;
+        let first_step = stepped && self.frames_done + self.tasks_done == 1;
+        let b = self.bar();
+        b.set_length(total);
+        if stepped {
+            b.inc(1);
+        }
+        if first_step {
+            b.set_style(Self::style(true));
+        }
+        b.set_message(msg);
     }
 }
 
 impl Progress for Bar {
     fn start(&self, frames: usize) {
-        let b = indicatif::ProgressBar::new(frames as u64);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{bar:40} {pos}/{len} frames{msg}  {elapsed_precise} elapsed, ETA {eta}",
-            )
-            .expect("static template"),
-        );
-        self.0.lock().unwrap_or_else(|e| e.into_inner()).bar = Some(b);
+        let mut s = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        s.frames = frames;
+        s.show(false);
     }
 
     fn start_tasks(&self, tasks: usize) {
         let mut s = self.0.lock().unwrap_or_else(|e| e.into_inner());
         s.tasks = tasks;
-        s.show_tasks();
+        s.show(false);
+    }
+
+    fn task_started(&self, kind: TaskKind, frame: i64) {
+        let mut s = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        s.current = Some(format!("{}@{frame}", kind.name()));
+        s.show(false);
     }
 
     fn task_done(&self, _: TaskKind, _: i64, _: f64) {
         let mut s = self.0.lock().unwrap_or_else(|e| e.into_inner());
         s.tasks_done += 1;
-        s.show_tasks();
+        s.current = None;
+        s.show(true);
     }
 
     fn frame_done(&self, _: &FrameDone) {
-        if let Some(b) = &self.0.lock().unwrap_or_else(|e| e.into_inner()).bar {
-            b.inc(1);
-        }
+        let mut s = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        s.frames_done += 1;
+        s.show(true);
     }
 
     fn finish(&self) {
@@ -357,6 +474,11 @@ impl Progress for Bar {
 struct Lines(Mutex<()>);
 
 impl Progress for Lines {
+    fn task_started(&self, kind: TaskKind, frame: i64) {
+        let _guard = self.0.lock();
+        note!("{} at key frame {frame}: making", kind.name());
+    }
+
     fn task_done(&self, kind: TaskKind, frame: i64, seconds: f64) {
         let _guard = self.0.lock();
         note!("{} at key frame {frame}: {seconds:.2} s", kind.name());

@@ -10,7 +10,7 @@
 use glam::{DMat3, DVec2, DVec3};
 
 use super::objects::{composite, render_objects, FrameCamera, ObjectOptions, SceneObject};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::filter::render_flat_with;
 use crate::math::geom::{CubeFace, FaceSet};
 use crate::projection::{Flat, Lens, View};
@@ -41,11 +41,13 @@ pub fn bake_scene(
     frame: f64,
     size: usize,
 ) -> Result<CubeMap> {
-    bake_scene_faces(objects, env, centre, frame, size, FaceSet::ALL)
+    bake_scene_faces(objects, env, centre, frame, size, FaceSet::ALL, &|| true)
 }
 
 /// [`bake_scene`] of the faces in `faces` only; the others are left black (for a world that
-/// only a camera reads, which planning showed never sees them).
+/// only a camera reads, which planning showed never sees them). `keep_going` is asked before
+/// each face: when it says no, the bake ends with [`Error::Stopped`], so a signal is
+/// answered within a face rather than a whole cube.
 pub fn bake_scene_faces(
     objects: &[SceneObject],
     env: &Environment,
@@ -53,10 +55,14 @@ pub fn bake_scene_faces(
     frame: f64,
     size: usize,
     faces: FaceSet,
+    keep_going: &(dyn Fn() -> bool + Sync),
 ) -> Result<CubeMap> {
     check_size("a baked cube face", size as u64, 6 * size as u64)?;
     let mut cube = CubeMap::new(size, false);
     for face in faces.iter() {
+        if !keep_going() {
+            return Err(Error::Stopped);
+        }
         let view = face_view(face);
         let sky = render_flat_with(env.sampler, &view, size, size)?;
         let camera_at = move |_t: f64| Ok(FrameCamera { view, eye: centre });

@@ -12,7 +12,7 @@ use super::cache::Cache;
 use super::graph::{Graph, TaskKind};
 use super::job::{FarLevel, Frame, FrameWorld, Job, Level};
 use super::{Output, Progress, RenderOptions, TaskCounts};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::filter::Sampler;
 use crate::shading::diffuse::DiffuseMap;
 use crate::shading::diffuse_keys::DiffuseBlend;
@@ -72,6 +72,7 @@ pub(super) fn run_waves(
             .make_worlds
             .par_iter()
             .map(|&k| -> Result<Made> {
+                progress.task_started(TaskKind::World, k);
                 let t0 = Instant::now();
                 if job.is_sequence() {
                     // A file per frame: loaded, not cached (it is on disk already).
@@ -115,7 +116,13 @@ pub(super) fn run_waves(
                     from_cache,
                 })
             })
-            .collect::<Result<Vec<_>>>()?;
+            .collect::<Result<Vec<_>>>();
+        // A stop ended a bake: no frame of this wave can render (those in flight in other
+        // waves are done); the caller reports the stop.
+        let made = match made {
+            Err(Error::Stopped) => break,
+            made => made?,
+        };
         for m in made {
             largest = largest.max(
                 m.sampler.as_ref().map_or(0, Sampler::bytes)
@@ -230,6 +237,7 @@ pub(super) fn make_keys(
             if stop.requested().is_some() {
                 return Ok((0, 0));
             }
+            progress.task_started(TaskKind::World, k);
             let t0 = Instant::now();
             let mut n = (0, 0);
             let mut levels = vec![Level::Whole];
@@ -237,9 +245,12 @@ pub(super) fn make_keys(
                 levels.push(Level::Far);
             }
             for level in levels {
-                match world_at(job, cache, k, level, size)?.1 {
-                    true => n.1 += 1,
-                    false => n.0 += 1,
+                match world_at(job, cache, k, level, size) {
+                    // Stopped within the bake: this key is not made.
+                    Err(Error::Stopped) => return Ok(n),
+                    Ok((_, true)) => n.1 += 1,
+                    Ok((_, false)) => n.0 += 1,
+                    Err(e) => return Err(e),
                 }
             }
             progress.task_done(TaskKind::World, k, t0.elapsed().as_secs_f64());

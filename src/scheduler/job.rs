@@ -66,6 +66,8 @@ pub struct Job {
     /// The faces of a Scene world that never changes, as baked.
     baked_faces_fixed: FaceSet,
     opts: FilterOptions,
+    /// Asked between the faces of a bake: a stop ends it ([`Error::Stopped`]).
+    stop: super::Stop,
 }
 
 /// The world at one key frame, prepared for lookups, and its diffuse map when one is read.
@@ -307,7 +309,12 @@ pub fn bake_scene_cube(
     frame: f64,
 ) -> Result<CubeMap> {
     let objects = load_objects(shot)?;
-    SceneBaker::new(shot, scene, opts, &objects)?.bake(shot, frame, Level::Whole)
+    SceneBaker::new(shot, scene, opts, &objects)?.bake(
+        shot,
+        frame,
+        Level::Whole,
+        &super::Stop::new(),
+    )
 }
 
 impl SceneBaker {
@@ -471,7 +478,7 @@ impl SceneBaker {
         }
     }
 
-    fn bake(&self, shot: &Shot, t: f64, level: Level) -> Result<CubeMap> {
+    fn bake(&self, shot: &Shot, t: f64, level: Level, stop: &super::Stop) -> Result<CubeMap> {
         let env = match &self.sky_diffuse {
             Some(d) => Environment::new(&self.sky, d),
             None => Environment::without_diffuse(&self.sky),
@@ -488,6 +495,7 @@ impl SceneBaker {
             t,
             self.spec.size,
             self.faces,
+            &|| stop.requested().is_none(),
         )
     }
 }
@@ -531,6 +539,12 @@ impl Job {
     /// and of a prepared world only the tiles they can read are decompressed. A world that
     /// changes over the shot is not made here but at its key frames ([`Job::make_world`]).
     pub fn new(shot: Shot, frames: &[i64], plan: bool) -> Result<Job> {
+        Job::stoppable(shot, frames, plan, &super::Stop::new())
+    }
+
+    /// [`Job::new`], whose bakes (here, and at key frames later) end when `stop` is asked
+    /// ([`Error::Stopped`]).
+    pub fn stoppable(shot: Shot, frames: &[i64], plan: bool, stop: &super::Stop) -> Result<Job> {
         let camera = CameraPath::new(shot.keys.clone(), shot.rotation);
         let defaults = FilterOptions::default();
         let opts = FilterOptions {
@@ -564,6 +578,7 @@ impl Job {
             near_from: 0,
             baked_faces_fixed: FaceSet::ALL,
             opts,
+            stop: stop.clone(),
         };
         if let WorldSpec::Scene(scene) = &job.shot.world {
             let mut baker = SceneBaker::new(&job.shot, scene, &job.opts, &job.objects)?;
@@ -589,7 +604,7 @@ impl Job {
             let first = job.shot.first as f64;
             // The far level, once, when it never changes.
             if baker.near.is_some() && !baker.far_changes(&job.shot) {
-                let cube = baker.bake(&job.shot, first, Level::Far)?;
+                let cube = baker.bake(&job.shot, first, Level::Far, &job.stop)?;
                 job.far = Some(job.far_level(cube, near_diffuse)?);
             }
             if job.keys.changes {
@@ -597,7 +612,7 @@ impl Job {
                 return Ok(job);
             }
             job.baked_faces_fixed = baker.faces;
-            let cube = baker.bake(&job.shot, first, Level::Whole)?;
+            let cube = baker.bake(&job.shot, first, Level::Whole, &job.stop)?;
             job.fixed = Some(job.prepare(cube, !job.keys.diffuse.is_empty())?);
             return Ok(job);
         }
@@ -799,7 +814,7 @@ impl Job {
     /// The changing world at key frame `k`, rendered from its models.
     pub fn make_world(&self, k: i64, level: Level) -> Result<CubeMap> {
         match &self.scene {
-            Some(s) => s.bake(&self.shot, k as f64, level),
+            Some(s) => s.bake(&self.shot, k as f64, level, &self.stop),
             None => Err(Error::invalid(format!(
                 "{}: the world does not change, so it has no key frames",
                 self.shot.path.display()

@@ -156,6 +156,9 @@ pub trait Progress: Sync {
     fn frame_done(&self, _done: &FrameDone) {}
     /// Besides the frames, `tasks` tasks that make what frames read (worlds, diffuse maps).
     fn start_tasks(&self, _tasks: usize) {}
+    /// A task other than a frame starts: what it makes, at which key frame (a world
+    /// rendered from models can take seconds).
+    fn task_started(&self, _kind: TaskKind, _frame: i64) {}
     /// A task other than a frame is done: what it made, at which key frame, in how long.
     fn task_done(&self, _kind: TaskKind, _frame: i64, _seconds: f64) {}
     /// Every frame is done.
@@ -454,7 +457,21 @@ pub fn run_loaded(
     let job = if todo.is_empty() && !opts.check_only {
         None
     } else {
-        let job = Job::new(shot.clone(), &todo_frames, !opts.no_plan)?;
+        let job = match Job::stoppable(shot.clone(), &todo_frames, !opts.no_plan, &opts.stop) {
+            // Stopped while the world was being made: nothing was written.
+            Err(Error::Stopped) => {
+                return Ok(Summary {
+                    requested: frames.len(),
+                    skipped,
+                    stale_removed,
+                    redone,
+                    stopped: opts.stop.requested().map(|r| (r, todo.len())),
+                    seconds: start.elapsed().as_secs_f64(),
+                    ..Summary::default()
+                })
+            }
+            job => job?,
+        };
         job.check_horizon(&todo_frames)?;
         Some(job)
     };
@@ -502,7 +519,9 @@ pub fn run_loaded(
     // Only the worlds the frames read, into the cache (a farm's stage before the frames).
     if opts.keys_only {
         let cache = (!opts.no_cache).then(|| Cache::under(&output_folder(&todo)));
+        progress.start_tasks(graph.count(TaskKind::World));
         let tasks = execute::make_keys(&job, &graph, cache.as_ref(), progress, &opts.stop)?;
+        progress.finish();
         let planned = graph.count(TaskKind::World);
         let made = tasks.worlds_made + tasks.worlds_cached;
         return Ok(Summary {
