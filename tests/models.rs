@@ -611,6 +611,319 @@ fn gltf_faults_are_refused_not_panics() {
 }
 
 // ---------------------------------------------------------------------------------------
+// Triangle strips and fans (glTF 2.0, 3.7.2.1): the same surfaces as lists, judged by their
+// areas, their signed volumes (the divergence theorem: a closed surface wound outward
+// encloses its volume with a + sign) and their face normals against the shapes' own.
+
+/// One primitive of a glTF written by [`gltf_of`]: its own positions, optional u16 indices
+/// and its glTF `mode` number (0 points ... 4 triangles, 5 strip, 6 fan).
+struct Prim {
+    positions: Vec<Vec3>,
+    indices: Option<Vec<u16>>,
+    mode: u32,
+}
+
+/// Writes `NAME.gltf` and `NAME.bin` in `dir`: one node, one mesh, the primitives `prims`.
+fn gltf_of(dir: &Path, name: &str, prims: &[Prim]) -> PathBuf {
+    let mut bin: Vec<u8> = Vec::new();
+    let (mut views, mut accessors, mut primitives) = (vec![], vec![], vec![]);
+    for p in prims {
+        let (lo, hi) = p.positions.iter().fold(
+            (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
+            |(lo, hi), &q| (lo.min(q), hi.max(q)),
+        );
+        let start = bin.len();
+        bin.extend(
+            p.positions
+                .iter()
+                .flat_map(|q| q.to_array())
+                .flat_map(f32::to_le_bytes),
+        );
+        views.push(format!(
+            r#"{{"buffer":0,"byteOffset":{start},"byteLength":{}}}"#,
+            bin.len() - start
+        ));
+        accessors.push(format!(
+            r#"{{"bufferView":{},"componentType":5126,"count":{},"type":"VEC3","min":[{},{},{}],"max":[{},{},{}]}}"#,
+            views.len() - 1,
+            p.positions.len(),
+            lo.x, lo.y, lo.z, hi.x, hi.y, hi.z
+        ));
+        let position = accessors.len() - 1;
+        let indices = match &p.indices {
+            Some(idx) => {
+                let start = bin.len();
+                bin.extend(idx.iter().flat_map(|i| i.to_le_bytes()));
+                views.push(format!(
+                    r#"{{"buffer":0,"byteOffset":{start},"byteLength":{}}}"#,
+                    bin.len() - start
+                ));
+                // The next view starts on a 4-byte boundary, as glTF asks of floats.
+                bin.resize(bin.len().next_multiple_of(4), 0);
+                accessors.push(format!(
+                    r#"{{"bufferView":{},"componentType":5123,"count":{},"type":"SCALAR"}}"#,
+                    views.len() - 1,
+                    idx.len()
+                ));
+                format!(r#","indices":{}"#, accessors.len() - 1)
+            }
+            None => String::new(),
+        };
+        primitives.push(format!(
+            r#"{{"attributes":{{"POSITION":{position}}}{indices},"mode":{}}}"#,
+            p.mode
+        ));
+    }
+    write(dir, &format!("{name}.bin"), &bin);
+    let json = format!(
+        r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[0]}}],"nodes":[{{"mesh":0}}],
+            "meshes":[{{"primitives":[{}]}}],"accessors":[{}],"bufferViews":[{}],
+            "buffers":[{{"byteLength":{},"uri":"{name}.bin"}}]}}"#,
+        primitives.join(","),
+        accessors.join(","),
+        views.join(","),
+        bin.len()
+    );
+    write(dir, &format!("{name}.gltf"), json)
+}
+
+/// The mesh's triangles as position triples, each turned (keeping its winding) to start at
+/// its smallest corner, sorted: two meshes with the same surface, wound the same way, and
+/// any vertex numbering give the same list.
+fn triangle_set(mesh: &TriMesh) -> Vec<[[u32; 3]; 3]> {
+    let mut set: Vec<[[u32; 3]; 3]> = mesh
+        .triangles
+        .iter()
+        .map(|t| {
+            let c = t.map(|i| mesh.positions[i as usize].to_array().map(f32::to_bits));
+            let k = (0..3).min_by_key(|&k| c[k]).unwrap();
+            [c[k], c[(k + 1) % 3], c[(k + 2) % 3]]
+        })
+        .collect();
+    set.sort();
+    set
+}
+
+/// The signed volume the triangles enclose: sum of a . (b x c) / 6.
+fn signed_volume(mesh: &TriMesh) -> f32 {
+    mesh.triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|i| mesh.positions[i as usize]);
+            a.dot(b.cross(c)) / 6.0
+        })
+        .sum()
+}
+
+fn area(mesh: &TriMesh) -> f32 {
+    mesh.triangles
+        .iter()
+        .map(|&t| face_normal(mesh, t).length() / 2.0)
+        .sum()
+}
+
+#[test]
+fn gltf_quad_as_strip_and_fan_is_the_same_as_a_list() {
+    // A 2 x 3 rectangle in the z = 0 plane, facing +Z: area 6. Strip, fan and list all cut
+    // it along the diagonal from (2, 0) to (0, 3).
+    let (bl, br) = (Vec3::new(0.0, 0.0, 0.0), Vec3::new(2.0, 0.0, 0.0));
+    let (tr, tl) = (Vec3::new(2.0, 3.0, 0.0), Vec3::new(0.0, 3.0, 0.0));
+    let corners = vec![bl, br, tr, tl];
+    let quads = [
+        ("list", vec![bl, br, tl, br, tr, tl], None, 4),
+        ("strip", vec![bl, br, tl, tr], None, 5),
+        ("strip_indexed", corners.clone(), Some(vec![0, 1, 3, 2]), 5),
+        ("fan", vec![br, tr, tl, bl], None, 6),
+        ("fan_indexed", corners.clone(), Some(vec![1, 2, 3, 0]), 6),
+    ];
+    let dir = tempfile::tempdir().unwrap();
+    let mut sets = vec![];
+    for (name, positions, indices, mode) in quads {
+        let path = gltf_of(
+            dir.path(),
+            name,
+            &[Prim {
+                positions,
+                indices,
+                mode,
+            }],
+        );
+        let mesh = load_model(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(mesh.triangles.len(), 2, "{name}: {:?}", mesh.triangles);
+        assert!(
+            (area(&mesh) - 6.0).abs() < 1e-5,
+            "{name}: area {}",
+            area(&mesh)
+        );
+        for &t in &mesh.triangles {
+            let n = face_normal(&mesh, t).normalize();
+            assert!(
+                (n - Vec3::Z).length() < 1e-6,
+                "{name}: triangle {t:?} faces {n}"
+            );
+        }
+        assert!(
+            mesh.normals.iter().all(|n| (*n - Vec3::Z).length() < 1e-6),
+            "{name}"
+        );
+        sets.push((name, triangle_set(&mesh)));
+    }
+    for (name, set) in &sets[1..] {
+        assert_eq!(set, &sets[0].1, "{name} against the list");
+    }
+}
+
+#[test]
+fn gltf_cube_as_one_strip_is_closed_and_wound_outward() {
+    // The unit cube's corners, numbered x * 4 + y * 2 + z, as one 14-index strip (found by
+    // a search over strips whose triangles alternate as glTF says; the assertions below are
+    // the cube's, not the search's).
+    let positions: Vec<Vec3> = (0..8)
+        .map(|i| Vec3::new((i >> 2) as f32, ((i >> 1) & 1) as f32, (i & 1) as f32))
+        .collect();
+    let strip = vec![0, 1, 2, 3, 7, 1, 5, 0, 4, 2, 6, 7, 4, 5];
+    let dir = tempfile::tempdir().unwrap();
+    let path = gltf_of(
+        dir.path(),
+        "cube",
+        &[Prim {
+            positions,
+            indices: Some(strip),
+            mode: 5,
+        }],
+    );
+    let mesh = load_model(&path).unwrap();
+    assert_eq!(mesh.triangles.len(), 12);
+    assert_eq!(mesh.open_edges(), 0, "the strip's triangles close the cube");
+    assert!(
+        (signed_volume(&mesh) - 1.0).abs() < 1e-6,
+        "volume {}",
+        signed_volume(&mesh)
+    );
+    assert!((area(&mesh) - 6.0).abs() < 1e-6);
+    let centre = Vec3::splat(0.5);
+    for &t in &mesh.triangles {
+        let n = face_normal(&mesh, t).normalize();
+        let at = t.map(|i| mesh.positions[i as usize]).iter().sum::<Vec3>() / 3.0;
+        // Each triangle lies on a face: its normal is that face's outward axis.
+        let axis = (at - centre).abs().max_position();
+        let mut outward = Vec3::ZERO;
+        outward[axis] = (at - centre)[axis].signum();
+        assert!(
+            (n - outward).length() < 1e-6,
+            "triangle {t:?} faces {n}, not {outward}"
+        );
+    }
+    // Corner normals from the faces: the diagonals, pointing out.
+    for (p, n) in mesh.positions.iter().zip(&mesh.normals) {
+        let diagonal = (*p - centre).normalize();
+        assert!((*n - diagonal).length() < 1e-5, "normal {n} at {p}");
+    }
+}
+
+#[test]
+fn gltf_octahedron_as_two_fans_is_closed_and_wound_outward() {
+    // The octahedron of the six unit axis points: a fan around +Y (not indexed) and one
+    // around -Y (indexed), the ring going the other way round. Volume 4/3; eight
+    // equilateral faces of edge sqrt(2), area sqrt(3)/2 each.
+    let ring = [Vec3::X, Vec3::NEG_Z, Vec3::NEG_X, Vec3::Z];
+    let top = vec![Vec3::Y, ring[0], ring[1], ring[2], ring[3], ring[0]];
+    let bottom = vec![Vec3::NEG_Y, ring[0], ring[1], ring[2], ring[3]];
+    let dir = tempfile::tempdir().unwrap();
+    let path = gltf_of(
+        dir.path(),
+        "octahedron",
+        &[
+            Prim {
+                positions: top,
+                indices: None,
+                mode: 6,
+            },
+            Prim {
+                positions: bottom,
+                indices: Some(vec![0, 1, 4, 3, 2, 1]),
+                mode: 6,
+            },
+        ],
+    );
+    let mesh = load_model(&path).unwrap();
+    assert_eq!(mesh.triangles.len(), 8);
+    assert_eq!(mesh.open_edges(), 0);
+    let volume = signed_volume(&mesh);
+    assert!((volume - 4.0 / 3.0).abs() < 1e-6, "volume {volume}");
+    for &t in &mesh.triangles {
+        let n = face_normal(&mesh, t);
+        assert!((n.length() / 2.0 - 3f32.sqrt() / 2.0).abs() < 1e-6);
+        // A face of the octahedron has the outward normal (+-1, +-1, +-1)/sqrt(3) of the
+        // octant its centre is in.
+        let at = t.map(|i| mesh.positions[i as usize]).iter().sum::<Vec3>() / 3.0;
+        let outward = at.signum() / 3f32.sqrt();
+        assert!((n.normalize() - outward).length() < 1e-6, "{t:?} faces {n}");
+    }
+}
+
+#[test]
+fn gltf_strips_joined_by_repeated_corners_leave_out_the_joins() {
+    // Two unit quads, x in [0, 1] and [3, 4], as one strip joined the usual way: the last
+    // corner of the first and the first of the second repeated (0 1 2 3 3 4 4 5 6 7). The
+    // four joining triangles have no area and are left out; the second quad's triangles
+    // keep the alternation (they start at an even place) and face +Z like the first's.
+    let quad = |x: f32| {
+        [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)].map(|(u, v)| Vec3::new(x + u, v, 0.0))
+    };
+    let positions: Vec<Vec3> = quad(0.0).into_iter().chain(quad(3.0)).collect();
+    let dir = tempfile::tempdir().unwrap();
+    let path = gltf_of(
+        dir.path(),
+        "joined",
+        &[Prim {
+            positions,
+            indices: Some(vec![0, 1, 2, 3, 3, 4, 4, 5, 6, 7]),
+            mode: 5,
+        }],
+    );
+    let mesh = load_model(&path).unwrap();
+    assert_eq!(mesh.triangles.len(), 4, "{:?}", mesh.triangles);
+    assert!((area(&mesh) - 2.0).abs() < 1e-6);
+    for &t in &mesh.triangles {
+        assert!(t[0] != t[1] && t[1] != t[2] && t[0] != t[2], "{t:?}");
+        let n = face_normal(&mesh, t).normalize();
+        assert!((n - Vec3::Z).length() < 1e-6, "triangle {t:?} faces {n}");
+    }
+}
+
+#[test]
+fn gltf_points_and_lines_are_refused_by_name_and_short_strips_too() {
+    let dir = tempfile::tempdir().unwrap();
+    let positions = vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::ONE];
+    // POINTS, LINES, LINE_LOOP, LINE_STRIP.
+    for mode in 0..4 {
+        let prim = Prim {
+            positions: positions.clone(),
+            indices: None,
+            mode,
+        };
+        let msg = load_err(&gltf_of(dir.path(), &format!("mode{mode}"), &[prim]));
+        assert!(
+            msg.contains(&format!("mode{mode}.gltf")) && msg.contains("points or lines"),
+            "mode {mode}: {msg}"
+        );
+    }
+    for (mode, name) in [(5, "TRIANGLE_STRIP"), (6, "TRIANGLE_FAN")] {
+        let prim = Prim {
+            positions: positions[..2].to_vec(),
+            indices: None,
+            mode,
+        };
+        let msg = load_err(&gltf_of(dir.path(), "short", &[prim]));
+        assert!(
+            msg.contains("short.gltf") && msg.contains(&format!("{name} of 2 corners")),
+            "{msg}"
+        );
+    }
+}
+
+// ---------------------------------------------------------------------------------------
 // Mutated files
 
 /// What a load of a mutated file may give: a valid mesh, or an error naming the file.

@@ -8,7 +8,10 @@
 //! an OBJ's missing `.mtl` or unknown material is no error. A glTF file's meshes are those
 //! of its default scene (or its first scene), each placed by its node's world transform
 //! (parent * child); normals follow by the inverse transpose. Normals come from the file
-//! where every vertex has one, else from the faces ([`TriMesh::smooth_normals`]).
+//! where every vertex has one, else from the faces ([`TriMesh::smooth_normals`]). glTF
+//! primitives may be TRIANGLES, TRIANGLE_STRIP or TRIANGLE_FAN, indexed or not; strips and
+//! fans are cut into triangles with the winding glTF gives them ([`primitive_triangles`]).
+//! Points and lines are no surface: a file with nothing else is refused, saying so.
 //!
 //! Every read is bounded: the model file is read once, and at most [`MAX_FILE_BYTES`];
 //! counts are checked against [`MAX_TRIANGLES`] and [`MAX_VERTICES`], and against the
@@ -355,14 +358,9 @@ fn gltf_mesh(path: &Path, bytes: &[u8]) -> Result<TriMesh> {
             }
             None => count,
         };
-        if corners % 3 != 0 {
-            return Err(at(format!(
-                "has {corners} triangle corners, not a multiple of 3"
-            )));
-        }
         used[pos.view().map_or(0, |v| v.buffer().index())] = true;
         vertices = vertices.saturating_add(count);
-        triangles = triangles.saturating_add(corners / 3);
+        triangles = triangles.saturating_add(triangle_count(p.mode(), corners).map_err(at)?);
         if vertices > MAX_VERTICES || triangles > MAX_TRIANGLES {
             return Err(bad(format!(
                 "has more than {MAX_VERTICES} vertices or {MAX_TRIANGLES} triangles, the \
@@ -438,15 +436,88 @@ where
     // glTF: a transform with a negative determinant (a mirror) turns the winding over;
     // swapping two corners keeps the triangles counter-clockwise from the front.
     let mirrored = det < 0.0;
-    mesh.triangles.extend(corners.chunks_exact(3).map(|t| {
-        let [a, b, c] = [t[0], t[1], t[2]].map(|i| (base + i as usize) as u32);
-        if mirrored {
-            [a, c, b]
-        } else {
-            [a, b, c]
-        }
-    }));
+    mesh.triangles.extend(
+        primitive_triangles(draw.primitive.mode(), &corners).map(|t| {
+            let [a, b, c] = t.map(|i| (base + i as usize) as u32);
+            if mirrored {
+                [a, c, b]
+            } else {
+                [a, b, c]
+            }
+        }),
+    );
     Ok(())
+}
+
+/// The number of triangles a primitive of `mode` with `corners` indices (or vertices) makes,
+/// as [`primitive_triangles`] lists them (stitches included), or why it makes none.
+fn triangle_count(mode: Mode, corners: usize) -> std::result::Result<usize, String> {
+    match mode {
+        Mode::Triangles if corners % 3 == 0 => Ok(corners / 3),
+        Mode::Triangles => Err(format!(
+            "has {corners} triangle corners, not a multiple of 3"
+        )),
+        Mode::TriangleStrip | Mode::TriangleFan if corners >= 3 => Ok(corners - 2),
+        _ => Err(format!(
+            "is a {} of {corners} corners (it needs at least 3)",
+            mode_name(mode)
+        )),
+    }
+}
+
+/// The triangles of a TRIANGLES, TRIANGLE_STRIP or TRIANGLE_FAN primitive's corners, each
+/// counter-clockwise from the front as the file's winding says (glTF 2.0, 3.7.2.1):
+///
+/// - a list: every three corners;
+/// - a strip: triangle i is (v_i, v_i+1, v_i+2) for even i and (v_i, v_i+2, v_i+1) for odd
+///   i, since every second triangle of a strip runs the other way round;
+/// - a fan: triangle i is (v_i+1, v_i+2, v_0), around the first corner.
+///
+/// In a strip or a fan, a triangle that names one vertex twice is no surface but a stitch
+/// (exporters join strips by repeating a corner): it is left out, after it has counted for
+/// the alternation. Lists are read as they are.
+fn primitive_triangles(mode: Mode, corners: &[u32]) -> Box<dyn Iterator<Item = [u32; 3]> + '_> {
+    let surface = |t: &[u32; 3]| t[0] != t[1] && t[1] != t[2] && t[0] != t[2];
+    match mode {
+        Mode::TriangleStrip => Box::new(
+            corners
+                .windows(3)
+                .enumerate()
+                .map(|(i, w)| {
+                    if i % 2 == 0 {
+                        [w[0], w[1], w[2]]
+                    } else {
+                        [w[0], w[2], w[1]]
+                    }
+                })
+                .filter(surface),
+        ),
+        Mode::TriangleFan => {
+            let first = corners.first().copied().unwrap_or(0);
+            Box::new(
+                corners
+                    .get(1..)
+                    .unwrap_or(&[])
+                    .windows(2)
+                    .map(move |w| [w[0], w[1], first])
+                    .filter(surface),
+            )
+        }
+        _ => Box::new(corners.chunks_exact(3).map(|t| [t[0], t[1], t[2]])),
+    }
+}
+
+/// A primitive mode as glTF's specification names it.
+fn mode_name(mode: Mode) -> &'static str {
+    match mode {
+        Mode::Points => "POINTS",
+        Mode::Lines => "LINES",
+        Mode::LineLoop => "LINE_LOOP",
+        Mode::LineStrip => "LINE_STRIP",
+        Mode::Triangles => "TRIANGLES",
+        Mode::TriangleStrip => "TRIANGLE_STRIP",
+        Mode::TriangleFan => "TRIANGLE_FAN",
+    }
 }
 
 /// A glTF document and the GLB binary chunk, if any.
@@ -533,7 +604,7 @@ fn check_position_accessors(root: &gltf::json::Root) -> std::result::Result<(), 
 
 /// The triangle primitives of the document's default scene (or its first; or, in a file
 /// without scenes, of the roots of its nodes), each with its world transform. Primitives of
-/// other modes (points, lines, strips, fans) are skipped; none left is an error.
+/// other modes (points and lines: no surface) are skipped; none left is an error.
 fn scene_draws(document: &gltf::Document) -> std::result::Result<Vec<Draw<'_>>, String> {
     let roots: Vec<gltf::Node> = match document
         .default_scene()
@@ -578,7 +649,11 @@ fn scene_draws(document: &gltf::Document) -> std::result::Result<Vec<Draw<'_>>, 
         }
         if let Some(mesh) = node.mesh() {
             for primitive in mesh.primitives() {
-                if primitive.mode() != Mode::Triangles {
+                let surface = matches!(
+                    primitive.mode(),
+                    Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
+                );
+                if !surface {
                     skipped += 1;
                     continue;
                 }
@@ -604,7 +679,7 @@ fn scene_draws(document: &gltf::Document) -> std::result::Result<Vec<Draw<'_>>, 
         return Err(if skipped > 0 {
             format!(
                 "has no triangles: its scene's {skipped} primitives are points or lines \
-                 (only TRIANGLES primitives are read)"
+                 (only TRIANGLES, TRIANGLE_STRIP and TRIANGLE_FAN primitives are read)"
             )
         } else {
             "has no triangles (its scene has no meshes)".to_string()
