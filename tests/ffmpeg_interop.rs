@@ -3,7 +3,8 @@
 //! v360 resamples in 16-bit integers, so the input is first tone-mapped into [0, 1]. Its sample
 //! positions wander by up to ~0.8 source pixel, so agreement is judged with a tolerance on
 //! the mean and 99th-percentile difference, and against a control: the same comparison with
-//! a deliberately wrong face order must be far worse.
+//! a deliberately wrong face order must be far worse. The view angles are checked the same
+//! way, against v360's views with the signs README gives them and with every other sign.
 
 mod common;
 
@@ -161,5 +162,120 @@ fn cubes_cross_read_to_the_same_world() {
             d.p99,
             own.p99
         );
+    }
+}
+
+/// The signs README's Conventions give v360's angles against worldproj's: the line
+/// "**v360's angles**" says worldproj's `--yaw Y --pitch P --roll R` is v360's
+/// `yaw=-Y:pitch=P:roll=-R` (or with other signs); returns them as [yaw, pitch, roll].
+fn readme_v360_signs() -> [f64; 3] {
+    let readme = std::fs::read_to_string(repo().join("README.md")).unwrap();
+    let at = readme
+        .find("**v360's angles**")
+        .expect("README's Conventions has a line on v360's angles");
+    let line = &readme[at..];
+    let line = &line[..line.find("\n- ").unwrap_or(line.len())];
+    let start = line.find("`yaw=").expect("v360's `yaw=...` in README") + 1;
+    let mapping = &line[start..start + line[start..].find('`').unwrap()];
+    let mut signs = [0.0; 3];
+    for (k, (key, letter)) in [("yaw", "Y"), ("pitch", "P"), ("roll", "R")]
+        .into_iter()
+        .enumerate()
+    {
+        let value = mapping
+            .split(':')
+            .find_map(|kv| kv.strip_prefix(&format!("{key}=")))
+            .unwrap_or_else(|| panic!("README's v360 mapping {mapping:?} has no {key}"));
+        signs[k] = match value.strip_prefix('-') {
+            Some(v) if v == letter => -1.0,
+            None if value == letter => 1.0,
+            _ => panic!("README's v360 mapping {mapping:?}: {key}={value}?"),
+        };
+    }
+    signs
+}
+
+/// v360's view angles against worldproj's, with the signs README gives (above; found by
+/// rendering: v360's `yaw=-45` is worldproj's `--yaw 45`). Each angle alone and all three
+/// together are rendered as a 90-degree perspective view by worldproj and by v360 (its
+/// default rotation order `ypr`), and must agree within v360's sampling; every other choice
+/// of signs must not.
+#[test]
+fn view_angles_match_v360_with_its_signs() {
+    if !have_ffmpeg("view_angles_match_v360_with_its_signs") {
+        return;
+    }
+    let signs = readme_v360_signs();
+    let dir = tempfile::tempdir().unwrap();
+    let eq = prepared_equirect(dir.path());
+    let (w, h) = (320usize, 240usize);
+    // v360 takes both fields of view; worldproj's --fov is the horizontal one.
+    let v_fov = 2.0
+        * (45f64.to_radians().tan() * h as f64 / w as f64)
+            .atan()
+            .to_degrees();
+    let cases: [(&str, [f64; 3]); 4] = [
+        ("yaw", [45.0, 0.0, 0.0]),
+        ("pitch", [0.0, 30.0, 0.0]),
+        ("roll", [0.0, 0.0, 30.0]),
+        ("all three", [40.0, 25.0, 20.0]),
+    ];
+    for (k, (name, ours)) in cases.into_iter().enumerate() {
+        let p = |n: &str| dir.path().join(format!("{k}_{n}.exr"));
+        let angles = ours.map(|a| a.to_string());
+        worldproj_ok(&[
+            "convert",
+            eq.to_str().unwrap(),
+            p("ours").to_str().unwrap(),
+            "--to",
+            "perspective",
+            "--fov",
+            "90",
+            "--width",
+            &w.to_string(),
+            "--height",
+            &h.to_string(),
+            "--yaw",
+            &angles[0],
+            "--pitch",
+            &angles[1],
+            "--roll",
+            &angles[2],
+            "--filter",
+            "bilinear",
+        ]);
+        let a = read_image(&p("ours")).unwrap();
+        let v360 = |s: [f64; 3], out: &str| {
+            let [yaw, pitch, roll] = [0, 1, 2].map(|i| s[i] * ours[i]);
+            let out = p(out);
+            ffmpeg(
+                &eq,
+                &format!(
+                    "v360=e:flat:h_fov=90:v_fov={v_fov}:w={w}:h={h}:yaw={yaw}:pitch={pitch}:\
+                     roll={roll}:interp=linear"
+                ),
+                &out,
+            );
+            diff(&a, &read_image(&out).unwrap())
+        };
+        let d = v360(signs, "same");
+        eprintln!("{name}: worldproj {ours:?}, v360 with signs {signs:?}: {d:?}");
+        assert!(d.mean_abs < 0.006, "{name}: mean abs diff {}", d.mean_abs);
+        assert!(d.p99 < 0.08, "{name}: p99 diff {}", d.p99);
+        // Every other choice of signs for the angles this case turns.
+        for other in 1..8 {
+            let flip = [0, 1, 2].map(|i| if other >> i & 1 == 1 { -1.0 } else { 1.0 });
+            if (0..3).any(|i| flip[i] < 0.0 && ours[i] == 0.0) {
+                continue;
+            }
+            let wrong = [0, 1, 2].map(|i| signs[i] * flip[i]);
+            let control = v360(wrong, &format!("wrong{other}"));
+            eprintln!("  v360 with signs {wrong:?}: {control:?}");
+            assert!(
+                control.mean_abs > 8.0 * d.mean_abs,
+                "{name}: v360 with signs {wrong:?} is as close as with {signs:?}: {control:?} \
+                 against {d:?}"
+            );
+        }
     }
 }
