@@ -645,6 +645,68 @@ fn help_works_for_every_subcommand() {
     assert_eq!(o.status.code(), Some(2));
 }
 
+/// The parts of `report --only` README's Commands section lists (`[--only a|b|...]`).
+fn readme_report_parts() -> Vec<String> {
+    let readme = std::fs::read_to_string(repo().join("README.md")).unwrap();
+    let commands = &readme[readme.find("## Commands").expect("README has ## Commands")..];
+    let line = commands
+        .lines()
+        .find(|l| l.starts_with("worldproj report"))
+        .expect("README's Commands show worldproj report");
+    let at = line
+        .find("[--only ")
+        .expect("README's report line has --only")
+        + "[--only ".len();
+    let list = &line[at..at + line[at..].find(']').unwrap()];
+    list.split('|').map(|p| p.trim().to_string()).collect()
+}
+
+#[test]
+fn report_help_lists_every_part_readme_names() {
+    let parts = readme_report_parts();
+    assert!(parts.len() >= 6, "README lists {parts:?}");
+    let o = worldproj(&["report", "--help"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let help = stdout(&o);
+    // clap's long help: `--only <ONLY>`, its text, then "Possible values:" and one
+    // "- name: help" line per value, up to a blank line.
+    let only = &help[help
+        .find("--only <ONLY>")
+        .expect("report --help shows --only")..];
+    let values = &only[only
+        .find("Possible values:")
+        .expect("--only lists its values")..];
+    let listed: Vec<(String, String)> = values
+        .lines()
+        .skip(1)
+        .map(str::trim)
+        .take_while(|l| l.starts_with("- "))
+        .map(|l| {
+            let (name, text) = l[2..].split_once(':').unwrap_or((&l[2..], ""));
+            (name.trim().to_string(), text.trim().to_string())
+        })
+        .collect();
+    let names: Vec<&String> = listed.iter().map(|(n, _)| n).collect();
+    assert_eq!(
+        names,
+        parts.iter().collect::<Vec<_>>(),
+        "report --help:\n{help}"
+    );
+    for (name, text) in &listed {
+        assert!(
+            text.contains(".md"),
+            "--only {name} does not say what it is and writes: {text:?}\n{help}"
+        );
+    }
+    // The short help's one line names them all too.
+    let short = stdout(&worldproj(&["report", "-h"]));
+    let line = short.lines().find(|l| l.contains("--only")).unwrap();
+    assert!(
+        line.contains(&format!("[possible values: {}]", parts.join(", "))),
+        "{line}"
+    );
+}
+
 // ---------------------------------------------------------------------------------------
 // 9. Bad output names
 

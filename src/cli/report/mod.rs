@@ -44,8 +44,9 @@ pub struct ReportArgs {
     /// The real HDRI of the real-world cases [default: the repository's courtyard.exr].
     #[arg(long)]
     hdri: Option<PathBuf>,
-    /// Run one part only: still filters (filters.md), motion blur (motion.md) or EXR frame
-    /// encodings (files.md).
+    /// Run one part only [default: every part but keys, which takes minutes].
+    // The parts are `Section`'s variants, and their help is the variants' docs: clap lists
+    // them all, so the help cannot leave one out.
     #[arg(long, value_enum)]
     only: Option<Section>,
     /// The shot of the diffuse keys section [default: shots/plate1_flyby.ron].
@@ -67,14 +68,17 @@ pub struct ReportOptions {
     pub keys_shot: PathBuf,
 }
 
-/// The report's two parts: still filters (filters.md and its plots) and motion blur
-/// (motion.md, motion.png).
+/// The report's parts, which `--only` picks from; each variant's doc is its `--help` line.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Section {
+    /// Still filters' speed against error (filters.md, filters.png, resolution.png).
     Still,
+    /// Motion blur: the swept kernel against temporal supersampling (motion.md, motion.png).
     Motion,
-    /// EXR frame encodings: size, write time, change to the pixels.
+    /// EXR frame encodings: size, write time, change to the pixels (files.md).
     Files,
+    /// Near objects: the diffuse map, spheres, glass and chrome against brute force, and
+    /// their cost in a frame (objects.md).
     Objects,
     /// Worlds rendered from models (worlds.md).
     Worlds,
