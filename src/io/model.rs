@@ -453,7 +453,7 @@ where
 /// as [`primitive_triangles`] lists them (stitches included), or why it makes none.
 fn triangle_count(mode: Mode, corners: usize) -> std::result::Result<usize, String> {
     match mode {
-        Mode::Triangles if corners % 3 == 0 => Ok(corners / 3),
+        Mode::Triangles if corners.is_multiple_of(3) => Ok(corners / 3),
         Mode::Triangles => Err(format!(
             "has {corners} triangle corners, not a multiple of 3"
         )),
