@@ -775,3 +775,62 @@ fn bad_output_pattern_in_a_shot_fails_before_rendering() {
     assert_place("render .xyz", &err, &shot, 12);
     assert_only("render .xyz", dir.path(), &["shot.ron"]);
 }
+
+// ---------------------------------------------------------------------------------------
+// 10. convert, bake and prepare: what they wrote, and prepare's folder and memory
+
+/// A shot whose world is a small `Scene(...)`: a grey ball under the procedural sky, baked
+/// into faces of 16^2.
+fn small_scene_shot(dir: &Path) -> PathBuf {
+    let path = dir.join("scene.ron");
+    std::fs::write(
+        &path,
+        r#"Shot(
+    name: "scene",
+    world: Scene(
+        objects: [
+            (name: "ball", shape: Sphere(radius: 1.0), material: Env(diffuse: (0.5, 0.5, 0.5)),
+             keys: [(frame: 1, position: (0.0, 0.0, -5.0))]),
+        ],
+        sky: Sky(()),
+        centre: (0.0, 0.0, 0.0),
+        size: 16,
+    ),
+    camera: (lens: Perspective(fov: 60), keys: [(frame: 1)]),
+    resolution: (32, 16),
+    frames: (1, 1),
+    output: "out/f_{frame:04}.exr",
+)"#,
+    )
+    .unwrap();
+    path
+}
+
+#[test]
+fn bake_of_a_world_that_is_not_a_scene_is_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let sky_shot = dir.path().join("sky.ron");
+    std::fs::write(&sky_shot, shot_text(dir.path(), &[])).unwrap();
+    let file_shot = repo().join("shots/courtyard_pan.ron");
+    let out = dir.path().join("baked.exr");
+    for (shot, world) in [(&file_shot, "courtyard.exr"), (&sky_shot, "Sky(")] {
+        let o = worldproj(&["bake", s(shot), s(&out)]);
+        assert_fails("bake", &o, &[s(shot), world, "not a Scene"]);
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "bad input exits 2: {}",
+            stderr(&o)
+        );
+    }
+    let o = worldproj(&[
+        "bake",
+        s(&small_scene_shot(dir.path())),
+        s(&out),
+        "--layout",
+        "half-hcross",
+    ]);
+    assert_fails("bake --layout half-hcross", &o, &["half-cube", "full cube"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!out.exists());
+}

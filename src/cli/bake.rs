@@ -3,10 +3,11 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Result};
+use anyhow::Result;
 use clap::Args;
 
 use super::choice;
+use worldproj::error::Error;
 use worldproj::filter::FilterOptions;
 use worldproj::io::image_file::{encode_image_tagged, write_image_tagged, Display, Format};
 use worldproj::io::layout::{self, CubeLayout, FaceConvention};
@@ -33,19 +34,24 @@ pub struct BakeArgs {
 }
 
 pub fn run(a: BakeArgs) -> Result<()> {
-    let shot = Shot::load(&a.shot)?;
-    let WorldSpec::Scene(scene) = &shot.world else {
-        bail!(
-            "{}: its world is not a Scene(...) rendered from models: nothing to bake",
-            a.shot.display()
-        );
-    };
+    // Both refusals are bad input (exit 2): baking again cannot help.
     if a.layout != CubeLayout::Six && a.layout.is_half() {
-        bail!(
+        return Err(Error::invalid(format!(
             "--layout {} holds a half-cube; a scene is baked into a full cube",
             a.layout.name()
-        );
+        ))
+        .into());
     }
+    let shot = Shot::load(&a.shot)?;
+    let WorldSpec::Scene(scene) = &shot.world else {
+        return Err(Error::invalid(format!(
+            "{}: its world is {}, not a Scene(...) rendered from models: nothing to bake \
+             (worldproj convert turns a file world into a cube)",
+            a.shot.display(),
+            describe(&shot.world)
+        ))
+        .into());
+    };
     let frame = a.frame.unwrap_or(shot.first);
     let cube = bake_scene_cube(&shot, scene, &FilterOptions::default(), frame as f64)?;
     let display = Display::default();
@@ -60,4 +66,17 @@ pub fn run(a: BakeArgs) -> Result<()> {
         write_image_tagged(&a.output, &img, &display, &tags)?;
     }
     Ok(())
+}
+
+/// A shot's world in the words of its file, for the refusal above.
+fn describe(world: &WorldSpec) -> String {
+    match world {
+        WorldSpec::File(src) => format!("File(path: {:?})", src.path.display().to_string()),
+        WorldSpec::Sequence(src) => format!(
+            "a world sequence File(path: {:?})",
+            src.path.display().to_string()
+        ),
+        WorldSpec::Sky(_) => "Sky(...), the procedural sky".to_string(),
+        WorldSpec::Scene(_) => "Scene(...)".to_string(),
+    }
 }
