@@ -806,6 +806,169 @@ fn small_scene_shot(dir: &Path) -> PathBuf {
     path
 }
 
+/// The one line a command printed on success, `wrote PATHS: WHAT, N bytes on disk, in T s`,
+/// checked against the files (each named, their sizes on disk summed) and the wall time the
+/// test saw; returns WHAT.
+fn check_wrote_line(what: &str, o: &Output, files: &[PathBuf], wall: f64) -> String {
+    let err = stderr(o);
+    assert!(o.status.success(), "{what} failed: {err}");
+    let lines: Vec<&str> = err.lines().collect();
+    assert_eq!(lines.len(), 1, "{what}: one line on stderr, got:\n{err}");
+    let line = lines[0];
+    let rest = line
+        .strip_prefix("wrote ")
+        .unwrap_or_else(|| panic!("{what}: {line}"));
+    let (names, tail) = rest.split_once(": ").unwrap();
+    let named: Vec<&str> = names.split(", ").collect();
+    let want: Vec<&str> = files.iter().map(|p| s(p)).collect();
+    assert_eq!(named, want, "{what}: {line}");
+    let on_disk: u64 = files
+        .iter()
+        .map(|p| std::fs::metadata(p).unwrap().len())
+        .sum();
+    assert!(
+        tail.contains(&format!(", {on_disk} bytes on disk, in ")),
+        "{what}: the files take {on_disk} bytes: {line}"
+    );
+    let seconds: f64 = tail
+        .rsplit_once(", in ")
+        .and_then(|(_, t)| t.strip_suffix(" s"))
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("{what}: no time in {line}"));
+    assert!(
+        (0.0..=wall + 0.01).contains(&seconds),
+        "{what}: {seconds} s, but the process ran {wall} s"
+    );
+    tail.split_once(&format!(", {on_disk} bytes"))
+        .unwrap()
+        .0
+        .to_string()
+}
+
+/// Runs worldproj with `args`, and the wall time it took.
+fn timed_run(args: &[&str]) -> (Output, f64) {
+    let t0 = std::time::Instant::now();
+    let o = worldproj(args);
+    (o, t0.elapsed().as_secs_f64())
+}
+
+#[test]
+fn convert_bake_and_prepare_say_what_they_wrote_unless_quiet() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let court = courtyard();
+    let shot = small_scene_shot(d);
+    let six = |base: &str| -> Vec<PathBuf> {
+        ["px", "nx", "py", "ny", "pz", "nz"]
+            .iter()
+            .map(|f| d.join(format!("{base}_{f}.exr")))
+            .collect()
+    };
+    let png = d.join("view.png");
+    let cube = d.join("cube.exr");
+    let baked = d.join("baked.exr");
+    let (six_base, prep_base, half_base) =
+        (d.join("six.exr"), d.join("prep.exr"), d.join("half.exr"));
+    // (what, the command, the files it writes, what its line must say of them)
+    type Case<'a> = (&'a str, Vec<&'a str>, Vec<PathBuf>, &'a [&'a str]);
+    let cases: Vec<Case> = vec![
+        (
+            "convert to a perspective PNG",
+            vec![
+                "convert",
+                s(&court),
+                s(&png),
+                "--to",
+                "perspective",
+                "--width",
+                "64",
+                "--height",
+                "32",
+            ],
+            vec![png.clone()],
+            &["64x32 pixels", "perspective"],
+        ),
+        (
+            "convert to a c6x1 cube",
+            vec![
+                "convert",
+                s(&court),
+                s(&cube),
+                "--to",
+                "cube",
+                "--size",
+                "16",
+            ],
+            vec![cube.clone()],
+            &["16x16 faces", "c6x1", "96x16 pixels"],
+        ),
+        (
+            "convert to six files",
+            vec![
+                "convert",
+                s(&court),
+                s(&six_base),
+                "--to",
+                "cube",
+                "--size",
+                "16",
+                "--layout",
+                "six",
+            ],
+            six("six"),
+            &["6 cube faces of 16x16 pixels"],
+        ),
+        (
+            "bake a scene",
+            vec!["bake", s(&shot), s(&baked)],
+            vec![baked.clone()],
+            &["16x16 faces", "96x16 pixels", "frame 1"],
+        ),
+        (
+            "prepare a cube",
+            vec!["prepare", s(&court), s(&prep_base), "--size", "16"],
+            six("prep"),
+            &["6 faces of 16x16 pixels with 5 mip levels"],
+        ),
+        (
+            "prepare a half-cube",
+            vec![
+                "prepare",
+                s(&court),
+                s(&half_base),
+                "--size",
+                "16",
+                "--half",
+            ],
+            six("half")
+                .into_iter()
+                .filter(|p| !s(p).ends_with("_ny.exr"))
+                .collect(),
+            &["5 faces of 16x16 pixels"],
+        ),
+    ];
+    for (what, args, files, needles) in cases {
+        let (o, wall) = timed_run(&args);
+        let said = check_wrote_line(what, &o, &files, wall);
+        for n in needles {
+            assert!(said.contains(n), "{what}: {said:?} does not say {n:?}");
+        }
+        // The same with --quiet: the same files, and not a word.
+        for f in &files {
+            std::fs::remove_file(f).unwrap();
+        }
+        let mut quiet = args.clone();
+        quiet.push("--quiet");
+        let o = worldproj(&quiet);
+        assert!(o.status.success(), "{what} --quiet: {}", stderr(&o));
+        assert_eq!(stderr(&o), "", "{what} --quiet printed");
+        assert!(
+            files.iter().all(|f| f.is_file()),
+            "{what} --quiet wrote nothing"
+        );
+    }
+}
+
 #[test]
 fn bake_of_a_world_that_is_not_a_scene_is_bad_input() {
     let dir = tempfile::tempdir().unwrap();

@@ -3,10 +3,12 @@
 
 use std::path::PathBuf;
 
+use std::time::Instant;
+
 use anyhow::Result;
 use clap::Args;
 
-use super::choice;
+use super::{choice, note_written};
 use worldproj::error::Error;
 use worldproj::filter::FilterOptions;
 use worldproj::io::image_file::{encode_image_tagged, write_image_tagged, Display, Format};
@@ -34,6 +36,7 @@ pub struct BakeArgs {
 }
 
 pub fn run(a: BakeArgs) -> Result<()> {
+    let start = Instant::now();
     // Both refusals are bad input (exit 2): baking again cannot help.
     if a.layout != CubeLayout::Six && a.layout.is_half() {
         return Err(Error::invalid(format!(
@@ -56,14 +59,24 @@ pub fn run(a: BakeArgs) -> Result<()> {
     let cube = bake_scene_cube(&shot, scene, &FilterOptions::default(), frame as f64)?;
     let display = Display::default();
     let tags = ProjectionKind::Cube.tags();
+    let n = cube.size;
     if a.layout == CubeLayout::Six {
-        layout::write_six(&cube, &a.output, a.faces, |to, dest, img| {
+        let written = layout::write_six(&cube, &a.output, a.faces, |to, dest, img| {
             let format = Format::of_path(dest)?;
             encode_image_tagged(to, dest, format, img, &display, &tags)
         })?;
+        let what = format!("{} faces of {n}x{n} pixels, frame {frame}", written.len());
+        note_written(&written, &what, start);
     } else {
         let img = layout::pack(&cube, a.layout, a.faces)?;
         write_image_tagged(&a.output, &img, &display, &tags)?;
+        let what = format!(
+            "a cube of {n}x{n} faces in {} ({}x{} pixels), frame {frame}",
+            a.layout.name(),
+            img.width,
+            img.height
+        );
+        note_written(std::slice::from_ref(&a.output), &what, start);
     }
     Ok(())
 }

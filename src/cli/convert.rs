@@ -6,7 +6,9 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use glam::DVec2;
 
-use super::{check_output_folder, choice, finite_f32, finite_f64, nan_check, parse_below};
+use super::{
+    check_output_folder, choice, finite_f32, finite_f64, nan_check, note_written, parse_below,
+};
 use worldproj::filter::{
     pyramid_edge, render_cube_with, render_flat_with, BuildOptions, Filter, FilterOptions,
     Footprint, Sampler,
@@ -127,6 +129,7 @@ pub struct ConvertArgs {
 }
 
 pub fn run(a: ConvertArgs) -> Result<()> {
+    let start = std::time::Instant::now();
     let below = parse_below(&a.below_horizon)?;
     let src = WorldSource {
         projection: a.from,
@@ -234,13 +237,23 @@ pub fn run(a: ConvertArgs) -> Result<()> {
         let cube = render_cube_with(&sampler, n, half, rot)
             .with_context(|| a.input.display().to_string())?;
         if out_layout == CubeLayout::Six {
-            layout::write_six(&cube, &a.output, a.faces, |to, dest, img| {
+            let written = layout::write_six(&cube, &a.output, a.faces, |to, dest, img| {
                 let format = Format::of_path(dest)?;
                 encode_image_tagged(to, dest, format, img, &display, &a.to.tags())
             })?;
+            let what = format!("{} {} faces of {n}x{n} pixels", written.len(), a.to.name());
+            note_written(&written, &what, start);
         } else {
             let img = layout::pack(&cube, out_layout, a.faces)?;
             write_image_tagged(&a.output, &img, &display, &a.to.tags())?;
+            let what = format!(
+                "a {} of {n}x{n} faces in {} ({}x{} pixels)",
+                a.to.name(),
+                out_layout.name(),
+                img.width,
+                img.height
+            );
+            note_written(std::slice::from_ref(&a.output), &what, start);
         }
         return Ok(());
     }
@@ -300,6 +313,8 @@ pub fn run(a: ConvertArgs) -> Result<()> {
     let img =
         render_flat_with(&sampler, &view, w, h).with_context(|| a.input.display().to_string())?;
     write_image_tagged(&a.output, &img, &display, &a.to.tags())?;
+    let what = format!("{} of {w}x{h} pixels", a.to.name());
+    note_written(std::slice::from_ref(&a.output), &what, start);
     Ok(())
 }
 

@@ -205,6 +205,23 @@ fn check_output_folder(path: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Tells what a command wrote, in one line on standard error (unless `--quiet`): each file,
+/// `what` they hold (the image's size in pixels, a cube's faces), the bytes they take on disk
+/// and the time since `start`, so a script's log says what came of each step.
+fn note_written(paths: &[std::path::PathBuf], what: &str, start: std::time::Instant) {
+    let bytes: u64 = paths
+        .iter()
+        .filter_map(|p| std::fs::metadata(p).ok())
+        .map(|m| m.len())
+        .sum();
+    let names: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
+    note!(
+        "wrote {}: {what}, {bytes} bytes on disk, in {:.2} s",
+        names.join(", "),
+        start.elapsed().as_secs_f64()
+    );
+}
+
 /// Whether `e` is a write to a closed pipe, somewhere in its chain of causes.
 pub fn is_broken_pipe(e: &anyhow::Error) -> bool {
     e.chain().any(|c| {

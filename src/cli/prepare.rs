@@ -2,11 +2,12 @@
 //! reads only in part.
 
 use std::path::PathBuf;
+use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
 
-use super::{check_output_folder, choice, nan_check};
+use super::{check_output_folder, choice, nan_check, note_written};
 use worldproj::filter::{render_cube_with, Filter, FilterOptions, Sampler};
 use worldproj::io::layout::{self, CubeLayout};
 use worldproj::io::prepared::write_prepared;
@@ -38,6 +39,7 @@ pub struct PrepareArgs {
 }
 
 pub fn run(a: PrepareArgs) -> Result<()> {
+    let start = Instant::now();
     if a.output.extension().and_then(|e| e.to_str()) != Some("exr") {
         bail!(
             "{}: prepared worlds are EXR files (NAME.exr -> NAME_px.exr ...)",
@@ -72,17 +74,15 @@ pub fn run(a: PrepareArgs) -> Result<()> {
     };
     let mip = MipCube::build(cube);
     let written = write_prepared(&mip, &a.output)?;
-    note!(
-        "prepared {} faces of {}^2, {} mip levels, {:.1} MiB: {}",
-        written.len(),
-        mip.base().size,
-        mip.levels.len(),
-        mip.bytes() as f64 / (1 << 20) as f64,
-        written
-            .iter()
-            .map(|p| p.display().to_string())
-            .collect::<Vec<_>>()
-            .join(", ")
+    note_written(
+        &written,
+        &format!(
+            "{} faces of {n}x{n} pixels with {} mip levels",
+            written.len(),
+            mip.levels.len(),
+            n = mip.base().size
+        ),
+        start,
     );
     Ok(())
 }
