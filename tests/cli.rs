@@ -970,6 +970,37 @@ fn convert_bake_and_prepare_say_what_they_wrote_unless_quiet() {
 }
 
 #[test]
+fn prepare_makes_its_output_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = dir.path().join("new").join("deeper").join("court.exr");
+    let o = worldproj(&["prepare", s(&courtyard()), s(&base), "--size", "16"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let faces = files_under(dir.path());
+    let want: Vec<String> = ["nx", "ny", "nz", "px", "py", "pz"]
+        .iter()
+        .map(|f| format!("new/deeper/court_{f}.exr"))
+        .collect();
+    assert_eq!(faces, want);
+    // Each face is a 16^2 tiled, mip-mapped OpenEXR file (as its header says), which
+    // `render` reads as a prepared world.
+    for f in &faces {
+        let meta = exr::meta::MetaData::read_from_file(dir.path().join(f), false).unwrap();
+        let header = &meta.headers[0];
+        assert_eq!(
+            (header.layer_size.width(), header.layer_size.height()),
+            (16, 16)
+        );
+        assert!(
+            matches!(header.blocks, exr::meta::BlockDescription::Tiles(t)
+                if t.level_mode == exr::meta::attribute::LevelMode::MipMap),
+            "{f}"
+        );
+    }
+    let prepared = worldproj::io::prepared::prepared_face(&base);
+    assert!(prepared.is_some(), "not read back as a prepared world");
+}
+
+#[test]
 fn bake_of_a_world_that_is_not_a_scene_is_bad_input() {
     let dir = tempfile::tempdir().unwrap();
     let sky_shot = dir.path().join("sky.ron");

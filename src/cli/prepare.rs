@@ -7,19 +7,21 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 
-use super::{check_output_folder, choice, nan_check, note_written};
+use super::{choice, nan_check, note_written};
 use worldproj::filter::{render_cube_with, Filter, FilterOptions, Sampler};
-use worldproj::io::layout::{self, CubeLayout};
+use worldproj::io::layout::{self, six_paths, CubeLayout};
 use worldproj::io::prepared::write_prepared;
 use worldproj::io::spec::{load_world, NanPolicy, ProjectionKind, WorldSource};
 use worldproj::named::Named;
+use worldproj::scheduler::prepare_folders;
 use worldproj::world::{BelowHorizon, MipCube, World};
 
 #[derive(Args)]
 pub struct PrepareArgs {
     /// Input world (any projection `convert` reads).
     input: PathBuf,
-    /// Output base name: faces are written as NAME_px.exr ... (five for --half).
+    /// Output base name: faces are written as NAME_px.exr ... (five for --half). Its folder
+    /// is made if it does not exist.
     output: PathBuf,
     /// Cube face edge [default: a cube input's own, else matched to the input].
     #[arg(long)]
@@ -46,7 +48,6 @@ pub fn run(a: PrepareArgs) -> Result<()> {
             a.output.display()
         );
     }
-    check_output_folder(&a.output)?;
     if let Some(n) = a.size {
         layout::check_face_size(n, a.half).with_context(|| format!("--size {n}"))?;
     }
@@ -73,7 +74,9 @@ pub fn run(a: PrepareArgs) -> Result<()> {
         }
     };
     let mip = MipCube::build(cube);
-    let written = write_prepared(&mip, &a.output)?;
+    // As `render` does, the output's folder is made once the input has been read, so a
+    // refusal leaves nothing behind.
+    let written = write_prepared_into_folder(&mip, &a.output)?;
     note_written(
         &written,
         &format!(
@@ -85,4 +88,11 @@ pub fn run(a: PrepareArgs) -> Result<()> {
         start,
     );
     Ok(())
+}
+
+/// [`write_prepared`] after making the folder the faces go into.
+fn write_prepared_into_folder(mip: &MipCube, base: &std::path::Path) -> Result<Vec<PathBuf>> {
+    let paths: Vec<PathBuf> = six_paths(base).into_iter().map(|(_, p)| p).collect();
+    prepare_folders(paths.iter())?;
+    Ok(write_prepared(mip, base)?)
 }

@@ -213,8 +213,9 @@ fn check_collisions(shot_path: &Path, outputs: &[Output]) -> Result<()> {
 }
 
 /// Makes the folders `paths` are written into, and checks that each takes a file (a
-/// read-only folder is found before the first frame is computed, not after).
-fn prepare_folders<'a>(paths: impl Iterator<Item = &'a PathBuf>) -> Result<()> {
+/// read-only folder is found before the first frame is computed, not after). `prepare`
+/// makes its output's folder with it too.
+pub fn prepare_folders<'a>(paths: impl Iterator<Item = &'a PathBuf>) -> Result<()> {
     let folders: std::collections::BTreeSet<&Path> = paths
         .map(|p| {
             p.parent()
