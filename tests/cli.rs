@@ -1028,3 +1028,160 @@ fn bake_of_a_world_that_is_not_a_scene_is_bad_input() {
     assert_eq!(o.status.code(), Some(2));
     assert!(!out.exists());
 }
+
+/// The bytes a figure of prepare's messages (`3.79 GiB`, `144.0 MiB`) stands for.
+fn figure_after(text: &str, key: &str) -> f64 {
+    let at = text
+        .find(key)
+        .unwrap_or_else(|| panic!("no {key:?} in {text}"))
+        + key.len();
+    let mut words = text[at..].split_whitespace();
+    let number: f64 = words.next().unwrap().parse().unwrap();
+    let unit = match words.next().unwrap().trim_end_matches([',', ')']) {
+        "GiB" => (1u64 << 30) as f64,
+        "MiB" => (1u64 << 20) as f64,
+        other => panic!("unit {other} in {text}"),
+    };
+    number * unit
+}
+
+/// Bytes the cube of face edge `n` and its mip levels take as RGB f32, at least: what
+/// `prepare` must hold at once before it writes them.
+fn cube_and_levels_bytes(n: f64) -> f64 {
+    6.0 * n * n * 12.0 * 4.0 / 3.0
+}
+
+#[test]
+fn prepare_refuses_a_cube_larger_than_the_memory_limit_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = dir.path().join("folder").join("big.exr");
+    let court = courtyard();
+    let run = |size: &str, limit: &str| {
+        let t0 = std::time::Instant::now();
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_worldproj"))
+            .args(["prepare", s(&court), s(&base), "--size", size])
+            .env("WORLDPROJ_MEMORY_LIMIT", limit)
+            .output()
+            .unwrap();
+        (o, t0.elapsed().as_secs_f64())
+    };
+    // Faces of 6000^2 and their levels are 3.22 GiB of RGB f32: over a 3 GiB limit.
+    let (o, seconds) = run("6000", "3G");
+    let err = assert_fails(
+        "--size 6000 under 3G",
+        &o,
+        &[
+            s(&base),
+            "6000x6000",
+            "too large",
+            "3.00 GiB is available",
+            "WORLDPROJ_MEMORY_LIMIT",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    // Refused from the sizes, before the input is decoded (the unchecked run worked for
+    // minutes before it aborted).
+    assert!(seconds < 5.0, "refused after {seconds} s");
+    let need = figure_after(&err, "needs about ");
+    let floor = cube_and_levels_bytes(6000.0);
+    assert!(
+        need >= floor && need <= 1.5 * floor,
+        "estimated {need} bytes; the cube and its levels alone are {floor}"
+    );
+    assert_only("refused", dir.path(), &[]);
+    assert!(
+        !base.parent().unwrap().exists(),
+        "the output folder was made"
+    );
+    // A size that fits goes through under the same limit.
+    let (o, _) = run("32", "3G");
+    assert!(o.status.success(), "{}", stderr(&o));
+    // A limit that is not a size is bad input too.
+    let (o, _) = run("32", "lots");
+    assert_fails(
+        "a limit of lots",
+        &o,
+        &["WORLDPROJ_MEMORY_LIMIT", "\"lots\""],
+    );
+    assert_eq!(o.status.code(), Some(2));
+}
+
+/// `ulimit -v` (RLIMIT_AS) is a limit prepare reads too; under it the unchecked run aborted
+/// (SIGABRT) when an allocation failed.
+#[test]
+fn prepare_refuses_under_an_address_space_limit_and_works_within_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let court = courtyard();
+    let run = |size: &str, name: &str| {
+        let base = dir.path().join(name);
+        let t0 = std::time::Instant::now();
+        // 3 GiB of address space, in KiB as ulimit -v takes it.
+        let o = std::process::Command::new("sh")
+            .args(["-c", "ulimit -v 3145728 && exec \"$@\"", "sh"])
+            .arg(env!("CARGO_BIN_EXE_worldproj"))
+            .args(["prepare", s(&court), s(&base), "--size", size])
+            .env_remove("WORLDPROJ_MEMORY_LIMIT")
+            .output()
+            .unwrap();
+        (o, t0.elapsed().as_secs_f64())
+    };
+    let (o, seconds) = run("6000", "big.exr");
+    let err = assert_fails(
+        "--size 6000 under ulimit -v",
+        &o,
+        &["too large", "ulimit -v"],
+    );
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(seconds < 5.0, "refused after {seconds} s");
+    assert!(figure_after(&err, "and ") <= 3.0 * (1u64 << 30) as f64);
+    let (o, _) = run("64", "small.exr");
+    assert!(o.status.success(), "under ulimit -v: {}", stderr(&o));
+}
+
+/// The estimate against the peak memory the kernel saw (the child's maximum resident set,
+/// from wait4), on a cube large enough for its texels to dominate.
+#[cfg(target_os = "linux")]
+#[test]
+fn prepare_memory_estimate_is_near_its_measured_peak() {
+    use std::io::Read as _;
+    let dir = tempfile::tempdir().unwrap();
+    let base = dir.path().join("mid.exr");
+    // Reaped by wait4 below, which also gives its rusage (std's wait does not).
+    #[allow(clippy::zombie_processes)]
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_worldproj"))
+        .args(["prepare", s(&courtyard()), s(&base), "--size", "1024"])
+        .env_remove("WORLDPROJ_MEMORY_LIMIT")
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    // SAFETY: plain system calls on structs they fill; the child is reaped here, not by std.
+    let (status, rusage) = unsafe {
+        let mut status = 0;
+        let mut rusage: libc::rusage = std::mem::zeroed();
+        let pid = libc::wait4(child.id() as libc::pid_t, &mut status, 0, &mut rusage);
+        assert_eq!(pid, child.id() as libc::pid_t);
+        (status, rusage)
+    };
+    assert!(
+        libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0,
+        "{err}"
+    );
+    let peak = rusage.ru_maxrss as f64 * 1024.0;
+    let estimate = figure_after(&err, "memory estimated at ");
+    eprintln!(
+        "prepare --size 1024: estimated {:.1} MiB, peak resident {:.1} MiB",
+        estimate / (1 << 20) as f64,
+        peak / (1 << 20) as f64
+    );
+    assert!(
+        estimate >= 0.9 * peak && estimate <= 1.5 * peak,
+        "estimated {estimate} bytes, the peak was {peak}"
+    );
+}

@@ -43,6 +43,7 @@ mod compare;
 mod convert;
 mod farm;
 mod info;
+mod memory;
 mod plan;
 mod prepare;
 mod render;

@@ -162,7 +162,7 @@ fn splat_level(world: &World, sizes: &[usize]) -> Option<usize> {
 
 /// Bytes the partial sums of one [`splat`] may take together (each band of source rows keeps
 /// a set of sums for every texel).
-const SPLAT_SUM_BYTES: usize = 256 << 20;
+pub const SPLAT_SUM_BYTES: usize = 256 << 20;
 
 /// A lat-long `world` pushed into a cube of face edge `n` (the faces in `faces`): each texel
 /// the solid-angle-weighted mean of the source pixels' quarters whose directions fall in it,
