@@ -645,6 +645,68 @@ fn help_works_for_every_subcommand() {
     assert_eq!(o.status.code(), Some(2));
 }
 
+/// The parts of `report --only` README's Commands section lists (`[--only a|b|...]`).
+fn readme_report_parts() -> Vec<String> {
+    let readme = std::fs::read_to_string(repo().join("README.md")).unwrap();
+    let commands = &readme[readme.find("## Commands").expect("README has ## Commands")..];
+    let line = commands
+        .lines()
+        .find(|l| l.starts_with("worldproj report"))
+        .expect("README's Commands show worldproj report");
+    let at = line
+        .find("[--only ")
+        .expect("README's report line has --only")
+        + "[--only ".len();
+    let list = &line[at..at + line[at..].find(']').unwrap()];
+    list.split('|').map(|p| p.trim().to_string()).collect()
+}
+
+#[test]
+fn report_help_lists_every_part_readme_names() {
+    let parts = readme_report_parts();
+    assert!(parts.len() >= 6, "README lists {parts:?}");
+    let o = worldproj(&["report", "--help"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let help = stdout(&o);
+    // clap's long help: `--only <ONLY>`, its text, then "Possible values:" and one
+    // "- name: help" line per value, up to a blank line.
+    let only = &help[help
+        .find("--only <ONLY>")
+        .expect("report --help shows --only")..];
+    let values = &only[only
+        .find("Possible values:")
+        .expect("--only lists its values")..];
+    let listed: Vec<(String, String)> = values
+        .lines()
+        .skip(1)
+        .map(str::trim)
+        .take_while(|l| l.starts_with("- "))
+        .map(|l| {
+            let (name, text) = l[2..].split_once(':').unwrap_or((&l[2..], ""));
+            (name.trim().to_string(), text.trim().to_string())
+        })
+        .collect();
+    let names: Vec<&String> = listed.iter().map(|(n, _)| n).collect();
+    assert_eq!(
+        names,
+        parts.iter().collect::<Vec<_>>(),
+        "report --help:\n{help}"
+    );
+    for (name, text) in &listed {
+        assert!(
+            text.contains(".md"),
+            "--only {name} does not say what it is and writes: {text:?}\n{help}"
+        );
+    }
+    // The short help's one line names them all too.
+    let short = stdout(&worldproj(&["report", "-h"]));
+    let line = short.lines().find(|l| l.contains("--only")).unwrap();
+    assert!(
+        line.contains(&format!("[possible values: {}]", parts.join(", "))),
+        "{line}"
+    );
+}
+
 // ---------------------------------------------------------------------------------------
 // 9. Bad output names
 
@@ -712,4 +774,414 @@ fn bad_output_pattern_in_a_shot_fails_before_rendering() {
     let err = assert_fails("render .xyz", &o, &["f_{frame:04}.xyz", "must end in"]);
     assert_place("render .xyz", &err, &shot, 12);
     assert_only("render .xyz", dir.path(), &["shot.ron"]);
+}
+
+// ---------------------------------------------------------------------------------------
+// 10. convert, bake and prepare: what they wrote, and prepare's folder and memory
+
+/// A shot whose world is a small `Scene(...)`: a grey ball under the procedural sky, baked
+/// into faces of 16^2.
+fn small_scene_shot(dir: &Path) -> PathBuf {
+    let path = dir.join("scene.ron");
+    std::fs::write(
+        &path,
+        r#"Shot(
+    name: "scene",
+    world: Scene(
+        objects: [
+            (name: "ball", shape: Sphere(radius: 1.0), material: Env(diffuse: (0.5, 0.5, 0.5)),
+             keys: [(frame: 1, position: (0.0, 0.0, -5.0))]),
+        ],
+        sky: Sky(()),
+        centre: (0.0, 0.0, 0.0),
+        size: 16,
+    ),
+    camera: (lens: Perspective(fov: 60), keys: [(frame: 1)]),
+    resolution: (32, 16),
+    frames: (1, 1),
+    output: "out/f_{frame:04}.exr",
+)"#,
+    )
+    .unwrap();
+    path
+}
+
+/// The one line a command printed on success, `wrote PATHS: WHAT, N bytes on disk, in T s`,
+/// checked against the files (each named, their sizes on disk summed) and the wall time the
+/// test saw; returns WHAT.
+fn check_wrote_line(what: &str, o: &Output, files: &[PathBuf], wall: f64) -> String {
+    let err = stderr(o);
+    assert!(o.status.success(), "{what} failed: {err}");
+    let lines: Vec<&str> = err.lines().collect();
+    assert_eq!(lines.len(), 1, "{what}: one line on stderr, got:\n{err}");
+    let line = lines[0];
+    let rest = line
+        .strip_prefix("wrote ")
+        .unwrap_or_else(|| panic!("{what}: {line}"));
+    let (names, tail) = rest.split_once(": ").unwrap();
+    let named: Vec<&str> = names.split(", ").collect();
+    let want: Vec<&str> = files.iter().map(|p| s(p)).collect();
+    assert_eq!(named, want, "{what}: {line}");
+    let on_disk: u64 = files
+        .iter()
+        .map(|p| std::fs::metadata(p).unwrap().len())
+        .sum();
+    assert!(
+        tail.contains(&format!(", {on_disk} bytes on disk, in ")),
+        "{what}: the files take {on_disk} bytes: {line}"
+    );
+    let seconds: f64 = tail
+        .rsplit_once(", in ")
+        .and_then(|(_, t)| t.strip_suffix(" s"))
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("{what}: no time in {line}"));
+    assert!(
+        (0.0..=wall + 0.01).contains(&seconds),
+        "{what}: {seconds} s, but the process ran {wall} s"
+    );
+    tail.split_once(&format!(", {on_disk} bytes"))
+        .unwrap()
+        .0
+        .to_string()
+}
+
+/// Runs worldproj with `args`, and the wall time it took.
+fn timed_run(args: &[&str]) -> (Output, f64) {
+    let t0 = std::time::Instant::now();
+    let o = worldproj(args);
+    (o, t0.elapsed().as_secs_f64())
+}
+
+#[test]
+fn convert_bake_and_prepare_say_what_they_wrote_unless_quiet() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let court = courtyard();
+    let shot = small_scene_shot(d);
+    let six = |base: &str| -> Vec<PathBuf> {
+        ["px", "nx", "py", "ny", "pz", "nz"]
+            .iter()
+            .map(|f| d.join(format!("{base}_{f}.exr")))
+            .collect()
+    };
+    let png = d.join("view.png");
+    let cube = d.join("cube.exr");
+    let baked = d.join("baked.exr");
+    let (six_base, prep_base, half_base) =
+        (d.join("six.exr"), d.join("prep.exr"), d.join("half.exr"));
+    // (what, the command, the files it writes, what its line must say of them)
+    type Case<'a> = (&'a str, Vec<&'a str>, Vec<PathBuf>, &'a [&'a str]);
+    let cases: Vec<Case> = vec![
+        (
+            "convert to a perspective PNG",
+            vec![
+                "convert",
+                s(&court),
+                s(&png),
+                "--to",
+                "perspective",
+                "--width",
+                "64",
+                "--height",
+                "32",
+            ],
+            vec![png.clone()],
+            &["64x32 pixels", "perspective"],
+        ),
+        (
+            "convert to a c6x1 cube",
+            vec![
+                "convert",
+                s(&court),
+                s(&cube),
+                "--to",
+                "cube",
+                "--size",
+                "16",
+            ],
+            vec![cube.clone()],
+            &["16x16 faces", "c6x1", "96x16 pixels"],
+        ),
+        (
+            "convert to six files",
+            vec![
+                "convert",
+                s(&court),
+                s(&six_base),
+                "--to",
+                "cube",
+                "--size",
+                "16",
+                "--layout",
+                "six",
+            ],
+            six("six"),
+            &["6 cube faces of 16x16 pixels"],
+        ),
+        (
+            "bake a scene",
+            vec!["bake", s(&shot), s(&baked)],
+            vec![baked.clone()],
+            &["16x16 faces", "96x16 pixels", "frame 1"],
+        ),
+        (
+            "prepare a cube",
+            vec!["prepare", s(&court), s(&prep_base), "--size", "16"],
+            six("prep"),
+            &["6 faces of 16x16 pixels with 5 mip levels"],
+        ),
+        (
+            "prepare a half-cube",
+            vec![
+                "prepare",
+                s(&court),
+                s(&half_base),
+                "--size",
+                "16",
+                "--half",
+            ],
+            six("half")
+                .into_iter()
+                .filter(|p| !s(p).ends_with("_ny.exr"))
+                .collect(),
+            &["5 faces of 16x16 pixels"],
+        ),
+    ];
+    for (what, args, files, needles) in cases {
+        let (o, wall) = timed_run(&args);
+        let said = check_wrote_line(what, &o, &files, wall);
+        for n in needles {
+            assert!(said.contains(n), "{what}: {said:?} does not say {n:?}");
+        }
+        // The same with --quiet: the same files, and not a word.
+        for f in &files {
+            std::fs::remove_file(f).unwrap();
+        }
+        let mut quiet = args.clone();
+        quiet.push("--quiet");
+        let o = worldproj(&quiet);
+        assert!(o.status.success(), "{what} --quiet: {}", stderr(&o));
+        assert_eq!(stderr(&o), "", "{what} --quiet printed");
+        assert!(
+            files.iter().all(|f| f.is_file()),
+            "{what} --quiet wrote nothing"
+        );
+    }
+}
+
+#[test]
+fn prepare_makes_its_output_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = dir.path().join("new").join("deeper").join("court.exr");
+    let o = worldproj(&["prepare", s(&courtyard()), s(&base), "--size", "16"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let faces = files_under(dir.path());
+    let want: Vec<String> = ["nx", "ny", "nz", "px", "py", "pz"]
+        .iter()
+        .map(|f| format!("new/deeper/court_{f}.exr"))
+        .collect();
+    assert_eq!(faces, want);
+    // Each face is a 16^2 tiled, mip-mapped OpenEXR file (as its header says), which
+    // `render` reads as a prepared world.
+    for f in &faces {
+        let meta = exr::meta::MetaData::read_from_file(dir.path().join(f), false).unwrap();
+        let header = &meta.headers[0];
+        assert_eq!(
+            (header.layer_size.width(), header.layer_size.height()),
+            (16, 16)
+        );
+        assert!(
+            matches!(header.blocks, exr::meta::BlockDescription::Tiles(t)
+                if t.level_mode == exr::meta::attribute::LevelMode::MipMap),
+            "{f}"
+        );
+    }
+    let prepared = worldproj::io::prepared::prepared_face(&base);
+    assert!(prepared.is_some(), "not read back as a prepared world");
+}
+
+#[test]
+fn bake_of_a_world_that_is_not_a_scene_is_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let sky_shot = dir.path().join("sky.ron");
+    std::fs::write(&sky_shot, shot_text(dir.path(), &[])).unwrap();
+    let file_shot = repo().join("shots/courtyard_pan.ron");
+    let out = dir.path().join("baked.exr");
+    for (shot, world) in [(&file_shot, "courtyard.exr"), (&sky_shot, "Sky(")] {
+        let o = worldproj(&["bake", s(shot), s(&out)]);
+        assert_fails("bake", &o, &[s(shot), world, "not a Scene"]);
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "bad input exits 2: {}",
+            stderr(&o)
+        );
+    }
+    let o = worldproj(&[
+        "bake",
+        s(&small_scene_shot(dir.path())),
+        s(&out),
+        "--layout",
+        "half-hcross",
+    ]);
+    assert_fails("bake --layout half-hcross", &o, &["half-cube", "full cube"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!out.exists());
+}
+
+/// The bytes a figure of prepare's messages (`3.79 GiB`, `144.0 MiB`) stands for.
+fn figure_after(text: &str, key: &str) -> f64 {
+    let at = text
+        .find(key)
+        .unwrap_or_else(|| panic!("no {key:?} in {text}"))
+        + key.len();
+    let mut words = text[at..].split_whitespace();
+    let number: f64 = words.next().unwrap().parse().unwrap();
+    let unit = match words.next().unwrap().trim_end_matches([',', ')']) {
+        "GiB" => (1u64 << 30) as f64,
+        "MiB" => (1u64 << 20) as f64,
+        other => panic!("unit {other} in {text}"),
+    };
+    number * unit
+}
+
+/// Bytes the cube of face edge `n` and its mip levels take as RGB f32, at least: what
+/// `prepare` must hold at once before it writes them.
+fn cube_and_levels_bytes(n: f64) -> f64 {
+    6.0 * n * n * 12.0 * 4.0 / 3.0
+}
+
+#[test]
+fn prepare_refuses_a_cube_larger_than_the_memory_limit_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = dir.path().join("folder").join("big.exr");
+    let court = courtyard();
+    let run = |size: &str, limit: &str| {
+        let t0 = std::time::Instant::now();
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_worldproj"))
+            .args(["prepare", s(&court), s(&base), "--size", size])
+            .env("WORLDPROJ_MEMORY_LIMIT", limit)
+            .output()
+            .unwrap();
+        (o, t0.elapsed().as_secs_f64())
+    };
+    // Faces of 6000^2 and their levels are 3.22 GiB of RGB f32: over a 3 GiB limit.
+    let (o, seconds) = run("6000", "3G");
+    let err = assert_fails(
+        "--size 6000 under 3G",
+        &o,
+        &[
+            s(&base),
+            "6000x6000",
+            "too large",
+            "3.00 GiB is available",
+            "WORLDPROJ_MEMORY_LIMIT",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    // Refused from the sizes, before the input is decoded (the unchecked run worked for
+    // minutes before it aborted).
+    assert!(seconds < 5.0, "refused after {seconds} s");
+    let need = figure_after(&err, "needs about ");
+    let floor = cube_and_levels_bytes(6000.0);
+    assert!(
+        need >= floor && need <= 1.5 * floor,
+        "estimated {need} bytes; the cube and its levels alone are {floor}"
+    );
+    assert_only("refused", dir.path(), &[]);
+    assert!(
+        !base.parent().unwrap().exists(),
+        "the output folder was made"
+    );
+    // A size that fits goes through under the same limit.
+    let (o, _) = run("32", "3G");
+    assert!(o.status.success(), "{}", stderr(&o));
+    // A limit that is not a size is bad input too.
+    let (o, _) = run("32", "lots");
+    assert_fails(
+        "a limit of lots",
+        &o,
+        &["WORLDPROJ_MEMORY_LIMIT", "\"lots\""],
+    );
+    assert_eq!(o.status.code(), Some(2));
+}
+
+/// `ulimit -v` (RLIMIT_AS) is a limit prepare reads too; under it the unchecked run aborted
+/// (SIGABRT) when an allocation failed.
+#[test]
+fn prepare_refuses_under_an_address_space_limit_and_works_within_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let court = courtyard();
+    let run = |size: &str, name: &str| {
+        let base = dir.path().join(name);
+        let t0 = std::time::Instant::now();
+        // 3 GiB of address space, in KiB as ulimit -v takes it.
+        let o = std::process::Command::new("sh")
+            .args(["-c", "ulimit -v 3145728 && exec \"$@\"", "sh"])
+            .arg(env!("CARGO_BIN_EXE_worldproj"))
+            .args(["prepare", s(&court), s(&base), "--size", size])
+            .env_remove("WORLDPROJ_MEMORY_LIMIT")
+            .output()
+            .unwrap();
+        (o, t0.elapsed().as_secs_f64())
+    };
+    let (o, seconds) = run("6000", "big.exr");
+    let err = assert_fails(
+        "--size 6000 under ulimit -v",
+        &o,
+        &["too large", "ulimit -v"],
+    );
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(seconds < 5.0, "refused after {seconds} s");
+    assert!(figure_after(&err, "and ") <= 3.0 * (1u64 << 30) as f64);
+    let (o, _) = run("64", "small.exr");
+    assert!(o.status.success(), "under ulimit -v: {}", stderr(&o));
+}
+
+/// The estimate against the peak memory the kernel saw (the child's maximum resident set,
+/// from wait4), on a cube large enough for its texels to dominate.
+#[cfg(target_os = "linux")]
+#[test]
+fn prepare_memory_estimate_is_near_its_measured_peak() {
+    use std::io::Read as _;
+    let dir = tempfile::tempdir().unwrap();
+    let base = dir.path().join("mid.exr");
+    // Reaped by wait4 below, which also gives its rusage (std's wait does not).
+    #[allow(clippy::zombie_processes)]
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_worldproj"))
+        .args(["prepare", s(&courtyard()), s(&base), "--size", "1024"])
+        .env_remove("WORLDPROJ_MEMORY_LIMIT")
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    // SAFETY: plain system calls on structs they fill; the child is reaped here, not by std.
+    let (status, rusage) = unsafe {
+        let mut status = 0;
+        let mut rusage: libc::rusage = std::mem::zeroed();
+        let pid = libc::wait4(child.id() as libc::pid_t, &mut status, 0, &mut rusage);
+        assert_eq!(pid, child.id() as libc::pid_t);
+        (status, rusage)
+    };
+    assert!(
+        libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0,
+        "{err}"
+    );
+    let peak = rusage.ru_maxrss as f64 * 1024.0;
+    let estimate = figure_after(&err, "memory estimated at ");
+    eprintln!(
+        "prepare --size 1024: estimated {:.1} MiB, peak resident {:.1} MiB",
+        estimate / (1 << 20) as f64,
+        peak / (1 << 20) as f64
+    );
+    assert!(
+        estimate >= 0.9 * peak && estimate <= 1.5 * peak,
+        "estimated {estimate} bytes, the peak was {peak}"
+    );
 }
