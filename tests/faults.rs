@@ -298,7 +298,7 @@ fn interrupted_renders_leave_complete_frames_and_no_temporary() {
 fn a_stopped_sequence_says_what_each_shot_wrote() {
     let dir = tempfile::tempdir().unwrap();
     let first = shot(dir.path(), PAN);
-    let long = long_shot(dir.path());
+    long_shot(dir.path());
     let third = std::fs::read_to_string(&first)
         .unwrap()
         .replace("name: \"faults\"", "name: \"third\"");
@@ -1351,4 +1351,185 @@ fn non_ascii_shot_names_are_written_as_utf8() {
             "exrheader reads the name back as written: {text}"
         );
     }
+}
+
+/// Bad input exits 2 and names its place (step 10: each of these exited 1, or read a
+/// byte-order mark as an error, or rendered a frame named base.-001.exr).
+#[test]
+fn bad_input_exits_2_at_its_place() {
+    use worldproj::io::image_file::{write_image, Display};
+    let dir = tempfile::tempdir().unwrap();
+    let path = shot(dir.path(), PAN);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let exit2 = |args: &[&str], want: &[&str]| {
+        let o = worldproj(args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        for w in want {
+            assert!(err.contains(w), "{args:?}: wants {w:?} in {err}");
+        }
+    };
+    // A shot that is not UTF-8 (a Latin-1 byte in a comment on line 2); one with a BOM reads.
+    let latin1 = dir.path().join("latin1.ron");
+    let mut bytes = text.clone().into_bytes();
+    let at = bytes.iter().position(|&b| b == b'\n').unwrap() + 1;
+    bytes.splice(at..at, b"    // caf\xe9\n".iter().copied());
+    std::fs::write(&latin1, &bytes).unwrap();
+    exit2(
+        &["check", s(&latin1)],
+        &["latin1.ron:2:11: byte 0xe9 is not UTF-8"],
+    );
+    let bom = dir.path().join("bom.ron");
+    std::fs::write(&bom, format!("\u{feff}{text}")).unwrap();
+    worldproj_ok(&["check", s(&bom)]);
+    // A six-file world missing a face: named, at the world's place in the shot.
+    let face = worldproj::world::Image::from_fn(8, 8, |_, _| glam::Vec3::ONE);
+    for f in ["px", "py", "ny", "pz", "nz"] {
+        write_image(
+            &dir.path().join(format!("sky_{f}.exr")),
+            &face,
+            &Display::default(),
+        )
+        .unwrap();
+    }
+    let six = dir.path().join("six.ron");
+    let six_text = text.replace("world: Sky(()),", "world: File(path: \"sky_px.exr\"),");
+    std::fs::write(&six, &six_text).unwrap();
+    let (line, col) = six_text
+        .lines()
+        .enumerate()
+        .find_map(|(i, l)| l.find("\"sky_px.exr\"").map(|c| (i + 1, c + 1)))
+        .unwrap();
+    let place = format!("six.ron:{line}:{col}:");
+    exit2(&["check", s(&six)], &[&place, "sky_nx.exr does not exist"]);
+    // A procedural sky brighter than any radiance a frame can hold finitely.
+    let hot = dir.path().join("hot.ron");
+    std::fs::write(&hot, text.replace("Sky(())", "Sky((sun_radiance: 1e39))")).unwrap();
+    exit2(
+        &["check", s(&hot)],
+        &["hot.ron:3:", "sun_radiance must be from 0 to 1e9"],
+    );
+    // Frames below 0, even held; the pair --keys-only --no-cache.
+    exit2(
+        &["render", s(&path), "--frames=-1", "--hold"],
+        &["frame -1 is not from 0"],
+    );
+    assert!(!dir.path().join("out").exists(), "nothing written");
+    exit2(
+        &["render", s(&path), "--keys-only", "--no-cache"],
+        &["--keys-only", "--no-cache"],
+    );
+    // An option convert's output would ignore.
+    let out = dir.path().join("e.exr");
+    exit2(
+        &[
+            "convert",
+            s(&courtyard()),
+            s(&out),
+            "--to",
+            "equirect",
+            "--layout",
+            "hcross",
+        ],
+        &["--layout hcross applies to cube outputs"],
+    );
+}
+
+/// RON's and serde's words for Rust types do not reach the user (step 10: "Integer is out
+/// of bounds", "Expected float", "in enum `KeyInterp`", "in `Entry`"): a message names the
+/// field (its path in the file) and what it takes.
+#[test]
+fn shot_errors_name_the_field_and_what_it_takes() {
+    use worldproj::io::shot::Shot;
+    let text = std::fs::read_to_string(repo().join("shots/courtyard_pan.ron")).unwrap();
+    let path = repo().join("shots/t.ron");
+    for (from, to, want) in [
+        (
+            "resolution: (640, 360)",
+            "resolution: (640.5, 360)",
+            "resolution: expected a whole number",
+        ),
+        (
+            "resolution: (640, 360)",
+            "resolution: (99999999999, 360)",
+            "resolution: 99999999999 is out of range",
+        ),
+        (
+            "resolution: (640, 360)",
+            "resolution: (-640, 360)",
+            "resolution: -640 is out of range",
+        ),
+        (
+            "rotation: squad",
+            "rotation: squid",
+            "camera.rotation: `squid` is not one of the choices: `slerp` or `squad`",
+        ),
+        (
+            "fov: 65",
+            "fov: \"wide\"",
+            "camera.lens.fov: expected a number, found `\"wide\"`",
+        ),
+        (
+            "frames: (1, 48),",
+            "frames: (1, 48), diffuse: (every: 4, interpolate: cubik),",
+            "diffuse.interpolate: `cubik` is not one of the choices: `linear` or `cubic`",
+        ),
+        (
+            "(frame: 1, yaw: 0, pitch: 0)",
+            "(frame: 1, yaw: 0, pitch: 0, yaww: 3)",
+            "unknown field `yaww` in camera.keys: the fields here are `frame`",
+        ),
+        (
+            "name: \"courtyard_pan\",",
+            "",
+            "missing field `name` in the Shot(...)",
+        ),
+        (
+            "projection: equirect",
+            "projection: equirectt",
+            "`half-cube`",
+        ),
+        (
+            "tonemap: aces",
+            "tonemap: 3",
+            "preview.tonemap: `3` is not a name this field takes",
+        ),
+    ] {
+        assert!(text.contains(from), "{from}");
+        let bad = text.replacen(from, to, 1);
+        let msg = match Shot::parse(&path, &bad) {
+            Ok(_) => panic!("accepted {to}"),
+            Err(e) => e.to_string(),
+        };
+        assert!(msg.contains(want), "{to}: {msg}");
+        for leak in [
+            "Expected float",
+            "out of bounds",
+            "enum",
+            "Interp",
+            "Kind",
+            "r#",
+            "Unexpected",
+        ] {
+            assert!(!msg.contains(leak), "{to}: {leak:?} in {msg}");
+        }
+    }
+    // A sequence's entries: the field they are in, not the type's name.
+    let dir = tempfile::tempdir().unwrap();
+    let seq = dir.path().join("reel.ron");
+    std::fs::write(
+        &seq,
+        "Sequence(name: \"r\", output: \"out\", shots: [(pathh: \"a.ron\")])\n",
+    )
+    .unwrap();
+    let o = worldproj(&["check", s(&seq)]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(
+            "reel.ron:1:45: unknown field `pathh` in shots: the fields here are `path` or `frames`"
+        ),
+        "{err}"
+    );
+    assert!(!err.contains("Entry"), "{err}");
 }

@@ -28,7 +28,7 @@ pub fn run(a: CompareArgs) -> Result<()> {
     for (path, im) in [(&a.image, &img), (&a.reference, &reference)] {
         let st = im.stats();
         if st.non_finite() > 0 {
-            bail!(
+            refuse!(
                 "{}: holds {} NaN and {} infinite values, which no error figure measures \
                  (`convert` replaces them)",
                 path.display(),

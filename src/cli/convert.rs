@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use clap::Args;
 use glam::DVec2;
 
@@ -158,7 +158,7 @@ pub fn run(a: ConvertArgs) -> Result<()> {
     }
     for (name, v) in [("--width", a.width), ("--height", a.height)] {
         if v == Some(0) {
-            bail!("{name} 0: the output would have no pixels");
+            refuse!("{name} 0: the output would have no pixels");
         }
     }
     check_size(
@@ -168,7 +168,7 @@ pub fn run(a: ConvertArgs) -> Result<()> {
     )
     .context("--width / --height")?;
     if !(a.max_anisotropy >= 1.0 && a.max_anisotropy.is_finite()) {
-        bail!(
+        refuse!(
             "--max-anisotropy {}: expected a finite number of at least 1",
             a.max_anisotropy
         );
@@ -226,7 +226,7 @@ pub fn run(a: ConvertArgs) -> Result<()> {
             CubeLayout::C6x1
         });
         if out_layout != CubeLayout::Six && out_layout.is_half() != half {
-            bail!(
+            refuse!(
                 "--layout {} does not hold a {}",
                 out_layout.name(),
                 a.to.name()
@@ -258,7 +258,7 @@ pub fn run(a: ConvertArgs) -> Result<()> {
         return Ok(());
     }
     if let Some(l) = a.layout {
-        bail!(
+        refuse!(
             "--layout {} applies to cube outputs, not {}",
             l.name(),
             a.to.name()
@@ -303,7 +303,7 @@ pub fn run(a: ConvertArgs) -> Result<()> {
         let want = flat.natural_aspect();
         let got = w as f64 / h as f64;
         if (got / want - 1.0).abs() > 0.01 {
-            bail!(
+            refuse!(
                 "{} frames are {want:.4}:1, but {w}x{h} is {got:.4}:1; give only --width or --height",
                 a.to.name()
             );
@@ -345,14 +345,14 @@ fn check_options_apply(a: &ConvertArgs, format: Format) -> Result<()> {
     ];
     for (name, given) in flat_only {
         if given && to.is_cube() {
-            bail!(
+            refuse!(
                 "{name} applies to flat outputs, not to {} (give its face edge with --size)",
                 to.name()
             );
         }
     }
     if a.size.is_some() && !to.is_cube() {
-        bail!(
+        refuse!(
             "--size applies to cube outputs, not to {} (give --width or --height)",
             to.name()
         );
@@ -360,7 +360,7 @@ fn check_options_apply(a: &ConvertArgs, format: Format) -> Result<()> {
     for (name, given, kinds) in lens_options {
         if given && !kinds.contains(&to) {
             let names: Vec<&str> = kinds.iter().map(|k| k.name()).collect();
-            bail!(
+            refuse!(
                 "{name} applies to {} outputs, not to {}",
                 names.join(" and "),
                 to.name()
@@ -373,7 +373,7 @@ fn check_options_apply(a: &ConvertArgs, format: Format) -> Result<()> {
         ("--exposure", a.exposure.is_some()),
     ] {
         if given && linear {
-            bail!(
+            refuse!(
                 "{name} applies to PNG and JPEG outputs; {} stays linear",
                 a.output.display()
             );

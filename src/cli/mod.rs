@@ -23,6 +23,15 @@ macro_rules! note {
     }};
 }
 
+/// Refuses bad input (an option or input that does not validate): returns an
+/// [`worldproj::error::Error::Invalid`], which exits 2 (a run that cannot succeed again).
+/// Failures of the run itself use `bail!` and exit 1.
+macro_rules! refuse {
+    ($($arg:tt)*) => {
+        return Err(worldproj::error::Error::invalid(format!($($arg)*)).into())
+    };
+}
+
 /// [`note!`] for warnings, which `--quiet` does not silence.
 macro_rules! warn {
     ($($arg:tt)*) => {{
@@ -172,7 +181,7 @@ fn parse_below(s: &str) -> Result<BelowHorizon> {
                     format!("--below-horizon {s:?}: expected error, extend or R,G,B")
                 })?;
             if v.len() != 3 || v.iter().any(|c| !c.is_finite()) {
-                bail!("--below-horizon {s:?}: expected three finite numbers R,G,B");
+                refuse!("--below-horizon {s:?}: expected three finite numbers R,G,B");
             }
             Ok(BelowHorizon::Constant(Vec3::new(v[0], v[1], v[2])))
         }

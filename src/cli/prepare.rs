@@ -9,7 +9,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use clap::Args;
 use glam::{Vec3, Vec4};
 
@@ -56,7 +56,7 @@ pub struct PrepareArgs {
 pub fn run(a: PrepareArgs) -> Result<()> {
     let start = Instant::now();
     if a.output.extension().and_then(|e| e.to_str()) != Some("exr") {
-        bail!(
+        refuse!(
             "{}: prepared worlds are EXR files (NAME.exr -> NAME_px.exr ...)",
             a.output.display()
         );

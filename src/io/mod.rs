@@ -7,6 +7,7 @@ pub mod image_file;
 pub mod layout;
 pub mod model;
 pub mod prepared;
+pub mod ron_error;
 pub mod sequence;
 pub mod shot;
 pub mod spec;

@@ -93,7 +93,7 @@ impl Sequence {
         let raw: raw::Sequence = ron::Options::default()
             .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
             .from_str(&text)
-            .map_err(|e| at(e.span.start.line, e.span.start.col, e.code.to_string()))?;
+            .map_err(|e| super::ron_error::ron_error(path, &text, &e))?;
         // The place of the i-th shot entry: its `path:`.
         let place = |i: usize| {
             let offset = text

@@ -676,9 +676,10 @@ pub const MAX_RADIANCE: f64 = 1e9;
 fn line_col(text: &str, offset: usize) -> (usize, usize) {
     let before = &text[..offset.min(text.len())];
     let line = before.matches('\n').count() + 1;
-    let col = before
-        .rfind('\n')
-        .map_or(before.len(), |i| before.len() - i - 1)
+    // Columns count characters, as RON's own errors do.
+    let col = before[before.rfind('\n').map_or(0, |i| i + 1)..]
+        .chars()
+        .count()
         + 1;
     (line, col)
 }
@@ -722,12 +723,9 @@ impl Shot {
     pub fn parse(path: &Path, text: &str) -> Result<Shot> {
         let opts = ron::Options::default()
             .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
-        let raw: raw::Shot = opts.from_str(text).map_err(|e| Error::Shot {
-            path: path.to_path_buf(),
-            line: e.span.start.line,
-            col: e.span.start.col,
-            msg: e.code.to_string(),
-        })?;
+        let raw: raw::Shot = opts
+            .from_str(text)
+            .map_err(|e| super::ron_error::ron_error(path, text, &e))?;
         let r = Resolver {
             path,
             text,

@@ -7,7 +7,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
 
-use anyhow::{bail, Result};
+use anyhow::Result;
 
 use super::ReportOptions;
 use worldproj::io::image_file::read_image;
@@ -66,7 +66,7 @@ pub(super) fn section(opts: &ReportOptions, shot_path: &Path) -> Result<(String,
     let shot = Shot::load(shot_path)?;
     let changes = matches!(&shot.world, WorldSpec::Scene(s) if s.changes(&shot));
     if !changes {
-        bail!(
+        refuse!(
             "{}: its world does not change (a Scene whose objects or centre move), so its \
              diffuse maps are made once and there is nothing to interpolate",
             shot_path.display()

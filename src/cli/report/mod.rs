@@ -17,7 +17,7 @@ mod worlds;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{bail, Result};
+use anyhow::Result;
 use clap::{Args, ValueEnum};
 use glam::{DMat3, DVec2};
 
@@ -107,7 +107,7 @@ pub fn run(a: ReportArgs) -> Result<()> {
         .hdri
         .unwrap_or_else(|| PathBuf::from(REPO).join("assets/hdri/courtyard.exr"));
     if !hdri.exists() {
-        bail!("{}: no such HDRI (give --hdri)", hdri.display());
+        refuse!("{}: no such HDRI (give --hdri)", hdri.display());
     }
     let opts = ReportOptions {
         out,

@@ -125,7 +125,7 @@ fn cost(reps: usize, md: &mut String) -> Result<()> {
     let path = Path::new(REPO).join("shots/scene_world.ron");
     let shot = Shot::load(&path)?;
     let WorldSpec::Scene(scene) = &shot.world else {
-        anyhow::bail!("{}: not a Scene world", path.display());
+        refuse!("{}: not a Scene world", path.display());
     };
     let (ms, _) = timed(reps.min(3), || {
         bake_scene_cube(&shot, scene, &FilterOptions::default(), 1.0)
