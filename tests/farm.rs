@@ -12,7 +12,6 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
 use common::{files_in, worldproj, worldproj_ok};
-use worldproj::io::image_file::read_image;
 
 /// How to install openjd where these tests look first.
 const INSTALL_OPENJD: &str =
@@ -137,7 +136,10 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
-/// The frames in `a` and `b` (EXR, by name) have the same pixels, bit for bit.
+/// The frames in `a` and `b` (EXR, by name) are the same files, byte for byte: the same
+/// pixels and the same header, its `worldproj:settings` stamp included (step 10: a local
+/// render and an `openjd run` of the same frames stamped different settings, the shot's
+/// path being spelled differently).
 fn same_frames(a: &Path, b: &Path, what: &str) {
     let exr = |d: &Path| {
         files_in(d)
@@ -150,16 +152,10 @@ fn same_frames(a: &Path, b: &Path, what: &str) {
     assert_eq!(names, exr(b), "{what}: the same frames");
     for n in &names {
         let (x, y) = (
-            read_image(&a.join(n)).unwrap(),
-            read_image(&b.join(n)).unwrap(),
+            std::fs::read(a.join(n)).unwrap(),
+            std::fs::read(b.join(n)).unwrap(),
         );
-        let bits = |i: &worldproj::world::Image| {
-            i.pixels
-                .iter()
-                .flat_map(|p| p.to_array().map(f32::to_bits))
-                .collect::<Vec<_>>()
-        };
-        assert!(bits(&x) == bits(&y), "{what}: {n} differs");
+        assert!(x == y, "{what}: {n} differs");
     }
 }
 

@@ -94,8 +94,6 @@ fn render(shot: &Path, frames: Option<&str>, out: &Path) -> Summary {
 }
 
 /// Every channel of every layer of an EXR frame, by name, as the bits of its samples.
-/// (Files are compared by their pixels: the EXR library writes a header's attributes in
-/// an order that changes from process to process.)
 fn frame_bits(path: &Path) -> Vec<(String, Vec<u32>)> {
     use exr::prelude::{read_all_flat_layers_from_file, FlatSamples};
     let image = read_all_flat_layers_from_file(path).unwrap();
@@ -126,13 +124,17 @@ fn frame_names(dir: &Path) -> Vec<String> {
         .collect()
 }
 
-/// The frames of `a` and `b` are the same, bit for bit, in every channel of every layer.
+/// The frames of `a` and `b` are the same files, byte for byte (every channel of every
+/// layer, and the header).
 fn same_frames(a: &Path, b: &Path, what: &str) {
     let names = frame_names(a);
     assert_eq!(names, frame_names(b), "{what}: the same frames");
     for name in &names {
-        let (x, y) = (frame_bits(&a.join(name)), frame_bits(&b.join(name)));
-        assert!(!x.is_empty(), "{name} has channels");
+        let (x, y) = (
+            std::fs::read(a.join(name)).unwrap(),
+            std::fs::read(b.join(name)).unwrap(),
+        );
+        assert!(!frame_bits(&a.join(name)).is_empty(), "{name} has channels");
         assert!(x == y, "{what}: {name} differs");
     }
 }
@@ -600,4 +602,80 @@ fn cache_entries_do_not_depend_on_how_the_shot_path_is_spelled() {
         );
     }
     assert_eq!(files_in(&out.join(CACHE_FOLDER)), entries, "no second copy");
+}
+
+/// A world made at key frames tells its size truly (step 10: `check` and the summary said
+/// "world 0.0 MiB" of Scene and sequence worlds): `check` says how many keys it is made at,
+/// and the render's summary gives the largest key world's memory, which for a scene of 24^2
+/// faces is at least its six faces of 32-bit RGB.
+#[test]
+fn a_changing_world_tells_its_size() {
+    let (dir, shot) = setup(2.0, 24);
+    let o = worldproj_ok(&["check", shot.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("the world changes: it is made at 4 key frames"),
+        "{text}"
+    );
+    assert!(!text.contains("0.0 MiB"), "{text}");
+    let out = dir.path().join("out");
+    let o = worldproj_ok(&[
+        "render",
+        shot.to_str().unwrap(),
+        "--frames",
+        "1-2",
+        "--out",
+        out.to_str().unwrap(),
+        "--no-progress-bar",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    let mib: f64 = err
+        .split("worlds up to ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no world size in {err}"));
+    let faces = 6.0 * 24.0 * 24.0 * 12.0 / (1 << 20) as f64;
+    assert!(mib >= faces, "{mib} MiB against the faces' {faces} MiB");
+    let s = render(&shot, Some("1-2"), &dir.path().join("lib"));
+    assert!(s.world_mib >= faces && s.world_keys == Some(4), "{s:?}");
+}
+
+/// `check` and `plan` take a sequence file, as `render` does (step 10: they refused it as
+/// "Expected struct `Shot`"): a line per shot, each shot's plan, and an error in any shot
+/// named by its file.
+#[test]
+fn check_and_plan_take_a_sequence_file() {
+    let (dir, shot) = setup(2.0, 24);
+    let seq = dir.path().join("reel.ron");
+    std::fs::write(
+        &seq,
+        "Sequence(name: \"reel\", output: \"out\", shots: [(path: \"shot.ron\", frames: \"1-4\")])\n",
+    )
+    .unwrap();
+    let o = worldproj_ok(&["check", seq.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("shot.ron: ok: 4 frames to render")
+            && text.contains("reel.ron: ok: sequence \"reel\", 1 shot"),
+        "{text}"
+    );
+    let o = worldproj_ok(&["plan", seq.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("shot \"tiny_graph\"") && text.contains("world keys: 1, 4"),
+        "{text}"
+    );
+    assert!(!dir.path().join("out").exists(), "nothing rendered");
+    // A shot of the sequence that does not validate: named by its file.
+    let bad = std::fs::read_to_string(&shot)
+        .unwrap()
+        .replace("size: 24", "size: 0");
+    std::fs::write(&shot, bad).unwrap();
+    for command in ["check", "plan"] {
+        let o = common::worldproj(&[command, seq.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{command}: {err}");
+        assert!(err.contains("shot.ron:"), "{command}: {err}");
+    }
 }

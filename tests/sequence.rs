@@ -333,3 +333,42 @@ fn check_and_render_refuse_a_bad_sequence_frame_before_any_frame() {
     let o = worldproj(&["check", path.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+/// A scene's sky given as a sequence is refused for what it is first (step 10: with a frame
+/// missing, the missing frame was reported, and the structural error only once it was
+/// there): whatever frames exist, the message is that a scene's sky is one file.
+#[test]
+fn a_scene_sky_sequence_is_refused_as_such_first() {
+    let dir = tempfile::tempdir().unwrap();
+    write_sequence(dir.path(), 3, 64);
+    let text = r#"Shot(
+    name: "scene_seq",
+    world: Scene(
+        objects: [(name: "ball", shape: Sphere(radius: 1.0), material: Env(),
+                   keys: [(frame: 1, position: (0.0, 0.0, -4.0))])],
+        sky: File(path: "sky.{frame:04}.exr", projection: equirect),
+        centre: (0.0, 0.0, 0.0),
+        size: 16,
+    ),
+    camera: (lens: Perspective(fov: 40), keys: [(frame: 1, yaw: 0)]),
+    resolution: (16, 8),
+    frames: (1, 6),
+    output: "out/f_{frame:04}.exr",
+)"#;
+    let path = dir.path().join("scene.ron");
+    std::fs::write(&path, text).unwrap();
+    for missing in [true, false] {
+        if !missing {
+            write_sequence(dir.path(), 6, 64);
+        }
+        let o = worldproj(&["check", path.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains("scene.ron:6:")
+                && err.contains("a scene's sky is one file, not a sequence"),
+            "frames missing: {missing}: {err}"
+        );
+        assert!(!err.contains("does not exist"), "{err}");
+    }
+}

@@ -255,3 +255,16 @@ impl std::fmt::Display for Exit {
 }
 
 impl std::error::Error for Exit {}
+
+/// Whether `path` is a sequence file; refused with `--frames`, which is a shot's (a
+/// sequence gives each shot's frames itself).
+fn sequence_without_frames(path: &Path, frames: &Option<String>) -> Result<bool> {
+    let sequence = worldproj::io::sequence::is_sequence_file(path);
+    if sequence && frames.is_some() {
+        refuse!(
+            "{}: --frames is for a shot; a sequence gives each shot's frames itself",
+            path.display()
+        );
+    }
+    Ok(sequence)
+}

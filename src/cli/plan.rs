@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::Args;
 
-use worldproj::io::sequence::{is_sequence_file, Sequence};
+use worldproj::io::sequence::Sequence;
 use worldproj::io::shot::{SceneCentre, Shot, WorldSpec};
 use worldproj::named::Named;
 use worldproj::pipeline::frames::parse_frames;
@@ -23,14 +23,7 @@ pub struct PlanArgs {
 }
 
 pub fn run(a: PlanArgs) -> Result<()> {
-    if is_sequence_file(&a.shot) {
-        if a.frames.is_some() {
-            return Err(worldproj::error::Error::invalid(format!(
-                "{}: --frames is for a shot; a sequence gives each shot's frames itself",
-                a.shot.display()
-            ))
-            .into());
-        }
+    if super::sequence_without_frames(&a.shot, &a.frames)? {
         // Each shot's plan in turn, with the frames the sequence renders of it.
         let seq = Sequence::load(&a.shot)?;
         say!(

@@ -14,7 +14,7 @@ use signal_hook::flag;
 use super::{choice, Exit};
 use worldproj::filter::Filter;
 use worldproj::io::image_file::ExrCompression;
-use worldproj::io::sequence::{is_sequence_file, Sequence};
+use worldproj::io::sequence::Sequence;
 use worldproj::pipeline::frames::format_frames;
 use worldproj::scheduler::graph::TaskKind;
 use worldproj::scheduler::{self, FrameDone, Progress, RenderOptions, Stop};
@@ -90,14 +90,7 @@ pub struct CheckArgs {
 /// `worldproj check`: everything `render` validates, and nothing rendered or written; of a
 /// sequence, every shot (stopping at the first error, as a render does before rendering).
 pub fn check(a: CheckArgs) -> Result<()> {
-    let sequence = is_sequence_file(&a.shot);
-    if sequence && a.frames.is_some() {
-        return Err(worldproj::error::Error::invalid(format!(
-            "{}: --frames is for a shot; a sequence gives each shot's frames itself",
-            a.shot.display()
-        ))
-        .into());
-    }
+    let sequence = super::sequence_without_frames(&a.shot, &a.frames)?;
     let opts = RenderOptions {
         frames: a.frames,
         out: a.out,
@@ -184,14 +177,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
         (false, true) => &bar_progress,
         (false, false) => &lines,
     };
-    if is_sequence_file(&a.shot) {
-        if opts.frames.is_some() {
-            return Err(worldproj::error::Error::invalid(format!(
-                "{}: --frames is for a shot; a sequence gives each shot's frames itself",
-                a.shot.display()
-            ))
-            .into());
-        }
+    if super::sequence_without_frames(&a.shot, &opts.frames)? {
         // Every shot is validated here, before anything renders.
         let seq = Sequence::load(&a.shot)?;
         note!(

@@ -19,7 +19,7 @@ use crate::filter::Filter;
 use crate::math::geom::{world_from_camera_ypr, yaw_pitch_towards};
 use crate::named::Named;
 use crate::pipeline::camera::{Keyframe, RotationInterp};
-use crate::pipeline::frames::{FRAME_NUMBERS, MAX_FRAMES};
+use crate::pipeline::frames::{frame_number_error, MAX_FRAMES};
 use crate::pipeline::motion::{Shutter, ShutterCurve};
 use crate::pipeline::objects::ObjectKey;
 use crate::projection::LensModel;
@@ -875,21 +875,11 @@ impl Resolver<'_> {
                 ),
             ));
         }
-        if let Some(f) = [raw.frames.0, raw.frames.1]
+        if let Some(why) = [raw.frames.0, raw.frames.1]
             .into_iter()
-            .find(|f| !FRAME_NUMBERS.contains(f))
+            .find_map(frame_number_error)
         {
-            return Err(self.err(
-                "frames",
-                "(",
-                format!(
-                    "frame {f} is not from {} to {}: frames number output files, where a \
-                     frame below 0 would name base.-001.exr, and EXR frames hold their number \
-                     as a 32-bit integer",
-                    FRAME_NUMBERS.start(),
-                    FRAME_NUMBERS.end()
-                ),
-            ));
+            return Err(self.err("frames", "(", why));
         }
         let count = raw.frames.1 as i128 - raw.frames.0 as i128 + 1;
         if count > MAX_FRAMES as i128 {

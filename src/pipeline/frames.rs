@@ -7,6 +7,18 @@ use crate::error::{Error, Result};
 /// carries its number as OpenEXR's 32-bit integer.
 pub const FRAME_NUMBERS: std::ops::RangeInclusive<i64> = 0..=i32::MAX as i64;
 
+/// Why frame `f` cannot be rendered when it is outside [`FRAME_NUMBERS`].
+pub fn frame_number_error(f: i64) -> Option<String> {
+    (!FRAME_NUMBERS.contains(&f)).then(|| {
+        format!(
+            "frame {f} is not from {} to {}: frames number output files, where a frame below 0 \
+             would name base.-001.exr, and EXR frames hold their number as a 32-bit integer",
+            FRAME_NUMBERS.start(),
+            FRAME_NUMBERS.end()
+        )
+    })
+}
+
 /// Largest number of frames one expression may name.
 pub const MAX_FRAMES: usize = 1_000_000;
 

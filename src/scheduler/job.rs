@@ -254,13 +254,7 @@ fn check_sequence(
     src: &crate::io::spec::WorldSource,
     reads: &std::collections::BTreeSet<i64>,
 ) -> Result<()> {
-    let frame_error = |f: i64, e: Error| {
-        let (line, col) = shot.world_place;
-        e.context(format!(
-            "{}:{line}:{col}: world sequence frame {f}",
-            shot.path.display()
-        ))
-    };
+    let frame_error = |f: i64, e: Error| e.context(sequence_frame(shot, f));
     let mut first: Option<(i64, (usize, usize))> = None;
     for f in shot.first..=shot.last {
         let path = WorldSpec::frame_source(src, f).path;
@@ -296,6 +290,16 @@ fn check_sequence(
         })
         .collect();
     decoded.into_iter().collect()
+}
+
+/// What an error in frame `f` of `shot`'s world sequence is said of: the shot's file and
+/// the place of its world, and the frame.
+fn sequence_frame(shot: &Shot, f: i64) -> String {
+    let (line, col) = shot.world_place;
+    format!(
+        "{}:{line}:{col}: world sequence frame {f}",
+        shot.path.display()
+    )
 }
 
 /// `scene` (`shot`'s world) rendered from its models into a cube at frame time `frame`: its
@@ -742,15 +746,9 @@ impl Job {
         // Frame k alone reads world k: only what it reads is built (planning is off when
         // objects reflect it).
         let spec = WorldSpec::File(WorldSpec::frame_source(src, k));
-        let (line, col) = self.shot.world_place;
         Ok(self
             .load_planned(&spec, &[k], self.plan, diffuse)
-            .map_err(|e| {
-                e.context(format!(
-                    "{}:{line}:{col}: world sequence frame {k}",
-                    self.shot.path.display()
-                ))
-            })?
+            .map_err(|e| e.context(sequence_frame(&self.shot, k)))?
             .0)
     }
 

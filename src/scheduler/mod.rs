@@ -28,7 +28,7 @@ use crate::io::image_file::{
     ExrCompression, Format, Stamp, Tags,
 };
 use crate::io::shot::Shot;
-use crate::pipeline::frames::{parse_frames, FRAME_NUMBERS};
+use crate::pipeline::frames::{frame_number_error, parse_frames};
 use crate::world::Image;
 use execute::run_waves;
 use graph::{Graph, TaskKind};
@@ -367,15 +367,8 @@ pub fn run_loaded(
         Some(s) => parse_frames(s)?,
         None => (shot.first..=shot.last).collect(),
     };
-    if let Some(f) = frames.iter().find(|f| !FRAME_NUMBERS.contains(*f)) {
-        return Err(Error::invalid(format!(
-            "{}: frame {f} is not from {} to {}: frames number output files, where a frame \
-             below 0 would name base.-001.exr, and EXR frames hold their number as a 32-bit \
-             integer",
-            shot_path.display(),
-            FRAME_NUMBERS.start(),
-            FRAME_NUMBERS.end()
-        )));
+    if let Some(why) = frames.iter().find_map(|&f| frame_number_error(f)) {
+        return Err(Error::invalid(format!("{}: {why}", shot_path.display())));
     }
     if opts.keys_only && opts.no_cache {
         return Err(Error::invalid(
