@@ -413,7 +413,7 @@ fn malformed_shots_point_at_the_line() {
         ),
         (
             "too many frames",
-            &[(11, "    frames: (1, 1000000000000),")],
+            &[(11, "    frames: (1, 2000000),")],
             11,
             &["too many"],
         ),

@@ -11,7 +11,7 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-use common::{files_in, worldproj, worldproj_ok};
+use common::{files_in, send_signal, worldproj, worldproj_ok};
 
 /// How to install openjd where these tests look first.
 const INSTALL_OPENJD: &str =
@@ -384,11 +384,7 @@ fn a_chunk_twice_at_once_and_a_chunk_stopped_then_retried() {
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
     let signalled = std::time::Instant::now();
-    let killed = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(killed.success());
+    send_signal(&child, "TERM");
     let o = child.wait_with_output().unwrap();
     let took = signalled.elapsed().as_secs_f64();
     let err = String::from_utf8_lossy(&o.stderr);

@@ -253,11 +253,7 @@ fn interrupted_renders_leave_complete_frames_and_no_temporary() {
             .unwrap();
         let out = dir.path().join("out");
         wait_for_a_frame(&out);
-        let killed = Command::new("kill")
-            .args([&format!("-{signal}"), &child.id().to_string()])
-            .status()
-            .unwrap();
-        assert!(killed.success());
+        send_signal(&child, signal);
         let o = child.wait_with_output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(code), "SIG{signal}: {err}");
@@ -320,11 +316,7 @@ fn a_stopped_sequence_says_what_each_shot_wrote() {
         .spawn()
         .unwrap();
     wait_for_a_frame(&dir.path().join("reel/long"));
-    let killed = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(killed.success());
+    send_signal(&child, "TERM");
     let o = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(143), "{err}");
@@ -373,11 +365,7 @@ fn a_signal_during_a_world_bake_is_answered_and_ends_it() {
     );
     std::thread::sleep(std::time::Duration::from_millis(300));
     let t0 = std::time::Instant::now();
-    let killed = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(killed.success());
+    send_signal(&child, "INT");
     let rest: Vec<String> = lines.map(|l| l.unwrap()).collect();
     let status = child.wait().unwrap();
     let seconds = t0.elapsed().as_secs_f64();
@@ -950,7 +938,8 @@ fn messages_name_the_file_and_the_cause() {
     let o = worldproj(&["render", s(&fps)]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
-        !o.status.success() && err.contains("field named `fps` in `Shot`"),
+        !o.status.success()
+            && err.contains("unknown field `fps` in the Shot(...): the fields here are `name`"),
         "{err}"
     );
 

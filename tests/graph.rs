@@ -9,7 +9,7 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-use common::{files_in, worldproj_ok};
+use common::{files_in, send_signal, worldproj_ok};
 use glam::Vec3;
 use worldproj::io::image_file::write_image;
 use worldproj::scheduler::{run, RenderOptions, Silent, Summary, TaskCounts, CACHE_FOLDER};
@@ -278,11 +278,7 @@ fn two_processes_and_a_killed_render_give_the_same_frames() {
         assert!(t0.elapsed().as_secs() < 120, "nothing was written");
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
-    let status = Command::new("kill")
-        .args(["-KILL", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(status.success());
+    send_signal(&child, "KILL");
     let _ = child.wait_with_output();
     worldproj_ok(&[
         "render",

@@ -138,6 +138,16 @@ fn token_at(text: &str, offset: usize) -> &str {
     &rest[..end]
 }
 
+/// " in camera.keys", or " in the Shot(...)" for the file's own struct (named as the file
+/// names it), or nothing.
+fn in_group(within: Option<String>, outer: &Option<String>) -> String {
+    match (within, outer.as_deref()) {
+        (Some(w), _) => format!(" in {w}"),
+        (None, Some(o @ ("Shot" | "Sequence"))) => format!(" in the {o}(...)"),
+        (None, _) => String::new(),
+    }
+}
+
 fn message(
     code: &ron::Error,
     text: &str,
@@ -178,27 +188,24 @@ fn message(
             here(format!("`{}` is not a name this field takes", plain(s)))
         }
         E::NoSuchStructField {
-            expected, found, ..
+            expected,
+            found,
+            outer,
         } => format!(
             "unknown field `{}`{}: the fields here are {}",
             plain(found),
-            within.map_or(String::new(), |w| format!(" in {w}")),
+            in_group(within, outer),
             one_of(expected)
         ),
         E::MissingStructField { field, outer } => format!(
             "missing field `{}`{}",
             plain(field),
-            match (within, outer.as_deref()) {
-                (Some(w), _) => format!(" in {w}"),
-                // The file's own struct, which the file names as ron does.
-                (None, Some(o @ ("Shot" | "Sequence"))) => format!(" in the {o}(...)"),
-                (None, _) => String::new(),
-            }
+            in_group(within, outer)
         ),
-        E::DuplicateStructField { field, .. } => format!(
+        E::DuplicateStructField { field, outer } => format!(
             "field `{}` is given twice{}",
             plain(field),
-            within.map_or(String::new(), |w| format!(" in {w}"))
+            in_group(within, outer)
         ),
         E::ExpectedDifferentStructName { expected, found } => format!(
             "this file is a `{}(...)`, where a `{}(...)` is wanted",

@@ -367,9 +367,6 @@ pub fn run_loaded(
         Some(s) => parse_frames(s)?,
         None => (shot.first..=shot.last).collect(),
     };
-    if let Some(why) = frames.iter().find_map(|&f| frame_number_error(f)) {
-        return Err(Error::invalid(format!("{}: {why}", shot_path.display())));
-    }
     if opts.keys_only && opts.no_cache {
         return Err(Error::invalid(
             "--keys-only makes the key worlds into the cache and --no-cache keeps no cache: \
@@ -389,6 +386,10 @@ pub fn run_loaded(
                 shot.last
             )));
         }
+    }
+    // Held frames beyond the shot's: numbered as output files can be.
+    if let Some(why) = frames.iter().find_map(|&f| frame_number_error(f)) {
+        return Err(Error::invalid(format!("{}: {why}", shot_path.display())));
     }
     if frames.len() > 1 && !shot.output.contains("{frame") {
         return Err(Error::invalid(format!(

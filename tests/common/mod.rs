@@ -197,3 +197,12 @@ pub fn proptest_config(cases: u32) -> proptest::test_runner::Config {
         ..proptest::test_runner::Config::default()
     }
 }
+
+/// Sends the signal `name` (`INT`, `TERM`, `KILL`) to `child`, by the system's `kill`.
+pub fn send_signal(child: &std::process::Child, name: &str) {
+    let sent = Command::new("kill")
+        .args([&format!("-{name}"), &child.id().to_string()])
+        .status()
+        .expect("run kill");
+    assert!(sent.success(), "kill -{name} {}", child.id());
+}
