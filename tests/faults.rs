@@ -1398,6 +1398,10 @@ fn bad_input_exits_2_at_its_place() {
         &["check", s(&hot)],
         &["hot.ron:3:", "sun_radiance must be from 0 to 1e9"],
     );
+    // A name that would walk out of a sequence's output folder.
+    let dots = dir.path().join("dots.ron");
+    std::fs::write(&dots, text.replace("name: \"faults\"", "name: \"..\"")).unwrap();
+    exit2(&["check", s(&dots)], &["dots.ron:2:", "not be . or .."]);
     // Frames below 0, even held; the pair --keys-only --no-cache.
     exit2(
         &["render", s(&path), "--frames=-1", "--hold"],

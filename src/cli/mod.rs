@@ -1,4 +1,4 @@
-//! Command-line parsing (clap) and the six commands, one file each. Arguments are parsed into
+//! Command-line parsing (clap) and the commands, one file each. Arguments are parsed into
 //! plain data here, validated into library types, and handed to the library; nothing here
 //! computes. The only place with `anyhow`, clap and the progress bar.
 

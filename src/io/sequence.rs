@@ -107,11 +107,14 @@ impl Sequence {
             let col = before.rfind('\n').map_or(offset, |n| offset - n - 1) + 1;
             (line, col)
         };
-        if raw.name.is_empty() || raw.name.contains(['/', '\\']) {
+        if raw.name.is_empty()
+            || raw.name.contains(['/', '\\'])
+            || matches!(raw.name.as_str(), "." | "..")
+        {
             return Err(at(
                 1,
                 1,
-                "name must be non-empty and contain no slashes".into(),
+                "name must be non-empty, contain no slashes and not be . or ..".into(),
             ));
         }
         if raw.shots.is_empty() {

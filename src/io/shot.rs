@@ -855,11 +855,17 @@ impl Resolver<'_> {
 
     /// The name, the resolution and the frame range, checked.
     fn resolution(&self, raw: &raw::Shot) -> Result<(usize, usize)> {
-        if raw.name.is_empty() || raw.name.contains(['/', '\\']) {
+        // The name becomes a folder (a sequence's OUTPUT/NAME) and part of file names.
+        if raw.name.is_empty()
+            || raw.name.contains(['/', '\\'])
+            || matches!(raw.name.as_str(), "." | "..")
+        {
             return Err(self.err(
                 "name",
                 "\"",
-                "name must be non-empty and contain no slashes".into(),
+                "name must be non-empty, contain no slashes and not be . or .. (it names the \
+                 shot's folder in a sequence's output and its files)"
+                    .into(),
             ));
         }
         let (w, h) = raw.resolution;
