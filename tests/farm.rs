@@ -481,12 +481,14 @@ fn names_and_paths_openjd_would_read_as_expressions_are_refused_at_export() {
         ("a\"b{{Param.Worldproj}}", "'{'"),
         ("a}b", "'}'"),
         ("a\tb", "a control character"),
-        ("..", "names no folder of its own"),
     ];
     for (i, (name, why)) in names.into_iter().enumerate() {
         let shot = write_shot_at(&d.join(format!("shot{i}.ron")), name, (1, 2), 0.0);
         refused(&shot, &[s(&shot), &format!("{name:?}"), why]);
     }
+    // A name that is no folder of its own under OutputRoot: the shot itself is refused.
+    let dots = write_shot_at(&d.join("dots.ron"), "..", (1, 2), 0.0);
+    refused(&dots, &[s(&dots), "not be . or .."]);
     // A sequence's name.
     write_shot(d, "alpha", (1, 2), 0.0);
     let seq = d.join("reel.ron");

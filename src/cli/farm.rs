@@ -195,7 +195,7 @@ fn export(a: ExportArgs) -> Result<()> {
 /// sequence's or the shot's name, read from `file`) and each step's (a shot's name, and its
 /// worlds stage's), which must also be distinct.
 fn check_names(file: &Path, what: &str, job: &str, shots: &[JobShot]) -> Result<()> {
-    safe_name(file, what, job)?;
+    safe_text(file, what, job)?;
     let long = job.chars().count();
     if long > MAX_JOB_NAME {
         return Err(Error::invalid(format!(
@@ -207,7 +207,7 @@ fn check_names(file: &Path, what: &str, job: &str, shots: &[JobShot]) -> Result<
     }
     let mut steps: Vec<(String, &Path)> = vec![];
     for s in shots {
-        safe_name(&s.path, "shot name", &s.name)?;
+        safe_text(&s.path, "shot name", &s.name)?;
         let mut names = vec![s.name.clone()];
         if s.keyed {
             names.push(format!("{}{WORLDS_SUFFIX}", s.name));
@@ -239,20 +239,6 @@ fn check_names(file: &Path, what: &str, job: &str, shots: &[JobShot]) -> Result<
             }
             steps.push((step, &s.path));
         }
-    }
-    Ok(())
-}
-
-/// A name that is a safe format string ([`safe_text`]) and a folder of its own under
-/// OutputRoot (its shots' frames go to `OutputRoot/NAME`).
-fn safe_name(file: &Path, what: &str, name: &str) -> Result<()> {
-    safe_text(file, what, name)?;
-    if name == "." || name == ".." {
-        return Err(Error::invalid(format!(
-            "{}: {what} {name:?} names no folder of its own (its frames go to OutputRoot/NAME)",
-            file.display()
-        ))
-        .into());
     }
     Ok(())
 }
