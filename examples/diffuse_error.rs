@@ -8,7 +8,7 @@
 //! as the sampler bakes its pyramid's base level (`world::bake::bake`, then padded as
 //! `filter::texels::Level`); the reference D is summed over every texel
 //! (`irradiance_brute_at`) at the pixel centres of a 64 x 32 lat-long grid; each method's map
-//! is computed and read through `DiffuseMap::eval` there (`shading::diffuse::measure`). One
+//! is computed and read through `DiffuseMap::eval` there (`measure`, below). One
 //! markdown table is printed: max and mean relative error of luminance, compute time (the
 //! least of five, on rayon's threads and on one thread; brute force once, on rayon's
 //! threads) and the time of one lookup (the least of five passes over random normals).
@@ -23,16 +23,18 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
-use glam::DMat3;
+use glam::{DMat3, DVec3, Vec3};
 use worldproj::filter::texels::Level;
 use worldproj::io::image_file::read_image;
 use worldproj::math::geom::FaceSet;
+use worldproj::math::Rng;
 use worldproj::projection::{Flat, View};
 use worldproj::shading::diffuse::{
-    equirect_normals, irradiance_brute_at, measure, DiffuseMethod, DiffuseOptions, Reconstruction,
-    Timing,
+    equirect_normals, irradiance_brute_at, DiffuseMap, DiffuseMethod, DiffuseOptions,
+    Reconstruction, LUMINANCE,
 };
 use worldproj::world::bake::bake;
+use worldproj::world::cubemap::FaceTexels;
 use worldproj::world::sky::Sky;
 use worldproj::world::World;
 
@@ -190,4 +192,85 @@ fn main() {
             );
         }
     }
+}
+
+/// How well one map does against the reference, and what it costs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Measurement {
+    /// Largest and mean relative error of luminance over the normals measured.
+    max_rel: f64,
+    mean_rel: f64,
+    /// Wall time of `DiffuseMap::compute_with`, milliseconds, on rayon's threads and on
+    /// one thread: the least of the repetitions (on a shared machine the least is the time
+    /// the work itself takes).
+    compute_ms: f64,
+    compute_ms_one_thread: f64,
+    /// Time of one `DiffuseMap::eval`, nanoseconds, over uniformly random normals (one
+    /// thread; the least of five passes).
+    eval_ns: f64,
+}
+
+/// How [`measure`] times a map's computation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Timing {
+    /// Computations timed on rayon's threads (at least one); the least is kept.
+    reps: usize,
+    /// Whether to time `reps` more on one thread (else that figure is NaN).
+    one_thread: bool,
+}
+
+/// Computes `world`'s map under `opts`, timed as `timing` asks, and measures its lookups
+/// against `reference` (the reference D at `normals`, as `irradiance_brute_at` gives it).
+fn measure<T: FaceTexels + Sync>(
+    world: &T,
+    opts: &DiffuseOptions,
+    normals: &[DVec3],
+    reference: &[Vec3],
+    timing: Timing,
+) -> (DiffuseMap, Measurement) {
+    let reps = timing.reps.max(1);
+    let timed = || {
+        let t0 = Instant::now();
+        let map = DiffuseMap::compute_with(world, opts);
+        (map, t0.elapsed().as_secs_f64() * 1e3)
+    };
+    let (map, mut compute_ms) = timed();
+    for _ in 1..reps {
+        compute_ms = compute_ms.min(timed().1);
+    }
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build();
+    let compute_ms_one_thread = match one {
+        Ok(pool) if timing.one_thread => (0..reps)
+            .map(|_| pool.install(|| timed().1))
+            .fold(f64::INFINITY, f64::min),
+        _ => f64::NAN,
+    };
+    let (mut max_rel, mut sum_rel) = (0.0f64, 0.0);
+    for (&n, r) in normals.iter().zip(reference) {
+        let want = LUMINANCE.dot(r.as_dvec3());
+        let got = LUMINANCE.dot(map.eval(n).as_dvec3());
+        let rel = (got - want).abs() / want.max(f64::MIN_POSITIVE);
+        max_rel = max_rel.max(rel);
+        sum_rel += rel;
+    }
+    let mut rng = Rng(0x5eed);
+    let dirs: Vec<DVec3> = (0..1 << 15).map(|_| rng.unit_dir()).collect();
+    let mut eval_ns = f64::INFINITY;
+    for _ in 0..5 {
+        let t0 = Instant::now();
+        let mut acc = Vec3::ZERO;
+        for &d in &dirs {
+            acc += map.eval(std::hint::black_box(d));
+        }
+        std::hint::black_box(acc);
+        eval_ns = eval_ns.min(t0.elapsed().as_secs_f64() * 1e9 / dirs.len() as f64);
+    }
+    let m = Measurement {
+        max_rel,
+        mean_rel: sum_rel / normals.len().max(1) as f64,
+        compute_ms,
+        compute_ms_one_thread,
+        eval_ns,
+    };
+    (map, m)
 }

@@ -53,7 +53,7 @@ use crate::projection::DirJacobian;
 use crate::world::Interp;
 
 /// How a lookup reconstructs and filters a value.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Filter {
     /// The texel containing the footprint's centre.
@@ -92,7 +92,7 @@ impl Filter {
 
 /// Tuning of the filters' kernels; the defaults are the measured ones (the report's ablation
 /// rows change one each).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct FilterOptions {
     /// Largest ratio of the EWA ellipse's axes; longer, thinner footprints are widened.
     pub max_anisotropy: f64,
@@ -126,7 +126,7 @@ impl Default for FilterOptions {
 }
 
 /// What a [`Sampler`] builds for the pyramid filters: planning's answer and the bake size.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct BuildOptions {
     /// Face edge of the cube a flat or function world is baked into; `None` takes
     /// [`default_bake_edge`].

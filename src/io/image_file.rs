@@ -41,7 +41,7 @@ impl Format {
 }
 
 /// A tone curve applied before 8-bit sRGB output (after the exposure scale).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Tonemap {
     /// Values above 1 clip.
@@ -74,7 +74,7 @@ impl Tonemap {
 }
 
 /// How an image is turned into 8-bit display values.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct Display {
     pub tonemap: Tonemap,
     /// Exposure in stops, applied before the tone curve.
@@ -386,7 +386,7 @@ impl Envmap {
 
 /// How an OpenEXR output stores its pixels: the compression, and half or 32-bit float
 /// channels.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 pub struct ExrEncoding {
     pub compression: ExrCompression,
     /// 16-bit float channels: values beyond the largest half, 65504, are clamped to it.
@@ -413,7 +413,7 @@ impl Default for ExrEncoding {
 }
 
 /// An OpenEXR compression an output can be written with.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ExrCompression {
     None,
@@ -451,7 +451,7 @@ pub struct Stamp {
     /// The shot's name.
     pub shot: String,
     pub frame: i64,
-    /// The shot's settings fingerprint ([`crate::io::shot::Shot::fingerprint`]).
+    /// The shot's settings fingerprint (`scheduler::keys::settings_fingerprint`).
     pub settings: String,
 }
 

@@ -13,7 +13,7 @@ use crate::world::cubemap::{face_dims, CubeMap};
 use crate::world::image::{check_size, Image};
 
 /// How the faces of a cube are arranged in one image (or in six files).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum CubeLayout {
     /// Six files `NAME_px.EXT` ... `NAME_nz.EXT` (five for a half-cube, without `_ny`).
@@ -44,7 +44,7 @@ crate::named!(CubeLayout {
 });
 
 /// The orientation of the face images in a file.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum FaceConvention {
     /// Each face as seen from the cube centre (ffmpeg v360, Greene's unfolded cube).

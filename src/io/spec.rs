@@ -16,7 +16,7 @@ use crate::projection::{Flat, Lens, LensModel, Mercator, OmnimaxParams, View};
 use crate::world::{BelowHorizon, Image, World};
 
 /// Projection names, as on the command line and in shots.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ProjectionKind {
     /// Latitude-longitude (the paper's "Mercator").
@@ -68,7 +68,7 @@ impl ProjectionKind {
 }
 
 /// Lens and map options, in degrees.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct LensOptions {
     /// Fisheye model; only used by `fisheye`.
     pub model: LensModel,
@@ -149,7 +149,7 @@ pub fn flat_projection(kind: ProjectionKind, o: &LensOptions, aspect: f64) -> Re
 }
 
 /// Everything needed to load a world from files.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize)]
 pub struct WorldSource {
     pub path: PathBuf,
     /// The input projection; `None` detects it from the image shape.

@@ -138,7 +138,7 @@ impl CubeFace {
 
 /// A set of cube faces: the faces a render can read (planning's answer), or the faces a
 /// pyramid holds.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize)]
 pub struct FaceSet(u8);
 
 impl FaceSet {

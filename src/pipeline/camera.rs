@@ -10,7 +10,7 @@
 use glam::{DQuat, DVec3};
 
 /// A camera keyframe, validated and in radians.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct Keyframe {
     pub frame: f64,
     pub position: DVec3,
@@ -20,7 +20,7 @@ pub struct Keyframe {
 }
 
 /// How rotations are interpolated between keys.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum RotationInterp {
     /// Spherical linear interpolation between neighbouring keys.

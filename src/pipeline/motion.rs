@@ -27,7 +27,7 @@ use crate::projection::{DirJacobian, View};
 use crate::world::Image;
 
 /// How the shutter's transmission varies while it is open.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ShutterCurve {
     /// Fully open for the whole interval.
@@ -38,7 +38,7 @@ pub enum ShutterCurve {
 }
 
 /// The shutter: open from `open` to `close`, in frames relative to the frame's time.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct Shutter {
     pub open: f64,
     pub close: f64,

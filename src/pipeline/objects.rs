@@ -42,7 +42,7 @@ use crate::shading::{Environment, Material, RayCone};
 use crate::world::Image;
 
 /// An object key, validated (radians, positive scale).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct ObjectKey {
     pub frame: f64,
     pub position: DVec3,

@@ -74,7 +74,7 @@ impl Shape {
 
 /// Where an object stands at one time: world_from_object = translate(position) *
 /// rotate(rotation) * scale(scale).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct Placement {
     pub position: DVec3,
     pub rotation: DQuat,

@@ -2,7 +2,8 @@
 //! (`.worldproj-cache/`), so that a re-run, a `--skip-existing` resume, or a second process
 //! rendering another frame range reads a key frame's world instead of rendering it again.
 //!
-//! An entry is named by a hash of everything its texels depend on ([`CacheKey`]): the
+//! An entry is named by a hash of everything its texels depend on ([`CacheKey`], made by
+//! [`super::keys`]): the
 //! program's version, the sky (its file's bytes), the cube's size, the lights, and each of
 //! the scene's objects as it stands at that frame (its model file's bytes, its material, its
 //! placement), and where the world is seen from. Changing an input changes the key of
@@ -29,53 +30,10 @@ pub const CACHE_FOLDER: &str = ".worldproj-cache";
 /// The stamp's shot name on every entry.
 const ENTRY_SHOT: &str = "worldproj-cache";
 
-/// A hash of an entry's inputs, written as they are hashed (text), 32 hex digits.
+/// The name of an entry: a hash of its inputs, 32 hex digits
+/// ([`super::keys::BakeKey::key`]).
 #[derive(Clone, Debug, PartialEq, Eq, Hash)]
 pub struct CacheKey(pub String);
-
-impl CacheKey {
-    /// The key of `text`, the entry's inputs written out: two FNV-1a hashes of 64 bits with
-    /// different offsets.
-    pub fn of(text: &str) -> CacheKey {
-        let b = text.as_bytes();
-        CacheKey(format!(
-            "{:016x}{:016x}",
-            fnv1a(FNV_OFFSET, b),
-            fnv1a(0x6c62_272e_07bb_0142, b)
-        ))
-    }
-}
-
-/// FNV-1a's 64-bit offset basis.
-const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
-
-/// 64-bit FNV-1a of `bytes`, continuing from `h`.
-fn fnv1a(h: u64, bytes: &[u8]) -> u64 {
-    bytes.iter().fold(h, |h, &b| {
-        (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
-    })
-}
-
-/// A hash of a file's bytes (16 hex digits), or of the files of a folder, for cache keys.
-pub fn file_hash(path: &Path) -> Result<String> {
-    let mut h = FNV_OFFSET;
-    let mut add = |bytes: &[u8]| h = fnv1a(h, bytes);
-    if path.is_dir() {
-        let mut names: Vec<PathBuf> = std::fs::read_dir(path)
-            .map_err(|e| crate::error::Error::io(path, e))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.is_file())
-            .collect();
-        names.sort();
-        for p in names {
-            add(p.file_name().unwrap_or_default().as_encoded_bytes());
-            add(&std::fs::read(&p).map_err(|e| crate::error::Error::io(&p, e))?);
-        }
-    } else {
-        add(&std::fs::read(path).map_err(|e| crate::error::Error::io(path, e))?);
-    }
-    Ok(format!("{h:016x}"))
-}
 
 /// The cache under one output folder.
 #[derive(Clone, Debug)]

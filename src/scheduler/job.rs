@@ -1,13 +1,12 @@
 //! [`Job`]: one shot ready to render: validated, planned, its world loaded once and prepared
 //! for the shot's filter, its camera path built.
 
-use std::path::PathBuf;
-
 use glam::{DMat3, DVec2, DVec3};
 use rayon::prelude::*;
 
-use super::cache::{file_hash, CacheKey};
+use super::cache::CacheKey;
 use super::graph::Keys;
+use super::keys::{self, BakeKey, BakeObject, SceneInputs, ShapeInput, SkyInput};
 use crate::error::{Error, Result};
 use crate::filter::{
     pyramid_edge, render_flat_cached, render_flat_with, BuildOptions, FilterOptions,
@@ -15,9 +14,7 @@ use crate::filter::{
 };
 use crate::io::prepared::{prepared_face, ReadStats, TILE};
 use crate::io::shot::{ObjectSpec, SceneCentre, SceneSpec, ShapeSpec, Shot, WorldSpec};
-use crate::io::spec::{
-    flat_projection, load_world_part, LensOptions, NanPolicy, Part, WorldSource,
-};
+use crate::io::spec::{flat_projection, load_world_part, LensOptions, NanPolicy, Part};
 use crate::math::geom::FaceSet;
 use crate::pipeline::camera::CameraPath;
 use crate::pipeline::motion::{render_motion_cached, MotionOptions};
@@ -86,11 +83,9 @@ struct SceneBaker {
     objects: Vec<SceneObject>,
     /// The path of the object the centre follows.
     follower: Option<ObjectPath>,
-    /// The inputs every bake shares, written out (version, sky file, size, lights), files
-    /// by their bytes, never by their paths' spelling.
-    inputs: String,
-    /// Each of `spec.objects`' shape for the cache key: a model by its file's bytes.
-    shape_keys: Vec<String>,
+    /// The inputs every bake shares (sky, size, lights, the objects' shapes), files by their
+    /// bytes, never by their paths' spelling: the shared part of each bake's key.
+    inputs: SceneInputs,
     /// With a near/far split, which of `objects` are near (rendered each frame instead).
     near: Option<Vec<bool>>,
     /// The faces baked: all, unless only the camera reads the world and planning found
@@ -359,32 +354,18 @@ impl SceneBaker {
                 .map(|o| o.path.clone()),
         };
         // Everything every bake shares, for the cache key: the files by their bytes.
-        let mut inputs = format!(
-            "worldproj {} scene bake v1\nsize {}\nbake_size {:?}\nlights {:?}\nopts {opts:?}\n",
-            env!("CARGO_PKG_VERSION"),
-            scene.size,
-            shot.bake_size,
-            shot.lights
-        );
-        match &scene.sky {
-            WorldSpec::File(src) => {
-                // How the file is read (projection, layout, rotation...), and its bytes.
-                let how = WorldSource {
-                    path: PathBuf::new(),
-                    ..src.clone()
-                };
-                inputs += &format!("sky {how:?} {}\n", source_hash(&src.path)?);
-            }
-            other => inputs += &format!("sky {other:?}\n"),
-        }
-        let shape_keys = scene
-            .objects
-            .iter()
-            .map(|o| match &o.shape {
-                ShapeSpec::Mesh { path, .. } => Ok(format!("model {}", file_hash(path)?)),
-                shape => Ok(format!("{shape:?}")),
-            })
-            .collect::<Result<Vec<_>>>()?;
+        let inputs = SceneInputs {
+            size: scene.size,
+            bake_size: shot.bake_size,
+            lights: shot.lights.clone(),
+            filter: *opts,
+            sky: SkyInput::of(&scene.sky)?,
+            shapes: scene
+                .objects
+                .iter()
+                .map(|o| ShapeInput::of(&o.shape))
+                .collect::<Result<_>>()?,
+        };
         let mut baker = SceneBaker {
             spec: scene.clone(),
             sky,
@@ -392,7 +373,6 @@ impl SceneBaker {
             objects,
             follower,
             inputs,
-            shape_keys,
             near: None,
             faces: FaceSet::ALL,
         };
@@ -453,25 +433,23 @@ impl SceneBaker {
     /// The cache key of the bake at frame time `t`: the shared inputs, the centre, and each
     /// object as it stands then.
     fn key(&self, t: f64, level: Level) -> CacheKey {
-        let mut text = self.inputs.clone();
-        text += &format!(
-            "level {}\nfaces {:?}\ncentre {:?}\n",
-            level.name(),
-            self.faces,
-            self.centre_at(t)
-        );
-        for (i, (shape, o)) in self.shape_keys.iter().zip(&self.objects).enumerate() {
-            if !self.in_level(i, level) {
-                continue;
-            }
-            text += &format!(
-                "object {:?} {shape} {:?} {:?}\n",
-                o.name,
-                o.material,
-                o.path.at(t)
-            );
+        BakeKey {
+            program: keys::PROGRAM,
+            scene: &self.inputs,
+            level: level.name(),
+            faces: self.faces,
+            centre: self.centre_at(t),
+            objects: (self.inputs.shapes.iter().zip(&self.objects))
+                .enumerate()
+                .filter(|&(i, _)| self.in_level(i, level))
+                .map(|(_, (shape, o))| BakeObject {
+                    shape,
+                    material: &o.material,
+                    placement: o.path.at(t),
+                })
+                .collect(),
         }
-        CacheKey::of(&text)
+        .key()
     }
 
     /// Whether object `i` is in the world of `level`.
@@ -521,20 +499,6 @@ impl Level {
             Level::Far => "far",
         }
     }
-}
-
-/// A hash of a world file's bytes, or of each of its six face files.
-fn source_hash(path: &std::path::Path) -> Result<String> {
-    if path.exists() {
-        return file_hash(path);
-    }
-    let mut out = String::new();
-    for (_, p) in crate::io::layout::six_paths(path) {
-        if p.exists() {
-            out += &file_hash(&p)?;
-        }
-    }
-    Ok(out)
 }
 
 impl Job {

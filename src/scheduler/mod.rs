@@ -6,6 +6,7 @@ mod cache;
 mod execute;
 pub mod graph;
 mod job;
+pub mod keys;
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -430,7 +431,7 @@ pub fn run_loaded(
     // With --skip-existing, a frame is skipped only when its file is a complete frame of
     // this shot (and its preview is there); a valid frame missing its preview gets the
     // preview alone, from the frame's pixels.
-    let fingerprint = shot.fingerprint(!opts.no_motion_blur);
+    let fingerprint = keys::settings_fingerprint(&shot, !opts.no_motion_blur);
     let (mut todo, mut previews_only, mut redone) = (vec![], vec![], vec![]);
     for o in outputs {
         if !opts.skip_existing {

@@ -10,13 +10,15 @@ use crate::filter::kernel::edge_coverage;
 
 /// A colour by elevation (degrees, -90 to 90): linear between entries, held beyond the first
 /// and the last.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct ChromeTable {
     elevation: Vec<f64>,
     colour: Vec<DVec3>,
     /// The running integral of the colour from the first entry, and its own running integral,
-    /// at each entry.
+    /// at each entry (made from the entries, so not part of what the table is).
+    #[serde(skip)]
     once: Vec<DVec3>,
+    #[serde(skip)]
     twice: Vec<DVec3>,
 }
 

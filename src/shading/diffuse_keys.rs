@@ -14,7 +14,7 @@ use glam::{DVec3, Vec3};
 use super::diffuse::DiffuseMap;
 
 /// How diffuse maps between keys are made (`interpolate:` in a shot).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum KeyInterp {
     /// From the two keys around the frame.

@@ -33,7 +33,7 @@ use crate::filter::Footprint;
 use crate::scene::{Instance, SurfaceHit};
 
 /// How a glass object refracts (`mode:` in a shot).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum GlassMode {
     /// One refraction at the surface hit, then the world (the paper's bent ray).

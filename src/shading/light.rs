@@ -21,7 +21,7 @@ use crate::filter::kernel::pixel_weight;
 use crate::filter::Footprint;
 
 /// A light of a shot (`lights:`).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub enum Light {
     /// At a point; its highlight falls off with the squared distance.
     Point {

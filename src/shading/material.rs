@@ -33,7 +33,7 @@ use crate::filter::{FilterOptions, Footprint, Sampler};
 use crate::scene::{Instance, SurfaceHit};
 
 /// How a near object's surface is coloured.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub enum Material {
     /// The paper's environment-mapped reflector: `diffuse * D(n) + specular * S`.
     Env {

@@ -11,7 +11,7 @@ use crate::math::geom::{CubeFace, FaceUv};
 use crate::projection::cube::{dir_from_face_uv, face_uv_from_dir};
 
 /// What a lookup below the horizon of a half-cube returns.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub enum BelowHorizon {
     /// The lookup fails; renders that reach below the horizon are refused.
     Error,

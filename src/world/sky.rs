@@ -4,7 +4,7 @@
 use glam::{DVec3, Vec3};
 
 /// Parameters of the procedural sky (angles in degrees, as in shot files).
-#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Sky {
     pub zenith: [f32; 3],

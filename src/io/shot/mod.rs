@@ -16,7 +16,7 @@ use glam::{DVec2, DVec3};
 
 use crate::error::{Error, Result};
 use crate::filter::Filter;
-use crate::io::image_file::{Display, ExrCompression, ExrEncoding};
+use crate::io::image_file::{Display, ExrEncoding};
 use crate::io::spec::{LensOptions, ProjectionKind, WorldSource};
 use crate::pipeline::camera::{Keyframe, RotationInterp};
 use crate::pipeline::motion::Shutter;
@@ -44,14 +44,14 @@ pub const MIN_IOR: f64 = 1.0;
 pub const MAX_IOR: f64 = 4.0;
 
 /// The lens of a shot, validated.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct ShotLens {
     pub kind: ProjectionKind,
     pub options: LensOptions,
 }
 
 /// What a shot's object is, before its model file (if any) is read.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub enum ShapeSpec {
     Sphere {
         radius: f64,
@@ -63,12 +63,13 @@ pub enum ShapeSpec {
     /// shot file, for errors found when it is read.
     Mesh {
         path: PathBuf,
+        #[serde(skip)]
         place: (usize, usize),
     },
 }
 
 /// A validated near object of a shot.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize)]
 pub struct ObjectSpec {
     pub name: String,
     pub shape: ShapeSpec,
@@ -77,7 +78,7 @@ pub struct ObjectSpec {
 }
 
 /// Where the world comes from.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize)]
 pub enum WorldSpec {
     File(WorldSource),
     Sky(Sky),
@@ -100,11 +101,12 @@ impl WorldSpec {
 
 /// A validated `Scene` world: its objects, its sky, where it is seen from, the cube's face
 /// edge, and how often it is rendered again when it changes.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize)]
 pub struct SceneSpec {
     pub objects: Vec<ObjectSpec>,
     pub sky: WorldSpec,
     /// The place (line, column) of `sky` in the shot file, for errors found when it is read.
+    #[serde(skip)]
     pub sky_place: (usize, usize),
     /// Where the scene is seen from.
     pub centre: SceneCentre,
@@ -119,7 +121,7 @@ pub struct SceneSpec {
 }
 
 /// Where a Scene world is seen from.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub enum SceneCentre {
     /// A fixed point (`centre: (x, y, z)`).
     Fixed(DVec3),
@@ -145,7 +147,7 @@ impl SceneSpec {
 /// Diffuse maps at key frames (`diffuse: (every: N, interpolate: linear)`): made at every
 /// N-th frame and the shot's ends, interpolated between
 /// ([`crate::shading::diffuse_keys`]).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct DiffuseKeys {
     pub every: usize,
     pub interpolate: KeyInterp,
@@ -188,41 +190,10 @@ pub struct Shot {
 }
 
 impl Shot {
-    /// A fingerprint of everything that decides a frame's pixels (the world, lens, camera,
-    /// resolution, filter, bake, shutter and preview settings, and whether motion blur is
-    /// on), not of where the shot file lies, its frame range or its output names: 16 hex
-    /// digits of FNV-1a over the validated settings. Written into every EXR frame, so that
-    /// `--skip-existing` knows a frame of this shot from one of another. Files are named by
-    /// what they are, not by how the shot was reached: each path is resolved to the file it
-    /// names ([`file_identity`]), so the same shot run from another folder, through a
-    /// relative or an absolute path, or by a farm's worker, has the same fingerprint. A
-    /// world file edited in place keeps its fingerprint (the shot names the file, not its
-    /// contents).
-    pub fn fingerprint(&self, motion_blur: bool) -> String {
-        let mut s = self.clone();
-        s.path = PathBuf::new();
-        s.resolve_file_identities();
-        (s.first, s.last) = (0, 0);
-        s.output = String::new();
-        // The compression changes the file, not its pixels (DWAA aside, which is lossy).
-        if s.exr.compression != ExrCompression::Dwaa {
-            s.exr.compression = ExrCompression::Zip;
-        }
-        if let Some((pattern, _)) = &mut s.preview {
-            pattern.clear();
-        }
-        let text = format!("{s:?} motion_blur={motion_blur}");
-        let hash = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
-            (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
-        });
-        format!("{hash:016x}")
-    }
-}
-
-impl Shot {
     /// Replaces every file the shot names by its identity ([`file_identity`]) and forgets
-    /// the places of paths in the shot file, for [`Shot::fingerprint`].
-    fn resolve_file_identities(&mut self) {
+    /// the places of paths in the shot file: the shot as keys see it
+    /// ([`crate::scheduler::keys`]).
+    pub fn resolve_file_identities(&mut self) {
         fn world(w: &mut WorldSpec) {
             match w {
                 WorldSpec::File(src) | WorldSpec::Sequence(src) => {
