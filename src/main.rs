@@ -1,4 +1,6 @@
-//! The `worldproj` command: `convert`, `info`, `compare`, `render`, `prepare` and `report`.
+//! The `worldproj` command and its ten subcommands: `convert`, `info`, `render`, `check`,
+//! `compare`, `report`, `prepare`, `bake`, `plan` and `farm` (`farm export`); docs/commands.md
+//! describes each.
 
 mod cli;
 
