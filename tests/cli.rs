@@ -645,26 +645,26 @@ fn help_works_for_every_subcommand() {
     assert_eq!(o.status.code(), Some(2));
 }
 
-/// The parts of `report --only` README's Commands section lists (`[--only a|b|...]`).
-fn readme_report_parts() -> Vec<String> {
-    let readme = std::fs::read_to_string(repo().join("README.md")).unwrap();
-    let commands = &readme[readme.find("## Commands").expect("README has ## Commands")..];
+/// The parts of `report --only` that docs/commands.md's synopsis of `worldproj report` lists
+/// (`[--only a|b|...]`).
+fn documented_report_parts() -> Vec<String> {
+    let commands = std::fs::read_to_string(repo().join("docs/commands.md")).unwrap();
     let line = commands
         .lines()
         .find(|l| l.starts_with("worldproj report"))
-        .expect("README's Commands show worldproj report");
+        .expect("docs/commands.md shows worldproj report");
     let at = line
         .find("[--only ")
-        .expect("README's report line has --only")
+        .expect("docs/commands.md's report line has --only")
         + "[--only ".len();
     let list = &line[at..at + line[at..].find(']').unwrap()];
     list.split('|').map(|p| p.trim().to_string()).collect()
 }
 
 #[test]
-fn report_help_lists_every_part_readme_names() {
-    let parts = readme_report_parts();
-    assert!(parts.len() >= 6, "README lists {parts:?}");
+fn report_help_lists_every_part_the_docs_name() {
+    let parts = documented_report_parts();
+    assert!(parts.len() >= 6, "docs/commands.md lists {parts:?}");
     let o = worldproj(&["report", "--help"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let help = stdout(&o);

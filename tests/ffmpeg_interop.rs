@@ -4,7 +4,8 @@
 //! positions wander by up to ~0.8 source pixel, so agreement is judged with a tolerance on
 //! the mean and 99th-percentile difference, and against a control: the same comparison with
 //! a deliberately wrong face order must be far worse. The view angles are checked the same
-//! way, against v360's views with the signs README gives them and with every other sign.
+//! way, against v360's views with the signs docs/conventions.md gives them and with every
+//! other sign.
 
 mod common;
 
@@ -165,17 +166,20 @@ fn cubes_cross_read_to_the_same_world() {
     }
 }
 
-/// The signs README's Conventions give v360's angles against worldproj's: the line
+/// The signs docs/conventions.md gives v360's angles against worldproj's: the line
 /// "**v360's angles**" says worldproj's `--yaw Y --pitch P --roll R` is v360's
 /// `yaw=-Y:pitch=P:roll=-R` (or with other signs); returns them as [yaw, pitch, roll].
-fn readme_v360_signs() -> [f64; 3] {
-    let readme = std::fs::read_to_string(repo().join("README.md")).unwrap();
-    let at = readme
+fn documented_v360_signs() -> [f64; 3] {
+    let conventions = std::fs::read_to_string(repo().join("docs/conventions.md")).unwrap();
+    let at = conventions
         .find("**v360's angles**")
-        .expect("README's Conventions has a line on v360's angles");
-    let line = &readme[at..];
+        .expect("docs/conventions.md has a line on v360's angles");
+    let line = &conventions[at..];
     let line = &line[..line.find("\n- ").unwrap_or(line.len())];
-    let start = line.find("`yaw=").expect("v360's `yaw=...` in README") + 1;
+    let start = line
+        .find("`yaw=")
+        .expect("v360's `yaw=...` in docs/conventions.md")
+        + 1;
     let mapping = &line[start..start + line[start..].find('`').unwrap()];
     let mut signs = [0.0; 3];
     for (k, (key, letter)) in [("yaw", "Y"), ("pitch", "P"), ("roll", "R")]
@@ -185,19 +189,19 @@ fn readme_v360_signs() -> [f64; 3] {
         let value = mapping
             .split(':')
             .find_map(|kv| kv.strip_prefix(&format!("{key}=")))
-            .unwrap_or_else(|| panic!("README's v360 mapping {mapping:?} has no {key}"));
+            .unwrap_or_else(|| panic!("the documented v360 mapping {mapping:?} has no {key}"));
         signs[k] = match value.strip_prefix('-') {
             Some(v) if v == letter => -1.0,
             None if value == letter => 1.0,
-            _ => panic!("README's v360 mapping {mapping:?}: {key}={value}?"),
+            _ => panic!("the documented v360 mapping {mapping:?}: {key}={value}?"),
         };
     }
     signs
 }
 
-/// v360's view angles against worldproj's, with the signs README gives (above; found by
-/// rendering: v360's `yaw=-45` is worldproj's `--yaw 45`). Each angle alone and all three
-/// together are rendered as a 90-degree perspective view by worldproj and by v360 (its
+/// v360's view angles against worldproj's, with the signs docs/conventions.md gives (above;
+/// found by rendering: v360's `yaw=-45` is worldproj's `--yaw 45`). Each angle alone and all
+/// three together are rendered as a 90-degree perspective view by worldproj and by v360 (its
 /// default rotation order `ypr`), and must agree within v360's sampling; every other choice
 /// of signs must not.
 #[test]
@@ -205,7 +209,7 @@ fn view_angles_match_v360_with_its_signs() {
     if !have_ffmpeg("view_angles_match_v360_with_its_signs") {
         return;
     }
-    let signs = readme_v360_signs();
+    let signs = documented_v360_signs();
     let dir = tempfile::tempdir().unwrap();
     let eq = prepared_equirect(dir.path());
     let (w, h) = (320usize, 240usize);
