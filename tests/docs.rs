@@ -922,3 +922,26 @@ fn readme_stays_a_front_door() {
         assert!(readme.contains(must), "README.md does not show {must}");
     }
 }
+
+/// docs/SUMMARY.md (mdBook's table of contents) lists every page of docs/.
+#[test]
+fn summary_lists_every_page_of_the_docs() {
+    let summary = repo().join("docs/SUMMARY.md");
+    let text = std::fs::read_to_string(&summary).unwrap();
+    let listed: BTreeSet<PathBuf> = links(&text)
+        .iter()
+        .map(|t| resolve(&summary, t).0)
+        .collect();
+    for page in pages()
+        .into_iter()
+        .filter(|p| p.starts_with(repo().join("docs")))
+    {
+        if page != summary {
+            assert!(
+                listed.contains(&page),
+                "docs/SUMMARY.md does not list {}",
+                page.display()
+            );
+        }
+    }
+}
