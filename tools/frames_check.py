@@ -4,8 +4,9 @@ pixel for pixel: the check that a restructure changed no output.
 
   python3 tools/frames_check.py OLD_BINARY NEW_BINARY [--quick]
 
-Both binaries run the same commands (the shipped shots with every filter, with and without
-planning and motion blur; conversions between projections with every filter; a prepared world
+Both binaries run the same commands (every shipped shot: the background shots with every
+filter, with and without planning and motion blur, the shots with objects, worlds from
+models, a world sequence and the reel; conversions between projections with every filter; a prepared world
 read in part) in two temporary folders. Every output image is then compared with
 `NEW_BINARY compare` (decoded pixels, so header attributes do not count): the line per file
 gives the largest absolute difference, and the exit code is non-zero if any differ.
@@ -44,6 +45,20 @@ def commands(quick):
                  "--out", "whip_bil"])
     cmds.append(["render", shots / "whip_pan.ron", "--frames", "7", "--no-motion-blur",
                  "--out", "whip_still"])
+    # Shots with objects (their frames' colour, which composites the objects' colour and alpha
+    # over the background), worlds from models, world sequences, a reel.
+    cmds.append(["render", shots / "courtyard_objects.ron", "--frames", "1,12", "--out", "objects"])
+    cmds.append(["render", shots / "courtyard_objects.ron", "--frames", "12", "--no-motion-blur",
+                 "--out", "objects_still"])
+    cmds.append(["render", shots / "chrome_suzanne.ron", "--frames", "1", "--out", "chrome"])
+    cmds.append(["render", shots / "chrome_robot.ron", "--frames", "9", "--out", "robot"])
+    cmds.append(["render", shots / "glass.ron", "--frames", "1" if quick else "1,12", "--out", "glass"])
+    cmds.append(["render", shots / "plate4_spheres.ron", "--out", "plate4"])
+    cmds.append(["render", shots / "plate1_flyby.ron", "--frames", "1" if quick else "1,24",
+                 "--out", "plate1"])
+    cmds.append(["render", shots / "scene_world.ron", "--frames", "1,13", "--out", "scene"])
+    cmds.append(["render", shots / "timelapse_sky.ron", "--frames", "1,5", "--out", "timelapse"])
+    cmds.append(["render", shots / "reel.ron", "--frames", "1", "--out", "reel"])
     for filt in ["bilinear", "ewa"]:
         cmds.append(["convert", hdri / "courtyard.exr", f"cube_{filt}.exr", "--to", "cube",
                      "--size", "64", "--filter", filt])

@@ -5,6 +5,7 @@ run, so a change to a filter's inner loops can be judged by what it removes. Wri
 report/instructions.md (and printed).
 
   python3 tools/instructions.py [--out report/instructions.md] [--frames 10]   # needs valgrind
+  python3 tools/instructions.py --exe OLD/still_frames --out /tmp/old.md       # another build's
 
 Each filter renders the frames bench's views (`examples/still_frames.rs`: a 60-degree 320x180
 view of a 1024^2 noise cube, ahead and into a cube corner) on one thread, once with no frame
@@ -21,6 +22,8 @@ import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 EXE = os.path.join(ROOT, "target", "release", "examples", "still_frames")
+if "--exe" in sys.argv:
+    EXE = os.path.abspath(sys.argv[sys.argv.index("--exe") + 1])
 PIXELS = 320 * 180
 
 
@@ -46,8 +49,9 @@ def main():
         frames = int(sys.argv[sys.argv.index("--frames") + 1])
     if shutil.which("valgrind") is None:
         sys.exit("valgrind is not on PATH (apt-get install -y valgrind)")
-    subprocess.run(["cargo", "build", "--release", "-q", "--example", "still_frames"],
-                   cwd=ROOT, check=True)
+    if "--exe" not in sys.argv:
+        subprocess.run(["cargo", "build", "--release", "-q", "--example", "still_frames"],
+                       cwd=ROOT, check=True)
     lines = [
         "# Instructions per pixel of a still frame",
         "",

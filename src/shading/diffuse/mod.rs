@@ -370,9 +370,14 @@ pub fn equirect_normals(w: usize, h: usize) -> Vec<DVec3> {
 mod tests {
     use glam::DVec2;
 
+    use std::f64::consts::PI;
+
     use super::*;
+    use crate::math::geom::CubeFace;
     use crate::math::geom::FaceUv;
+    use crate::math::Rng;
     use crate::projection::cube::dir_from_face_uv;
+    use crate::projection::cube::face_uv_from_dir;
     use crate::world::mip::texel_solid_angle;
     use crate::world::CubeMap;
 
