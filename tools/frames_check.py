@@ -58,7 +58,7 @@ def commands(quick):
                  "--out", "plate1"])
     cmds.append(["render", shots / "scene_world.ron", "--frames", "1,13", "--out", "scene"])
     cmds.append(["render", shots / "timelapse_sky.ron", "--frames", "1,5", "--out", "timelapse"])
-    cmds.append(["render", shots / "reel.ron", "--frames", "1", "--out", "reel"])
+    cmds.append(["render", shots / "reel.ron", "--out", "reel"])
     for filt in ["bilinear", "ewa"]:
         cmds.append(["convert", hdri / "courtyard.exr", f"cube_{filt}.exr", "--to", "cube",
                      "--size", "64", "--filter", filt])
@@ -102,8 +102,11 @@ def run_all(binary, work, quick):
 
 
 def images(work):
+    """The frames and conversions written: not the cache's entries, which are named by their
+    keys (a change of the key's form renames them; their pixels show in the frames)."""
     return sorted(p.relative_to(work) for p in work.rglob("*")
-                  if p.suffix in (".exr", ".png") and p.is_file())
+                  if p.suffix in (".exr", ".png") and p.is_file()
+                  and ".worldproj-cache" not in p.parts)
 
 
 def main():

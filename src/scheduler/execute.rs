@@ -1,7 +1,8 @@
-//! Running a [`Graph`] whose world changes: wave by wave, the key worlds a wave needs are
-//! made (read from the cache when there, rendered and stored when not) and their diffuse
+//! Running a shot's [`Graph`], the one executor: wave by wave, the key worlds a wave needs
+//! are made (read from the cache when there, rendered and stored when not) and their diffuse
 //! maps computed, in parallel across keys; then the wave's frames render in parallel; then
-//! what no later wave reads is let go.
+//! what no later wave reads is let go. A world that never changes is one wave whose world
+//! `Job::new` made.
 
 use std::collections::{BTreeSet, HashMap};
 use std::time::Instant;
@@ -42,6 +43,13 @@ pub(super) fn run_waves(
 ) -> Result<(TaskCounts, usize)> {
     let mut counts = TaskCounts::default();
     let mut largest = 0;
+    // A world that never changes: made (with its diffuse map) by Job::new, once.
+    let fixed = job.fixed_frame_world();
+    if let Some(world) = job.fixed() {
+        counts.worlds_made = 1;
+        counts.diffuse_made = usize::from(world.diffuse.is_some());
+        largest = job.world_bytes();
+    }
     // Temporaries that killed renders left where this run's entries go.
     if let Some(c) = cache {
         let entries: Vec<std::path::PathBuf> = graph
@@ -71,6 +79,7 @@ pub(super) fn run_waves(
         let made = wave
             .make_worlds
             .par_iter()
+            .filter(|_| fixed.is_none())
             .map(|&k| -> Result<Made> {
                 progress.task_started(TaskKind::World, k);
                 let t0 = Instant::now();
@@ -153,23 +162,29 @@ pub(super) fn run_waves(
                 return Ok(());
             }
             let t0 = Instant::now();
-            let k = graph.keys.world_of(o.frame);
-            let env = &worlds[&k];
-            let world = FrameWorld {
-                env,
-                far: fars.get(&k).or(job.far()),
-                diffuse: DiffuseBlend::at(
-                    graph
-                        .keys
-                        .diffuse_of(o.frame)
-                        .into_iter()
-                        .map(|k| (&maps[&k], k)),
-                    o.frame as f64,
-                    graph.keys.interp,
-                ),
+            let keyed;
+            let world = match &fixed {
+                Some(world) => world,
+                None => {
+                    let k = graph.keys.world_of(o.frame);
+                    keyed = FrameWorld {
+                        env: &worlds[&k],
+                        far: fars.get(&k).or(job.far()),
+                        diffuse: DiffuseBlend::at(
+                            graph
+                                .keys
+                                .diffuse_of(o.frame)
+                                .into_iter()
+                                .map(|k| (&maps[&k], k)),
+                            o.frame as f64,
+                            graph.keys.interp,
+                        ),
+                    };
+                    &keyed
+                }
             };
             let frame = job
-                .render_frame_in(o.frame, !opts.no_motion_blur, &world)
+                .render_frame_in(o.frame, !opts.no_motion_blur, world)
                 .map_err(|e| e.context(format!("frame {}", o.frame)))?;
             write(o, frame, t0.elapsed().as_secs_f64())
         })?;
