@@ -1,11 +1,12 @@
 //! Error figures between an image and a reference, for `worldproj compare`, the benchmark
 //! tools and the reports. HDR images are judged after a tone curve so that a few very bright
-//! pixels (a sun) do not decide the figure alone; the linear figures are reported too.
+//! pixels (a sun) do not decide the figure alone; the linear figures are reported too. The
+//! tone curves are `world::image`'s (validation uses no io).
 
 use glam::Vec3;
 
 use crate::error::{Error, Result};
-use crate::io::image_file::Tonemap;
+use crate::world::image::Tonemap;
 use crate::world::Image;
 
 /// How `a` differs from `reference`.

@@ -200,3 +200,36 @@ impl Stats {
         self.nan + self.inf
     }
 }
+
+/// A tone curve applied before 8-bit sRGB output (after the exposure scale).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Tonemap {
+    /// Values above 1 clip.
+    #[default]
+    Clamp,
+    /// x / (1 + x) per channel.
+    Reinhard,
+    /// The ACES filmic curve as fitted by Narkowicz (2015).
+    Aces,
+}
+
+crate::named!(Tonemap {
+    Clamp => "clamp": "values above 1 clip",
+    Reinhard => "reinhard": "x / (1 + x) per channel",
+    Aces => "aces": "the ACES filmic curve (Narkowicz 2015)",
+});
+
+impl Tonemap {
+    pub fn apply(self, x: f32) -> f32 {
+        let x = if x.is_nan() { 0.0 } else { x.max(0.0) };
+        match self {
+            Tonemap::Clamp => x.min(1.0),
+            Tonemap::Reinhard => x / (1.0 + x),
+            Tonemap::Aces => {
+                let (a, b, c, d, e) = (2.51, 0.03, 2.43, 0.59, 0.14);
+                ((x * (a * x + b)) / (x * (c * x + d) + e)).clamp(0.0, 1.0)
+            }
+        }
+    }
+}
