@@ -488,11 +488,92 @@ fn a_sphere_within_one_pixel_reflects_the_worlds_mean() {
         colour += layers.colour[i];
         alpha += layers.alpha[i];
     }
-    assert!(alpha > 0.3 && alpha < 2.0, "total coverage {alpha}");
+    let want = sub_pixel_disc_coverage(r / 100.0, 20.0, w);
+    // The disc is pi/4 of a pixel's area less 2% (0.770: its diameter is a pixel's share of
+    // the field's angle, and at the image's centre a pixel subtends 1 / 1.010 of that share,
+    // tan(10 degrees) over 10 degrees in radians); weighed by the pixel filter of each pixel
+    // it falls in, 0.771 (`sub_pixel_disc_coverage`). The renderer finds coverage with
+    // 12 x 12 probes a supersampled pixel: over 40 seeds its total is 0.776 with a standard
+    // deviation of 0.029 (3.8%), so this seed's must be within 15% (4 deviations); with
+    // 48 x 48 probes the deviation is 0.004 (0.5%), and the total within 2%. A sphere of
+    // twice the area, or one the probes miss, is off by half of it or all of it.
+    assert!(
+        (alpha as f64 - want).abs() < 0.15 * want,
+        "total coverage {alpha}, want {want:.4}"
+    );
+    let fine = ObjectOptions {
+        cover_grid: 48,
+        ..ObjectOptions::default()
+    };
+    let env = Environment::new(&sampler, &diffuse);
+    let cam = move |_t: f64| {
+        Ok(FrameCamera {
+            view,
+            eye: DVec3::ZERO,
+        })
+    };
+    let finer = render_objects(&objects, &env, &cam, 1.0, None, w, h, None, &fine).unwrap();
+    let fine_alpha: f32 = finer.alpha.iter().sum();
+    assert!(
+        (fine_alpha as f64 - want).abs() < 0.02 * want,
+        "total coverage with 48 x 48 probes {fine_alpha}, want {want:.4}"
+    );
+    // Every latitude band of the checker averages 0.525, and a mirror sphere seen from afar
+    // reflects the sphere of directions about evenly (on this code 0.5252).
     let mean = colour / alpha;
     for c in mean.to_array() {
-        assert!((c - 0.525).abs() < 0.06, "mean reflected colour {mean}");
+        assert!((c - 0.525).abs() < 0.02, "mean reflected colour {mean}");
     }
+}
+
+/// The sum over a `w x w` image's pixels of the pixel filter's coverage of the disc a sphere
+/// of angular radius `asin(sin_half)` makes straight ahead, through a perspective view of
+/// horizontal field `fov` degrees (`w` odd, so the disc is centred on the middle pixel):
+/// the disc's area in pixels, weighted at each point by the sum of the normalised kernels of
+/// the pixels around it, by quadrature on a fine grid.
+fn sub_pixel_disc_coverage(sin_half: f64, fov: f64, w: usize) -> f64 {
+    use worldproj::filter::kernel::pixel_weight;
+    assert!(w % 2 == 1);
+    // The silhouette is the circle of radius tan(alpha) on the image plane at distance 1,
+    // where a pixel is 2 tan(fov / 2) / w.
+    let tan_alpha = sin_half / (1.0 - sin_half * sin_half).sqrt();
+    let rho = tan_alpha * w as f64 / (2.0 * (fov / 2.0).to_radians().tan());
+    // The kernel's integral over its unit disc, numerically.
+    let grid = 400;
+    let cell = 2.0 / grid as f64;
+    let mut k_sum = 0.0;
+    for j in 0..grid {
+        for i in 0..grid {
+            let (x, y) = (
+                -1.0 + (i as f64 + 0.5) * cell,
+                -1.0 + (j as f64 + 0.5) * cell,
+            );
+            k_sum += pixel_weight(x * x + y * y) * cell * cell;
+        }
+    }
+    let step = 2.0 * rho / grid as f64;
+    let mut total = 0.0;
+    for j in 0..grid {
+        for i in 0..grid {
+            let (x, y) = (
+                -rho + (i as f64 + 0.5) * step,
+                -rho + (j as f64 + 0.5) * step,
+            );
+            if x * x + y * y > rho * rho {
+                continue;
+            }
+            // The pixels whose filter reaches (x, y): centres at integer offsets.
+            let mut weight = 0.0;
+            for cy in -2i32..=2 {
+                for cx in -2i32..=2 {
+                    let (dx, dy) = (x - cx as f64, y - cy as f64);
+                    weight += pixel_weight(dx * dx + dy * dy);
+                }
+            }
+            total += weight / k_sum * step * step;
+        }
+    }
+    total
 }
 
 #[test]
@@ -621,110 +702,138 @@ fn bad_objects_are_refused_at_their_place() {
             r#"        (name: "ball", shape: Sphere(radius: {radius}), material: Env(diffuse: (0.5, 0.5, 0.5)), keys: [(frame: 1{extra})]),"#
         )
     };
-    let cases: Vec<(String, &str)> = vec![
-        (sphere("-1.0", ""), "radius must be positive"),
-        (sphere("0.0", ""), "radius must be positive"),
-        (sphere("1.0", ", scale: 0.0"), "scale must be positive"),
-        (sphere("1.0", ", scale: (1.0, 0.0, 1.0)"), "scale must be positive"),
-        (sphere("1.0", ", colour: 1"), "colour"),
-        (sphere("inf", ""), "finite"),
-        (sphere("NaN", ""), "finite"),
+    let cases: Vec<(String, &str, &str)> = vec![
+        (sphere("-1.0", ""), "radius must be positive", "radius: -1.0"),
+        (sphere("0.0", ""), "radius must be positive", "radius: 0.0"),
+        (sphere("1.0", ", scale: 0.0"), "scale must be positive", "frame: 1, scale: 0.0"),
+        (sphere("1.0", ", scale: (1.0, 0.0, 1.0)"), "scale must be positive", "frame: 1, scale: (1.0"),
+        (sphere("1.0", ", colour: 1"), "colour", "colour: 1"),
+        (sphere("inf", ""), "finite", "inf)"),
+        (sphere("NaN", ""), "finite", "NaN)"),
         (
             r#"        (name: "m", shape: Mesh(path: "../assets/models/nothing.glb"), material: Env(), keys: [(frame: 1)]),"#.into(),
             "nothing.glb does not exist",
+            "path:",
         ),
         (
             r#"        (name: "p", shape: Plane(size: (1.0, -2.0)), material: Env(), keys: [(frame: 1)]),"#.into(),
             "size must be positive",
+            "size:",
         ),
         (
             r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(roughness: 1.5), keys: [(frame: 1)]),"#.into(),
             "roughness must be from 0 to 1",
+            "roughness:",
         ),
         (
             r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(specular: (1.0, -1.0, 1.0)), keys: [(frame: 1)]),"#.into(),
             "must be from 0 to 1 per channel",
+            "specular:",
         ),
         // Step 10: a reflectance over 1 (1e38 wrote +inf into float frames).
         (
             r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(specular: (1e38, 1.0, 1.0)), keys: [(frame: 1)]),"#.into(),
             "specular (100000000000000000000000000000000000000, 1, 1) must be from 0 to 1 per channel",
+            "specular:",
         ),
         (
             r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(diffuse: (0.5, 1.5, 0.5)), keys: [(frame: 1)]),"#.into(),
             "diffuse (0.5, 1.5, 0.5) must be from 0 to 1 per channel",
+            "diffuse:",
         ),
         (
             r#"        (name: "b", shape: Sphere(radius: 1.0), material: Chrome(table: [(0.0, (1e30, 1.0, 1.0))]), keys: [(frame: 1)]),"#.into(),
             "chrome table: entry 0: colour",
+            "table:",
         ),
         (
             r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(ior: 0.5), keys: [(frame: 1)]),"#.into(),
             "ior (a refractive index) must be from 1 to 4",
+            "ior:",
         ),
         (
             r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(ior: NaN), keys: [(frame: 1)]),"#.into(),
             "finite",
+            "NaN)",
         ),
         (
             r#"        (name: "b", shape: Sphere(radius: 1.0), material: Chrome(table: [(10.0, (1.0, 1.0, 1.0)), (5.0, (1.0, 1.0, 1.0))]), keys: [(frame: 1)]),"#.into(),
             "chrome table: entry 1: elevation 5 does not increase from 10",
+            "table:",
         ),
         (
             r#"        (name: "b", shape: Sphere(radius: 1.0), material: Chrome(table: []), keys: [(frame: 1)]),"#.into(),
             "needs at least one",
+            "table:",
         ),
         (
             r#"        (name: "b", shape: Sphere(radius: 1.0), material: Chrome(table: [(100.0, (1.0, 1.0, 1.0))]), keys: [(frame: 1)]),"#.into(),
             "not from -90 to 90",
+            "table:",
         ),
         (
             r#"        (name: "b", shape: Sphere(radius: 1.0), material: Chrome(gloss: 1.0), keys: [(frame: 1)]),"#.into(),
             "gloss",
+            "gloss:",
         ),
         (
             r#"        (name: "g", shape: Sphere(radius: 1.0), material: Glass(ior: 0.8), keys: [(frame: 1)]),"#.into(),
             "ior (a refractive index) must be from 1 to 4",
+            "ior:",
         ),
         (
             r#"        (name: "g", shape: Sphere(radius: 1.0), material: Glass(tint: (1.0, 2.0, 1.0)), keys: [(frame: 1)]),"#.into(),
             "tint (1, 2, 1) must be from 0 to 1",
+            "tint:",
         ),
         (
             r#"        (name: "g", shape: Sphere(radius: 1.0), material: Glass(mode: curved), keys: [(frame: 1)]),"#.into(),
             "curved",
+            "curved)",
         ),
         (
             r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(), keys: []),"#.into(),
             "needs at least one key",
+            "keys: []",
         ),
         (
             r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(), keys: [(frame: 2), (frame: 1)]),"#.into(),
             "not after the previous key",
+            "frame: 1)]",
         ),
         (
             r#"        (name: "b", shape: Sphere(radius: 1.0), material: Env(), keys: [(frame: 1, yaw: 0), (frame: 9, yaw: 200)]),"#.into(),
             "shorter way",
+            "frame: 9",
         ),
         (
             format!("{}\n{}", sphere("1.0", ""), sphere("2.0", "")),
             "another object has this name",
+            "name: \"ball\", shape: Sphere(radius: 2.0)",
         ),
         (
             r#"        (name: "b", shape: Cube(size: 1.0), material: Env(), keys: [(frame: 1)]),"#.into(),
             "Cube",
+            "Cube(",
         ),
     ];
-    for (objects, want) in cases {
+    for (objects, want, at) in cases {
         let msg = parse_err(&objects);
         assert!(
             msg.contains(want),
             "{objects}\n -> {msg}\n (wanted {want:?})"
         );
-        // file:line:column
-        assert!(msg.contains("t.ron:"), "{msg}");
-        let line: usize = msg.split(':').nth(1).unwrap().trim().parse().unwrap_or(0);
-        assert!(line >= 9, "{msg}: the place should be in the objects list");
+        // The place is file:line:column of `at` in the shot's text: the field the message
+        // names, or the value a parse refuses, or the key or object it is about.
+        let text = shot_with_objects(&objects);
+        let pos = text.find(&objects).unwrap()
+            + objects
+                .find(at)
+                .unwrap_or_else(|| panic!("{at:?} is not in {objects}"));
+        let line = text[..pos].matches('\n').count() + 1;
+        let column = pos - text[..pos].rfind('\n').map_or(0, |i| i + 1) + 1;
+        let place = format!("t.ron:{line}:{column}: ");
+        assert!(msg.contains(&place), "{msg}\n (wanted the place {place:?})");
     }
 }
 
@@ -826,22 +935,162 @@ fn layered_frames_read_back_by_name() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("1 skipped"));
 }
 
+/// The shipped shots with objects load to what their files say: each object's name, shape
+/// and material, the lights; and each model to as many triangles, within the same bounds, as
+/// an independent reading of its file finds (an OBJ's `v` and `f` lines, a glTF binary's
+/// index count and its POSITION accessor's `min` and `max`).
 #[test]
 fn shots_with_objects_parse() {
-    for name in [
-        "plate4_spheres.ron",
-        "chrome_suzanne.ron",
-        "chrome_robot.ron",
-        "glass.ron",
-    ] {
-        let shot = Shot::load(&common::repo().join("shots").join(name)).unwrap();
-        assert!(!shot.objects.is_empty(), "{name}");
+    let env = |dc: f32, sc: Vec3| Material::Env {
+        diffuse: Vec3::splat(dc),
+        specular: sc,
+        roughness: 0.0,
+        ior: None,
+    };
+    let chrome = |highlights| Material::Chrome {
+        table: Arc::new(ChromeTable::preset()),
+        highlights,
+    };
+    let glass = |ior, tint| Material::Glass {
+        ior,
+        tint,
+        mode: GlassMode::Traced,
+    };
+    let sphere = |radius| Some(radius);
+    let suzanne = "assets/models/suzanne.glb";
+    let gem = "assets/models/gem.obj";
+    #[allow(clippy::type_complexity)]
+    let shots: [(&str, Vec<(&str, Option<f64>, Option<&str>, Material)>); 4] = [
+        (
+            "plate4_spheres",
+            vec![
+                ("lambertian", sphere(1.0), None, env(0.8, Vec3::ZERO)),
+                ("half", sphere(1.0), None, env(0.4, Vec3::splat(0.5))),
+                ("mirror", sphere(1.0), None, env(0.0, Vec3::ONE)),
+            ],
+        ),
+        (
+            "chrome_suzanne",
+            vec![(
+                "suzanne",
+                None,
+                Some(suzanne),
+                env(0.02, Vec3::new(0.9, 0.9, 0.92)),
+            )],
+        ),
+        (
+            "chrome_robot",
+            vec![
+                ("head", None, Some(suzanne), chrome(true)),
+                // Chrome() shows highlights unless told not to.
+                ("ball", sphere(0.4), None, chrome(true)),
+            ],
+        ),
+        (
+            "glass",
+            vec![
+                ("ball", sphere(0.8), None, glass(1.5, Vec3::ONE)),
+                (
+                    "gem",
+                    None,
+                    Some(gem),
+                    glass(1.8, Vec3::new(0.85, 0.97, 0.9)),
+                ),
+            ],
+        ),
+    ];
+    for (name, want) in shots {
+        let shot = Shot::load(&common::repo().join("shots").join(format!("{name}.ron"))).unwrap();
         assert!(Path::new(&shot.path).exists());
         // Their models read, and traced glass finds its meshes closed.
-        worldproj::scheduler::load_objects(&shot).unwrap();
+        let objects = worldproj::scheduler::load_objects(&shot).unwrap();
+        assert_eq!(objects.len(), want.len(), "{name}");
+        for (o, (oname, radius, model, material)) in objects.iter().zip(want) {
+            assert_eq!(o.name, oname, "{name}");
+            assert_eq!(o.material, material, "{name}: {oname}");
+            match (&o.shape, radius, model) {
+                (Shape::Sphere { radius: r }, Some(want), None) => assert_eq!(*r, want),
+                (Shape::Mesh(m), None, Some(file)) => {
+                    let (triangles, lo, hi) = model_by_hand(&common::repo().join(file));
+                    assert_eq!(m.mesh.triangles.len(), triangles, "{file}");
+                    let (min, max) = m.mesh.bounds().unwrap();
+                    assert!(
+                        (min - lo).abs().max_element() < 1e-6
+                            && (max - hi).abs().max_element() < 1e-6,
+                        "{file}: bounds {min}..{max}, the file's {lo}..{hi}"
+                    );
+                }
+                (shape, ..) => panic!("{name}: {oname} is {shape:?}"),
+            }
+        }
     }
+    // The robot's two lights, as written (a direction is the way the light travels).
     let robot = Shot::load(&common::repo().join("shots/chrome_robot.ron")).unwrap();
-    assert_eq!(robot.lights.len(), 2);
+    match robot.lights.as_slice() {
+        [Light::Directional {
+            direction,
+            colour,
+            intensity,
+        }, Light::Point {
+            position,
+            colour: point_colour,
+            intensity: point_intensity,
+        }] => {
+            let written = DVec3::new(-0.5, -0.6, -0.4);
+            assert!(direction.cross(written).length() < 1e-9 && direction.dot(written) > 0.0);
+            assert_eq!((*colour, *intensity), (Vec3::new(1.0, 0.95, 0.85), 6.0));
+            assert_eq!(*position, DVec3::new(2.0, 1.5, -1.0));
+            assert_eq!(
+                (*point_colour, *point_intensity),
+                (Vec3::new(0.8, 0.9, 1.0), 20.0)
+            );
+        }
+        other => panic!("chrome_robot's lights: {other:?}"),
+    }
+}
+
+/// A model file's triangle count and the bounds of its positions, read without the model
+/// loader: an OBJ's `v` lines and its `f` lines fanned into triangles; a glTF binary's JSON
+/// chunk, the index count of each triangle primitive over 3 and the POSITION accessors'
+/// `min` and `max` (which glTF requires).
+fn model_by_hand(path: &Path) -> (usize, Vec3, Vec3) {
+    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+    let mut triangles = 0;
+    if path.extension().is_some_and(|e| e == "obj") {
+        for line in std::fs::read_to_string(path).unwrap().lines() {
+            let mut words = line.split_whitespace();
+            match words.next() {
+                Some("v") => {
+                    let v: Vec<f32> = words.take(3).map(|w| w.parse().unwrap()).collect();
+                    let v = Vec3::new(v[0], v[1], v[2]);
+                    (lo, hi) = (lo.min(v), hi.max(v));
+                }
+                Some("f") => triangles += words.count() - 2,
+                _ => {}
+            }
+        }
+    } else {
+        let bytes = std::fs::read(path).unwrap();
+        assert_eq!(&bytes[..4], b"glTF");
+        let word = |at: usize| u32::from_le_bytes(bytes[at..at + 4].try_into().unwrap()) as usize;
+        assert_eq!(&bytes[16..20], b"JSON");
+        let json: serde_json::Value = serde_json::from_slice(&bytes[20..20 + word(12)]).unwrap();
+        let accessor = |i: &serde_json::Value| &json["accessors"][i.as_u64().unwrap() as usize];
+        let v3 = |a: &serde_json::Value| {
+            let f = |k: usize| a[k].as_f64().unwrap() as f32;
+            Vec3::new(f(0), f(1), f(2))
+        };
+        for mesh in json["meshes"].as_array().unwrap() {
+            for p in mesh["primitives"].as_array().unwrap() {
+                // Mode 4 (triangles) is the default.
+                assert_eq!(p["mode"].as_u64().unwrap_or(4), 4);
+                triangles += accessor(&p["indices"])["count"].as_u64().unwrap() as usize / 3;
+                let pos = accessor(&p["attributes"]["POSITION"]);
+                (lo, hi) = (lo.min(v3(&pos["min"])), hi.max(v3(&pos["max"])));
+            }
+        }
+    }
+    (triangles, lo, hi)
 }
 
 #[test]
@@ -1177,8 +1426,11 @@ fn moving_objects_match_the_brute_force_reference() {
     // A mirror ball crossing the view and a matte ball nearer, while the camera pans, with a
     // 180-degree shutter: the renderer (paths followed over the exposure, swept lookups,
     // adaptive supersampling) against `objects_reference` (every sample at its own time, its
-    // own poses and a lookup of the samples' spacing). The still frame is far from both, so
-    // the test sees whether the motion is rendered at all.
+    // own poses, shaded at that point by the materials' definitions in
+    // `validation::materials`: the world in the exact mirror direction, D summed from the
+    // world's texels; none of the renderer's shading code). The still frame is far from both,
+    // so the test sees whether the motion is rendered at all; the still frame against a still
+    // reference judges the shading alone, and a matte ball 5% too bright fails that bound.
     use worldproj::pipeline::motion::{Shutter, ShutterCurve};
     use worldproj::validation::objects::{level_error, objects_reference};
     let f = |d: DVec3| {
@@ -1239,6 +1491,21 @@ fn moving_objects_match_the_brute_force_reference() {
     );
     assert!(psnr >= 30.0 && psnr >= psnr_still + 8.0, "{figures}");
     assert!(alpha <= 0.05 && alpha < 0.5 * alpha_still, "{figures}");
+    // Still, over the pixels every sample covers: on this code 53.4 dB (a root-mean-square
+    // difference of 0.002 after Reinhard, the reference's noise and D's interpolation). A
+    // shading error of a few percent is 0.01 there (40 dB): the bound, 45 dB, lies between.
+    let still_ref = objects_reference(&objects, &env, &cam, 1.0, None, w, h, 16).unwrap();
+    let shading = |l: &ObjectLayers| level_error(&l.colour, &l.alpha, &still_ref).interior_psnr;
+    let still_psnr = shading(&still);
+    let mut brighter = objects.clone();
+    brighter[1].material = env_material(0.84, 0.0, 0.0);
+    let wrong = render_objects(&brighter, &env, &cam, 1.0, None, w, h, None, &opts).unwrap();
+    let wrong_psnr = shading(&wrong);
+    assert!(
+        still_psnr >= 45.0 && wrong_psnr < 45.0,
+        "still frame against the still reference {still_psnr:.2} dB; with D 5% too bright \
+         {wrong_psnr:.2} dB"
+    );
 }
 
 fn glass(ior: f64, mode: GlassMode) -> Material {

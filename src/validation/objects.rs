@@ -1,8 +1,9 @@
 //! References for near objects: a sphere seen through a view, supersampled over the pixel
 //! filter with its own textbook ray-sphere hits (not the renderer's), each sample coloured by
 //! a caller's function of the ray and the normal (a reflected-direction lookup, an
-//! irradiance, a lobe integral). Used by the report and the tests to judge the object
-//! renderer.
+//! irradiance, a lobe integral); and a whole frame's objects by brute force, each sample
+//! shaded by the materials' definitions ([`super::materials`], no shading code of the
+//! renderer's). Used by the report and the tests to judge the object renderer.
 
 use glam::{DVec2, DVec3, Vec3};
 use rayon::prelude::*;
@@ -12,9 +13,11 @@ use crate::filter::kernel;
 use crate::math::Rng;
 use crate::pipeline::motion::Shutter;
 use crate::pipeline::objects::{FrameCamera, SceneObject};
-use crate::projection::{RayView, View};
+use crate::projection::View;
 use crate::scene::{closest_hit, Instance};
-use crate::shading::{Environment, RayCone};
+use crate::shading::Environment;
+
+use super::materials::RefWorld;
 
 /// A sphere in world space.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -241,11 +244,15 @@ pub fn lobe_integral(
 /// The foreground level of a frame by brute force: per pixel `n x n` stratified jittered
 /// samples over the pixel filter's disc (weighted by the kernel), each at its own time of the
 /// exposure (`shutter`, stratified over the pixel's samples in a shuffled order) with the
-/// camera and every object placed at that time, and each hit shaded by the object's material
-/// with a footprint of the samples' spacing. No path following, no swept lookups, no
-/// adaptive sampling: what the renderer's motion blur and antialiasing estimate, judged
-/// with many samples. Colour is premultiplied; `interior` marks pixels every sample of
-/// which hit.
+/// camera and every object placed at that time, and each hit shaded at that one point by the
+/// object's material as [`super::materials`] defines it: the world in the exact mirror
+/// direction (a rough lobe's drawn direction), D summed from the world's texels, highlights
+/// and glass by their formulas. No footprints, no path following, no swept lookups, no
+/// adaptive sampling, and none of the renderer's shading code: what the renderer's
+/// filtering, motion blur and antialiasing estimate, judged with many samples. The world and
+/// the lights are `env`'s sampler and lights; D is that world's own (`env`'s diffuse map, a
+/// single map or key frames' blend, is the renderer's, and is not read). Colour is
+/// premultiplied; `interior` marks pixels every sample of which hit.
 #[allow(clippy::too_many_arguments)]
 pub fn objects_reference(
     objects: &[SceneObject],
@@ -263,7 +270,7 @@ pub fn objects_reference(
         Some(s) => frame + s.time_at(u),
         None => frame,
     };
-    let spacing = 2.0 / n as f64;
+    let world = RefWorld::new(env.sampler, env.lights);
     supersample(
         w,
         h,
@@ -280,26 +287,20 @@ pub fn objects_reference(
         |order, rng, uv, slot| {
             let t = time_of((order[slot] as f64 + rng.next_f64()) / samples as f64);
             let cam = camera_at(t)?;
-            let Some(jac) = RayView::new(cam.view).dir_jacobian(uv) else {
+            let Some(d) = cam.view.dir_from_uv(uv) else {
                 return Ok(Seen::Outside);
             };
-            let ray = RayCone {
-                dir: jac.dir,
-                dx: jac.d_du * (spacing / w as f64),
-                dy: jac.d_dv * (spacing / h as f64),
-            };
+            let d = d.normalize();
             let placed: Vec<Instance> = objects
                 .iter()
                 .enumerate()
                 .map(|(id, o)| Instance::new(o.shape.clone(), id, &o.path.at(t)))
                 .collect();
-            Ok(match closest_hit(&placed, cam.eye, ray.dir) {
-                Some(hit) => Seen::Hit(objects[hit.id].material.shade(
-                    env,
-                    &hit,
-                    &ray,
-                    &placed[hit.id],
-                )),
+            Ok(match closest_hit(&placed, cam.eye, d) {
+                Some(hit) => {
+                    let inst = &placed[hit.id];
+                    Seen::Hit(world.shade(&objects[hit.id].material, inst, &hit, d, rng))
+                }
                 None => Seen::Miss,
             })
         },
