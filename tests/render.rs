@@ -154,22 +154,29 @@ fn half_world_shot_looking_down_is_refused_before_any_frame() {
     );
 }
 
+/// Every shipped shot renders its first frame, and the frame is what its parts make it, each
+/// checked from the files alone: read by the `exr` crate (not the renderer's reader), a frame
+/// with objects is its objects layer over its background layer, premultiplied
+/// (`objects + (1 - A) background`), and bit for bit its background where nothing covers it;
+/// a frame without has no layers; and the preview is the frame through the shot's display
+/// transform (exposure, the ACES curve of Narkowicz 2015, the sRGB curve), computed here,
+/// within one code.
 #[test]
 fn shipped_shots_validate_and_render_a_frame() {
     let dir = tempfile::tempdir().unwrap();
-    for shot in [
-        "courtyard_objects",
-        "courtyard_pan",
-        "dome_sunset",
-        "omnimax_sky",
-        "whip_pan",
-        "plate4_spheres",
-        "chrome_suzanne",
-        "chrome_robot",
-        "glass",
-        "scene_world",
-        "plate1_flyby",
-        "timelapse_sky",
+    for (shot, exposure, objects) in [
+        ("courtyard_objects", 0, true),
+        ("courtyard_pan", 0, false),
+        ("dome_sunset", -1, false),
+        ("omnimax_sky", -2, false),
+        ("whip_pan", 0, false),
+        ("plate4_spheres", 0, true),
+        ("chrome_suzanne", 0, true),
+        ("chrome_robot", 0, true),
+        ("glass", 0, true),
+        ("scene_world", 0, true),
+        ("plate1_flyby", 0, true),
+        ("timelapse_sky", 0, true),
     ] {
         let path = repo().join("shots").join(format!("{shot}.ron"));
         let out = dir.path().join(shot);
@@ -186,10 +193,113 @@ fn shipped_shots_validate_and_render_a_frame() {
             files.iter().any(|f| f.ends_with(".exr")) && files.iter().any(|f| f.ends_with(".png")),
             "{shot}: {files:?}"
         );
-        let img = read_image(&out.join(format!("{shot}.0001.exr"))).unwrap();
+        let frame = out.join(format!("{shot}.0001.exr"));
+        let img = read_image(&frame).unwrap();
         let s = img.stats();
         assert!(s.non_finite() == 0 && s.mean > 0.01, "{shot}: {s:?}");
+        let channels = exr_channels(&frame);
+        let (w, h) = (img.width, img.height);
+        let rgb = |prefix: &str| -> [&Vec<f32>; 3] {
+            ["R", "G", "B"].map(|c| {
+                channels
+                    .get(&format!("{prefix}{c}"))
+                    .unwrap_or_else(|| panic!("{shot}: no channel {prefix}{c}"))
+            })
+        };
+        let frame_rgb = rgb("");
+        assert!(frame_rgb.iter().all(|c| c.len() == w * h), "{shot}");
+        if objects {
+            let (bg, fg, alpha) = (rgb("background."), rgb("objects."), &channels["objects.A"]);
+            assert_eq!(&channels["A"], alpha, "{shot}");
+            let mut covered = 0;
+            for i in 0..w * h {
+                let a = alpha[i];
+                covered += (a > 0.0) as usize;
+                for c in 0..3 {
+                    let (got, b, f) = (frame_rgb[c][i], bg[c][i], fg[c][i]);
+                    if a == 0.0 && f == 0.0 {
+                        assert_eq!(got.to_bits(), b.to_bits(), "{shot}: pixel {i}");
+                    }
+                    // Each of the three was rounded to half float: 2^-11 of each.
+                    let want = f + (1.0 - a) * b;
+                    let slack = 1e-3 * (got.abs() + f.abs() + b.abs()) + 1e-6;
+                    assert!(
+                        (got - want).abs() <= slack,
+                        "{shot}: pixel {i} channel {c}: {got} is not {f} over {b} at alpha {a}"
+                    );
+                }
+            }
+            assert!(covered > 0, "{shot}: no pixel covered by an object");
+        } else {
+            assert!(
+                channels.keys().all(|k| !k.contains('.')),
+                "{shot}: layers in a frame without objects: {:?}",
+                channels.keys()
+            );
+        }
+        let preview = find_png(&out).unwrap_or_else(|| panic!("{shot}: no preview"));
+        let png = ::image::open(&preview).unwrap().to_rgb8();
+        assert_eq!((png.width() as usize, png.height() as usize), (w, h));
+        let scale = 2f32.powi(exposure);
+        let mut worst = 0;
+        for (i, p) in png.pixels().enumerate() {
+            for c in 0..3 {
+                let want = display_code(frame_rgb[c][i] * scale);
+                worst = worst.max((p.0[c] as i32 - want as i32).abs());
+            }
+        }
+        assert!(
+            worst <= 1,
+            "{shot}: a preview code {worst} away from the frame's"
+        );
     }
+}
+
+/// Every channel of an OpenEXR file by its full name, as `f32`, read by the `exr` crate.
+fn exr_channels(path: &Path) -> std::collections::BTreeMap<String, Vec<f32>> {
+    let image = exr::prelude::read_all_flat_layers_from_file(path).unwrap();
+    let mut out = std::collections::BTreeMap::new();
+    for layer in &image.layer_data {
+        let prefix = layer
+            .attributes
+            .layer_name
+            .as_ref()
+            .map_or(String::new(), |n| format!("{n}."));
+        for c in &layer.channel_data.list {
+            let values: Vec<f32> = c.sample_data.values_as_f32().collect();
+            out.insert(format!("{prefix}{}", c.name), values);
+        }
+    }
+    out
+}
+
+/// The first PNG under `dir`, at any depth.
+fn find_png(dir: &Path) -> Option<std::path::PathBuf> {
+    for e in std::fs::read_dir(dir).ok()? {
+        let p = e.ok()?.path();
+        if p.is_dir() {
+            if let Some(f) = find_png(&p) {
+                return Some(f);
+            }
+        } else if p.extension().is_some_and(|x| x == "png") {
+            return Some(p);
+        }
+    }
+    None
+}
+
+/// The 8-bit sRGB code of linear `x` after the ACES curve as fitted by Narkowicz (2015),
+/// `x (2.51 x + 0.03) / (x (2.43 x + 0.59) + 0.14)` clamped to [0, 1] (negative and NaN
+/// values as 0), and the sRGB transfer function (IEC 61966-2-1).
+fn display_code(x: f32) -> u8 {
+    let x = if x.is_nan() { 0.0 } else { x.max(0.0) } as f64;
+    let t = (x * (2.51 * x + 0.03) / (x * (2.43 * x + 0.59) + 0.14)).clamp(0.0, 1.0);
+    let s = if t <= 0.003_130_8 {
+        12.92 * t
+    } else {
+        1.055 * t.powf(1.0 / 2.4) - 0.055
+    };
+    (s * 255.0).round() as u8
 }
 
 /// A shot with a shutter is blurred unless asked not to be; its swept anisotropy changes the
