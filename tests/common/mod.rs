@@ -206,3 +206,47 @@ pub fn send_signal(child: &std::process::Child, name: &str) {
         .expect("run kill");
     assert!(sent.success(), "kill -{name} {}", child.id());
 }
+
+/// A model file's triangle count and the bounds of its positions, read without the model
+/// loader: an OBJ's `v` lines and its `f` lines fanned into triangles; a glTF binary's JSON
+/// chunk, the index count of each triangle primitive over 3 and the POSITION accessors'
+/// `min` and `max` (which glTF requires).
+pub fn model_by_hand(path: &Path) -> (usize, Vec3, Vec3) {
+    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+    let mut triangles = 0;
+    if path.extension().is_some_and(|e| e == "obj") {
+        for line in std::fs::read_to_string(path).unwrap().lines() {
+            let mut words = line.split_whitespace();
+            match words.next() {
+                Some("v") => {
+                    let v: Vec<f32> = words.take(3).map(|w| w.parse().unwrap()).collect();
+                    let v = Vec3::new(v[0], v[1], v[2]);
+                    (lo, hi) = (lo.min(v), hi.max(v));
+                }
+                Some("f") => triangles += words.count() - 2,
+                _ => {}
+            }
+        }
+    } else {
+        let bytes = std::fs::read(path).unwrap();
+        assert_eq!(&bytes[..4], b"glTF");
+        let word = |at: usize| u32::from_le_bytes(bytes[at..at + 4].try_into().unwrap()) as usize;
+        assert_eq!(&bytes[16..20], b"JSON");
+        let json: serde_json::Value = serde_json::from_slice(&bytes[20..20 + word(12)]).unwrap();
+        let accessor = |i: &serde_json::Value| &json["accessors"][i.as_u64().unwrap() as usize];
+        let v3 = |a: &serde_json::Value| {
+            let f = |k: usize| a[k].as_f64().unwrap() as f32;
+            Vec3::new(f(0), f(1), f(2))
+        };
+        for mesh in json["meshes"].as_array().unwrap() {
+            for p in mesh["primitives"].as_array().unwrap() {
+                // Mode 4 (triangles) is the default.
+                assert_eq!(p["mode"].as_u64().unwrap_or(4), 4);
+                triangles += accessor(&p["indices"])["count"].as_u64().unwrap() as usize / 3;
+                let pos = accessor(&p["attributes"]["POSITION"]);
+                (lo, hi) = (lo.min(v3(&pos["min"])), hi.max(v3(&pos["max"])));
+            }
+        }
+    }
+    (triangles, lo, hi)
+}
