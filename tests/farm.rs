@@ -766,7 +766,8 @@ fn export_refusals_exit_2_and_unwritable_templates_exit_1() {
 
 /// Without openjd the OpenJD tests skip loudly: `SKIPPED TEST: ...` and the install command on
 /// standard output, which `cargo test` shows for a passing test; under CI they fail instead.
-/// (This test runs one of them in a child process with an $OPENJD that does not exist.)
+/// (This test runs one of them in a child process with an $OPENJD that does not exist, with
+/// `CI` unset and set to each kind of value, expecting what `common::ci_means` says of it.)
 #[test]
 fn a_missing_openjd_is_a_loud_skip_outside_ci_and_a_failure_under_ci() {
     let me = std::env::current_exe().unwrap();
@@ -786,20 +787,24 @@ fn a_missing_openjd_is_a_loud_skip_outside_ci_and_a_failure_under_ci() {
             out + &String::from_utf8_lossy(&o.stderr),
         )
     };
-    let (ok, text) = run(None);
-    assert!(ok, "{text}");
-    assert!(
-        text.contains(&format!("SKIPPED {victim}: openjd is not installed"))
-            && text.contains("pip install openjd-cli")
-            && text.contains("1 passed"),
-        "{text}"
-    );
-    for ci in ["true", "1"] {
-        let (ok, text) = run(Some(ci));
-        assert!(!ok, "CI={ci}: {text}");
-        assert!(
-            text.contains("openjd is not installed, and under CI it must be installed"),
-            "{text}"
-        );
+    for ci in [None, Some(""), Some("false"), Some("true"), Some("1")] {
+        let (ok, text) = run(ci);
+        if common::ci_means(ci) {
+            assert!(!ok, "CI={ci:?}: {text}");
+            assert!(
+                text.contains("openjd is not installed, and under CI it must be installed"),
+                "CI={ci:?}: {text}"
+            );
+        } else {
+            assert!(ok, "CI={ci:?}: {text}");
+            assert!(
+                text.contains(&format!("SKIPPED {victim}: openjd is not installed"))
+                    && text.contains("pip install openjd-cli")
+                    && text.contains("1 passed"),
+                "CI={ci:?}: {text}"
+            );
+        }
     }
+    // Both kinds are among the values tried.
+    assert!(common::ci_means(Some("true")) && !common::ci_means(Some("false")));
 }

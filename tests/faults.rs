@@ -54,7 +54,11 @@ fn closed_stderr_does_not_stop_a_render() {
 fn full_stderr_does_not_stop_a_render() {
     let full = Path::new("/dev/full");
     if !full.exists() {
-        eprintln!("skipped: no /dev/full here");
+        skip(
+            "full_stderr_does_not_stop_a_render",
+            "no /dev/full here",
+            "a Linux system has it",
+        );
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -403,7 +407,11 @@ fn a_signal_during_a_world_bake_is_answered_and_ends_it() {
 #[test]
 fn temporaries_of_killed_renders_are_removed() {
     if !Path::new("/proc/self").exists() {
-        eprintln!("skipped: no /proc here, so no process can be known dead");
+        skip(
+            "temporaries_of_killed_renders_are_removed",
+            "no /proc here, so no process can be known dead",
+            "mount /proc",
+        );
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -664,7 +672,8 @@ fn colliding_outputs_are_refused() {
 
 /// Checks come before work: a world that fails to load leaves no output folder; a render
 /// whose frames are all done does not load the world at all (here it is broken); a read-only
-/// output folder is reported before a frame is computed.
+/// output folder is reported before a frame is computed (as root, here and in CI, the
+/// render runs as nobody: [`unprivileged_worldproj`]).
 #[test]
 fn checks_come_before_work() {
     let dir = tempfile::tempdir().unwrap();
@@ -698,23 +707,69 @@ fn checks_come_before_work() {
     let o = worldproj_ok(&["render", s(&path), "--skip-existing", "--no-progress-bar"]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("rendered 0 frames (4 skipped)"));
 
-    // A read-only folder (not testable as root, whom permissions do not stop).
+    // A read-only folder: 0555, owned by the user that renders. Root is not stopped by
+    // permissions, so as root (here and in CI) the render runs as nobody.
     use std::os::unix::fs::PermissionsExt;
     let ro = dir.path().join("ro");
     std::fs::create_dir(&ro).unwrap();
-    std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o555)).unwrap();
-    if std::fs::write(ro.join("probe"), b"").is_ok() {
-        eprintln!("skipped the read-only case: this user writes into read-only folders");
-        return;
-    }
     std::fs::copy(courtyard(), &world).unwrap();
-    let o = worldproj(&["render", s(&path), "--out", s(&ro), "--no-progress-bar"]);
+    let Some(mut render) =
+        unprivileged_worldproj(dir.path(), &[path.as_path(), world.as_path()], &ro)
+    else {
+        return;
+    };
+    std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o555)).unwrap();
+    let o = render
+        .args(["render", s(&path), "--out", s(&ro), "--no-progress-bar"])
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success());
+    assert!(!o.status.success(), "{err}");
     assert!(
         err.contains("not writable") && !err.contains("frame 1 ("),
         "{err}"
     );
+    assert!(files_in(&ro).is_empty());
+}
+
+/// The worldproj binary as a user whom permissions stop, to run with `dir`'s `inputs`
+/// readable and `owned` (a folder) its own: this user when it is not root; as root, a copy
+/// of the binary in `dir` run by `setpriv` as nobody (uid and gid 65534, no other groups),
+/// with `dir` and `inputs` readable by all and `owned` given to nobody. `None` after a
+/// loud skip (a failure under CI) when root cannot become nobody.
+fn unprivileged_worldproj(dir: &Path, inputs: &[&Path], owned: &Path) -> Option<Command> {
+    use std::os::unix::fs::PermissionsExt;
+    // SAFETY: geteuid has no preconditions and cannot fail.
+    if unsafe { libc::geteuid() } != 0 {
+        return Some(Command::new(env!("CARGO_BIN_EXE_worldproj")));
+    }
+    let mode = |p: &Path, m: u32| std::fs::set_permissions(p, std::fs::Permissions::from_mode(m));
+    let bin = dir.join("worldproj");
+    std::fs::copy(env!("CARGO_BIN_EXE_worldproj"), &bin).unwrap();
+    mode(&bin, 0o755).unwrap();
+    mode(dir, 0o755).unwrap();
+    for p in inputs {
+        mode(p, 0o644).unwrap();
+    }
+    std::os::unix::fs::chown(owned, Some(65534), Some(65534)).unwrap();
+    let as_nobody = ["--reuid=65534", "--regid=65534", "--clear-groups"];
+    let works = Command::new("setpriv")
+        .args(as_nobody)
+        .arg(&bin)
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !works {
+        skip(
+            "checks_come_before_work",
+            "root cannot run worldproj as nobody by setpriv, so no folder is read-only to it",
+            "apt-get install util-linux",
+        );
+        return None;
+    }
+    let mut c = Command::new("setpriv");
+    c.args(as_nobody).arg(bin);
+    Some(c)
 }
 
 /// An image that is not 2:1 is refused as an equirect world, by `convert --from equirect` and

@@ -39,10 +39,17 @@ pub fn worldproj_ok(args: &[&str]) -> Output {
     out
 }
 
-/// Whether the tests run under CI: `CI` set to anything but `false` or empty, as CI services
-/// and `.ci/run` set it. There a tool a test needs must be installed.
+/// Whether the tests run under CI ([`ci_means`] of `CI`, as CI services and `.ci/run` set
+/// it). There a tool a test needs must be installed, and a test that cannot run fails.
 pub fn under_ci() -> bool {
-    std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "false")
+    ci_means(std::env::var("CI").ok().as_deref())
+}
+
+/// What a value of `CI` means, the one definition every test uses: under CI when it is set
+/// to anything but empty or `false` (`true`, `1`, a service's name); not when unset, empty
+/// or `false`.
+pub fn ci_means(value: Option<&str>) -> bool {
+    value.is_some_and(|v| !v.is_empty() && v != "false")
 }
 
 /// Says that `test` skips what needs a missing tool: `why` (what is missing) and `install`
