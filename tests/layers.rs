@@ -4,7 +4,9 @@
 //!
 //! The layers, first to last, each using only those before it: math, projection, world,
 //! filter, scene, shading, pipeline, io, scheduler. `validation` stands beside them and uses
-//! math to pipeline (never io nor scheduler), and none of them uses it. `error.rs` and
+//! math to pipeline (never io nor scheduler), and names of shading only its types and
+//! constants (`VALIDATION_FROM_SHADING`: its references share no shading code with what they
+//! judge); none of the layers uses it. `error.rs` and
 //! `named.rs` are shared leaves: any module uses them, and they use only each other (the
 //! leaves' own tests, `#[cfg(test)]` code, may use any layer: `named`'s test checks every
 //! layer's closed choices against serde). `lib.rs` may only declare modules; `main.rs` and
@@ -39,6 +41,17 @@ const ORDER: [&str; 9] = [
 /// Beside the layers: may use the layers up to and including `VALIDATION_USES_UP_TO`.
 const VALIDATION: &str = "validation";
 const VALIDATION_USES_UP_TO: &str = "pipeline";
+/// What validation may name of shading: its types and constants, never a function (the
+/// references share no shading code with what they judge; `validation::materials` computes
+/// the materials from their definitions).
+const VALIDATION_FROM_SHADING: [&str; 6] = [
+    "Environment",
+    "Material",
+    "GlassMode",
+    "Light",
+    "ChromeTable",
+    "HIGHLIGHT_WIDTH",
+];
 /// Used by all; use only each other.
 const LEAVES: [&str; 2] = ["error", "named"];
 /// The top: not checked (and used by nothing in the library, which the compiler sees to:
@@ -493,7 +506,12 @@ fn breaks(edge: &Edge) -> Option<String> {
         }
         "a shared leaf uses only the other leaves".to_string()
     } else if from == VALIDATION {
+        let name = edge.written.rsplit("::").next().unwrap_or("");
         match rank(to) {
+            _ if to == "shading" && !VALIDATION_FROM_SHADING.contains(&name) => format!(
+                "validation names only shading's types and constants ({})",
+                VALIDATION_FROM_SHADING.join(", ")
+            ),
             Some(r) if r <= rank(VALIDATION_USES_UP_TO).unwrap() => return None,
             _ => format!("validation uses only math to {VALIDATION_USES_UP_TO}"),
         }
@@ -711,7 +729,8 @@ fn the_library_keeps_its_layers() {
 /// The fixture under tests/fixtures/layers/src: a small tree with an upward import hidden
 /// mid-file after a test module (in a grouped `use`, scene/bvh.rs line 23), one in a test
 /// module, one in a macro's tokens, one through `super::super`, one in a serde attribute's
-/// string, validation using io and scheduler, a layer using validation, a cycle within a
+/// string, validation using io and scheduler and a shading function, a layer using
+/// validation, a cycle within a
 /// layer, and uses that are allowed (a leaf's tests, a module's own children, lower layers by
 /// grouped imports). The check names each fault at its line, and only those.
 #[test]
@@ -727,6 +746,7 @@ fn the_check_finds_the_hidden_upward_imports_of_the_fixture() {
         "src/scene/mod.rs:5: scene uses validation (crate::validation::truth): no layer uses validation",
         "src/validation/mod.rs:3: validation uses io (crate::io::save): validation uses only math to pipeline",
         "src/validation/mod.rs:5: validation uses scheduler (crate::scheduler::run): validation uses only math to pipeline",
+        "src/validation/mod.rs:7: validation uses shading::fresnel (crate::shading::fresnel::fresnel_dielectric): validation names only shading's types and constants (Environment, Material, GlassMode, Light, ChromeTable, HIGHLIGHT_WIDTH)",
     ];
     assert_eq!(
         r.faults,

@@ -5,7 +5,8 @@
 //! error figures ([`metrics`]). Used by the tests, the benches, the report and
 //! `worldproj compare`; nothing in the rendering path depends on it. It stands beside the
 //! layers and uses math to pipeline, never io or scheduler, and its references call none of
-//! the renderer's shading functions (`tests/layers.rs` checks the first).
+//! the renderer's shading functions: of shading it names only types and constants
+//! (`tests/layers.rs` checks both).
 
 pub mod materials;
 pub mod metrics;
