@@ -243,9 +243,9 @@ fn shipped_shots_validate_and_render_a_frame() {
         let scale = 2f32.powi(exposure);
         let mut worst = 0;
         for (i, p) in png.pixels().enumerate() {
-            for c in 0..3 {
-                let want = display_code(frame_rgb[c][i] * scale);
-                worst = worst.max((p.0[c] as i32 - want as i32).abs());
+            for (channel, code) in frame_rgb.iter().zip(p.0) {
+                let want = display_code(channel[i] * scale);
+                worst = worst.max((code as i32 - want as i32).abs());
             }
         }
         assert!(
