@@ -8,8 +8,10 @@ Both binaries run the same commands (every shipped shot: the background shots wi
 filter, with and without planning and motion blur, the shots with objects, worlds from
 models, a world sequence and the reel; conversions between projections with every filter; a prepared world
 read in part) in two temporary folders. Every output image is then compared with
-`NEW_BINARY compare` (decoded pixels, so header attributes do not count): the line per file
-gives the largest absolute difference, and the exit code is non-zero if any differ.
+`NEW_BINARY compare` (decoded pixels) and byte for byte, the settings fingerprint's value
+masked (its form may change; every channel, a layered frame's too, and every other attribute
+counts): the line per file gives the largest absolute difference and whether the bytes are
+the same, and the exit code is non-zero if any differ.
 
 To check a change against the last commit:
 
@@ -101,6 +103,22 @@ def run_all(binary, work, quick):
         sys.exit(f"{binary} render prep_shot.ron failed:\n{r.stderr}")
 
 
+def stamp_masked(path):
+    """The file's bytes with the value of its `worldproj:settings` attribute (the settings
+    fingerprint, whose form may change) zeroed: what is left are the pixels of every channel
+    and every other attribute."""
+    data = bytearray(path.read_bytes())
+    if path.suffix != ".exr":
+        return data
+    at = data.find(b"worldproj:settings\0")
+    if at >= 0:
+        at += len(b"worldproj:settings\0")
+        at = data.index(b"\0", at) + 1  # the type's name
+        size = int.from_bytes(data[at:at + 4], "little")
+        data[at + 4:at + 4 + size] = bytes(size)
+    return data
+
+
 def images(work):
     """The frames and conversions written: not the cache's entries, which are named by their
     keys (a change of the key's form renames them; their pixels show in the frames)."""
@@ -130,8 +148,12 @@ def main():
                 sys.exit(f"compare {rel} failed:\n{r.stderr}")
             m = re.search(r"max_abs: (\S+)", r.stdout)
             diff = float(m.group(1))
-            differ += diff != 0.0
-            print(f"{'same' if diff == 0.0 else 'DIFFERS'}  max abs {diff:.3g}  {rel}")
+            # Every channel (an objects frame's layers too) and every attribute but the
+            # fingerprint, byte for byte.
+            same_bytes = stamp_masked(a / rel) == stamp_masked(b / rel)
+            differ += diff != 0.0 or not same_bytes
+            print(f"{'same' if diff == 0.0 else 'DIFFERS'}  max abs {diff:.3g}  "
+                  f"{'bytes same' if same_bytes else 'BYTES DIFFER'}  {rel}")
         print(f"\n{len(ia)} images, {differ} differ")
         sys.exit(1 if differ else 0)
 

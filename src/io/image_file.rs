@@ -601,12 +601,11 @@ fn write_exr(tmp: &Path, img: &Image, tags: &Tags) -> std::result::Result<(), St
     super::exr_order::sort_exr_attributes(tmp)
 }
 
-/// The channels of a frame with near objects, by name: `R, G, B, A` (the composite; A is
-/// the objects' coverage), `background.R/G/B`, `objects.R/G/B/A` (premultiplied), `Z`
-/// (distance from the camera along each pixel's ray to the nearest object, +inf where
-/// there is none) and `N.X/Y/Z` (the unit world-space normal there, 0 where there is none).
-/// Colour and alpha are half float when `tags.encoding.half` says so (values beyond 65504
-/// clamp); `Z` and `N` are always 32-bit float.
+/// A frame with near objects, its channels those of every layer
+/// [`crate::pipeline::layers::LAYERS`] declares: `R, G, B, A` (the composite; A is the
+/// objects' coverage), `background.R/G/B`, `objects.R/G/B/A` (premultiplied), `Z` and
+/// `N.X/Y/Z`. Colour and alpha are half float when `tags.encoding.half` says so (values
+/// beyond 65504 clamp); `Z` and `N` are always 32-bit float.
 pub fn write_layered_exr(
     path: &Path,
     composite: &Image,
@@ -641,37 +640,26 @@ fn write_layered(
             FlatSamples::F32(v)
         }
     };
-    let lane = |px: &[glam::Vec3], i: usize| px.iter().map(|p| p[i]).collect::<Vec<f32>>();
+    use crate::pipeline::layers::{FrameLevels, Samples, LAYERS};
+    let levels = FrameLevels {
+        composite,
+        background,
+        objects,
+    };
     let mut list: SmallVec<[AnyChannel<FlatSamples>; 4]> = SmallVec::new();
-    for (i, c) in ["R", "G", "B"].into_iter().enumerate() {
-        list.push(AnyChannel::new(c, colour(lane(&composite.pixels, i))));
-        list.push(AnyChannel::new(
-            format!("background.{c}").as_str(),
-            colour(lane(&background.pixels, i)),
-        ));
-        list.push(AnyChannel::new(
-            format!("objects.{c}").as_str(),
-            colour(lane(&objects.colour, i)),
-        ));
-    }
-    list.push(AnyChannel::new("A", colour(objects.alpha.clone())));
-    list.push(AnyChannel::new("objects.A", colour(objects.alpha.clone())));
-    list.push(AnyChannel::new(
-        "Z",
-        FlatSamples::F32(objects.depth.clone()),
-    ));
-    for (i, c) in ["X", "Y", "Z"].into_iter().enumerate() {
-        list.push(AnyChannel::new(
-            format!("N.{c}").as_str(),
-            FlatSamples::F32(lane(&objects.normal, i)),
-        ));
-    }
-    // Colour is stored perceptually (as OpenEXR's own R, G, B are); alpha, depth and normals
-    // linearly (a hint to lossy compressions such as DWAA).
-    for c in &mut list {
-        let name = c.name.to_string();
-        let tail = name.rsplit('.').next().unwrap_or("");
-        c.quantize_linearly = !matches!(tail, "R" | "G" | "B") || name.starts_with("N.");
+    for layer in LAYERS {
+        for (i, &(c, samples)) in layer.channels.iter().enumerate() {
+            let values = (layer.fill)(&levels, i);
+            let mut channel = AnyChannel::new(
+                layer.channel_name(c).as_str(),
+                match samples {
+                    Samples::Colour | Samples::Coverage => colour(values),
+                    Samples::Float => FlatSamples::F32(values),
+                },
+            );
+            channel.quantize_linearly = samples != Samples::Colour;
+            list.push(channel);
+        }
     }
     let size = (composite.width, composite.height);
     exr::image::Image::from_layer(Layer::new(

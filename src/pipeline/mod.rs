@@ -4,6 +4,7 @@
 
 pub mod camera;
 pub mod frames;
+pub mod layers;
 pub mod motion;
 pub mod objects;
 pub mod plan;

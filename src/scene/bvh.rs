@@ -628,53 +628,6 @@ impl Bvh {
             v,
         })
     }
-
-    /// Whether the ray `origin + t dir` hits any triangle at `t` in `(0, t_max)`.
-    pub fn occluded(&self, origin: Vec3, dir: Vec3, t_max: f32) -> bool {
-        let Some(ray) = BoxRay::new(origin, dir) else {
-            return false;
-        };
-        if self.pairs.is_empty() {
-            return false;
-        }
-        let mut tri_ray: Option<TriRay> = None;
-        let mut stack = [MaybeUninit::<Link>::uninit(); MAX_LEVELS];
-        let mut depth = 0;
-        let mut link = Link::default();
-        loop {
-            if link.count > 0 {
-                let tri = tri_ray.get_or_insert_with(|| TriRay::new(origin, dir));
-                if tri
-                    .hit(&self.packets[link.index as usize], t_max)
-                    .min_element()
-                    < t_max
-                {
-                    return true;
-                }
-            } else {
-                let pair = &self.pairs[link.index as usize];
-                match ray.enter(pair, t_max).0 {
-                    hits @ (1 | 2) => {
-                        link = pair.link[(hits >> 1) as usize];
-                        continue;
-                    }
-                    3 => {
-                        stack[depth].write(pair.link[1]);
-                        depth += 1;
-                        link = pair.link[0];
-                        continue;
-                    }
-                    _ => {}
-                }
-            }
-            if depth == 0 {
-                return false;
-            }
-            depth -= 1;
-            // SAFETY: as in `intersect`: the entries below `depth` have been written.
-            link = unsafe { stack[depth].assume_init() };
-        }
-    }
 }
 
 /// `p` moved outwards (`side` -1 for a lower, +1 for an upper bound) by [`PAD`] of its size plus
@@ -950,11 +903,6 @@ mod tests {
         for (n, &(o, d, t_max)) in rays.iter().enumerate() {
             let ours = bvh.intersect(o, d, t_max);
             let reference = brute_force(mesh, o, d, t_max);
-            assert_eq!(
-                bvh.occluded(o, d, t_max),
-                ours.is_some(),
-                "ray {n}: occluded disagrees with intersect"
-            );
             if let Some(h) = ours {
                 // The hit lies on the triangle it names, at the barycentrics it gives.
                 let [p0, p1, p2] =
@@ -1364,11 +1312,6 @@ mod tests {
             f32::INFINITY,
         );
         assert_eq!(h.map(|h| (h.triangle, h.t)), Some((1, 3.0)));
-        assert!(bvh.occluded(
-            Vec3::new(1.0, 0.0, 5.0),
-            Vec3::new(0.0, 0.0, -1.0),
-            f32::INFINITY
-        ));
         // Beyond the edge, it misses.
         assert_eq!(
             bvh.intersect(
@@ -1474,7 +1417,6 @@ mod tests {
             let bvh = Bvh::new(&mesh);
             assert_eq!(bvh.triangle_count(), 0);
             assert_eq!(bvh.intersect(Vec3::Z, -Vec3::Z, f32::INFINITY), None);
-            assert!(!bvh.occluded(Vec3::Z, -Vec3::Z, f32::INFINITY));
             let (lo, hi) = bvh.bounds();
             assert!(lo.x > hi.x);
         }
