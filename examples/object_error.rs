@@ -1,7 +1,7 @@
 //! Judges one frame of a shot's objects level against a brute-force reference
 //! ([`worldproj::validation::objects::objects_reference`]: `N x N` samples a pixel, each at
-//! its own time and shaded with a footprint of their spacing), and prints the error and both
-//! times.
+//! its own time and shaded at its point by the materials' definitions,
+//! `validation::materials`), and prints the error and both times.
 //!
 //! `cargo run --release --example object_error --features cli -- SHOT.ron FRAME [N]`
 //!

@@ -1,7 +1,7 @@
 //! worldproj: world projections and a shot renderer, after Ned Greene, "Environment Mapping
 //! and Other Applications of World Projections" (1986).
 //!
-//! Conventions, stated once (README has the table):
+//! Conventions, stated once (docs/conventions.md has the table):
 //! - World space is right-handed, +Y up; the default camera looks along -Z, +X to its right.
 //! - Angles are radians in code, degrees in shot files and on the command line.
 //! - Colour is linear, scene-referred `f32` RGB inside; sRGB only at 8-bit file boundaries.

@@ -165,7 +165,7 @@ fn analytic_world_into_cube_faces_follows_the_face_table() {
     };
     let n = 64;
     let cube = render_cube(&world, n, false, glam::DMat3::IDENTITY, Filter::Bilinear).unwrap();
-    // (normal, right, down) from the README's face table.
+    // (normal, right, down) from docs/conventions.md's face table.
     let table = [
         (DVec3::X, DVec3::Z, DVec3::NEG_Y),
         (DVec3::NEG_X, DVec3::NEG_Z, DVec3::NEG_Y),

@@ -150,10 +150,13 @@ def main():
             diff = float(m.group(1))
             # Every channel (an objects frame's layers too) and every attribute but the
             # fingerprint, byte for byte.
-            same_bytes = stamp_masked(a / rel) == stamp_masked(b / rel)
+            # A prepared world's tiles are written in parallel, in the order they finish, so
+            # its bytes vary from run to run of one binary: its pixels are compared alone.
+            same_bytes = (rel.name.startswith("prep_") or
+                          stamp_masked(a / rel) == stamp_masked(b / rel))
             differ += diff != 0.0 or not same_bytes
             print(f"{'same' if diff == 0.0 else 'DIFFERS'}  max abs {diff:.3g}  "
-                  f"{'bytes same' if same_bytes else 'BYTES DIFFER'}  {rel}")
+                  f"{'pixels only' if rel.name.startswith('prep_') else 'bytes same' if same_bytes else 'BYTES DIFFER'}  {rel}")
         print(f"\n{len(ia)} images, {differ} differ")
         sys.exit(1 if differ else 0)
 

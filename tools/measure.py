@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Whole-process figures that README quotes, measured side by side in one run, written to
+"""Whole-process figures that docs/methods.md quotes, measured side by side in one run, written to
 report/measure.md (and printed).
 
   python3 tools/measure.py [--out report/measure.md]   # builds release; needs ffmpeg on PATH

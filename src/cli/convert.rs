@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use glam::DVec2;
+use glam::{DMat3, DVec2};
 
 use super::{
     check_output_folder, choice, finite_f32, finite_f64, nan_check, note_written, parse_below,
@@ -27,6 +27,7 @@ use worldproj::pipeline::plan::{
 };
 use worldproj::projection::{LensModel, View};
 use worldproj::world::image::check_size;
+use worldproj::world::World;
 
 #[derive(Args)]
 pub struct ConvertArgs {
@@ -149,8 +150,58 @@ pub fn run(a: ConvertArgs) -> Result<()> {
         ..WorldSource::new(&a.input)
     };
     // Validate the output side before reading anything big.
+    check_output(&a)?;
+    let world = load_world(&src, &nan_check(a.nan))?;
+    let rot = mat(world_from_camera_ypr(
+        a.yaw.to_radians(),
+        a.pitch.to_radians(),
+        a.roll.to_radians(),
+    ));
+    let display = Display {
+        tonemap: a.tonemap.unwrap_or_default(),
+        exposure: a.exposure.unwrap_or(0.0),
+    };
+    // A file's world always has a resolution of its own.
+    let native_width = world.native_equirect_width().unwrap_or(2048);
+    let default_cube = (native_width / 4).max(2) & !1;
+    let filter_opts = FilterOptions {
+        max_anisotropy: a.max_anisotropy,
+        ..FilterOptions::default()
+    };
+    let out = Out {
+        world,
+        rot,
+        display,
+        filter_opts,
+        start,
+    };
+    if a.to.is_cube() {
+        return to_cube(&a, out, default_cube);
+    }
+    let opts = LensOptions {
+        model: a.lens.unwrap_or(LensModel::Equidistant),
+        fov: a.fov,
+        max_lat: a.max_lat.unwrap_or(LensOptions::default().max_lat),
+        shift: DVec2::new(a.shift_x.unwrap_or(0.0), a.shift_y.unwrap_or(0.0)),
+        tilt: a.tilt.unwrap_or(LensOptions::default().tilt),
+    };
+    to_flat(&a, out, &opts, native_width)
+}
+
+/// What the two outputs share: the world, the output's turn, how it is displayed, the
+/// filter's tuning, and when the command started.
+struct Out {
+    world: World,
+    rot: DMat3,
+    display: Display,
+    filter_opts: FilterOptions,
+    start: std::time::Instant,
+}
+
+/// Refuses output options that cannot hold, before anything is read.
+fn check_output(a: &ConvertArgs) -> Result<()> {
     let format = Format::of_path(&a.output)?;
-    check_options_apply(&a, format)?;
+    check_options_apply(a, format)?;
     check_output_folder(&a.output)?;
     if let Some(n) = a.size {
         layout::check_face_size(n, a.to == ProjectionKind::HalfCube)
@@ -176,30 +227,18 @@ pub fn run(a: ConvertArgs) -> Result<()> {
     if let Some(n) = a.bake_size {
         layout::check_face_size(n, false).with_context(|| format!("--bake-size {n}"))?;
     }
-    let world = load_world(&src, &nan_check(a.nan))?;
-    let rot = mat(world_from_camera_ypr(
-        a.yaw.to_radians(),
-        a.pitch.to_radians(),
-        a.roll.to_radians(),
-    ));
-    let display = Display {
-        tonemap: a.tonemap.unwrap_or_default(),
-        exposure: a.exposure.unwrap_or(0.0),
-    };
-    // A file's world always has a resolution of its own.
-    let native_width = world.native_equirect_width().unwrap_or(2048);
-    let default_cube = (native_width / 4).max(2) & !1;
-    let filter_opts = FilterOptions {
-        max_anisotropy: a.max_anisotropy,
-        ..FilterOptions::default()
-    };
-    let opts = LensOptions {
-        model: a.lens.unwrap_or(LensModel::Equidistant),
-        fov: a.fov,
-        max_lat: a.max_lat.unwrap_or(LensOptions::default().max_lat),
-        shift: DVec2::new(a.shift_x.unwrap_or(0.0), a.shift_y.unwrap_or(0.0)),
-        tilt: a.tilt.unwrap_or(LensOptions::default().tilt),
-    };
+    Ok(())
+}
+
+/// A cube output of `n` (given or `default_cube`) texels a face edge.
+fn to_cube(a: &ConvertArgs, out: Out, default_cube: usize) -> Result<()> {
+    let Out {
+        world,
+        rot,
+        display,
+        filter_opts,
+        start,
+    } = out;
     // Only the levels the output reads are built (a minified output never bakes level 0). A
     // cube output plans every texel's footprint (exact); a flat one every 8th pixel, as shots
     // do (a level finer for safety).
@@ -216,47 +255,56 @@ pub fn run(a: ConvertArgs) -> Result<()> {
             ..BuildOptions::default()
         }
     };
-    if a.to.is_cube() {
-        let half = a.to == ProjectionKind::HalfCube;
-        let n = a.size.unwrap_or(default_cube);
-        layout::check_face_size(n, half)?;
-        let out_layout = a.layout.unwrap_or(if half {
-            CubeLayout::HalfHcross
-        } else {
-            CubeLayout::C6x1
-        });
-        if out_layout != CubeLayout::Six && out_layout.is_half() != half {
-            refuse!(
-                "--layout {} does not hold a {}",
-                out_layout.name(),
-                a.to.name()
-            );
-        }
-        let build = plan(&mut cube_footprints(n, half, rot));
-        let sampler = Sampler::with_build(world, a.filter, filter_opts, &build)?;
-        let cube = render_cube_with(&sampler, n, half, rot)
-            .with_context(|| a.input.display().to_string())?;
-        if out_layout == CubeLayout::Six {
-            let written = layout::write_six(&cube, &a.output, a.faces, |to, dest, img| {
-                let format = Format::of_path(dest)?;
-                encode_image_tagged(to, dest, format, img, &display, &a.to.tags())
-            })?;
-            let what = format!("{} {} faces of {n}x{n} pixels", written.len(), a.to.name());
-            note_written(&written, &what, start);
-        } else {
-            let img = layout::pack(&cube, out_layout, a.faces)?;
-            write_image_tagged(&a.output, &img, &display, &a.to.tags())?;
-            let what = format!(
-                "a {} of {n}x{n} faces in {} ({}x{} pixels)",
-                a.to.name(),
-                out_layout.name(),
-                img.width,
-                img.height
-            );
-            note_written(std::slice::from_ref(&a.output), &what, start);
-        }
-        return Ok(());
+    let half = a.to == ProjectionKind::HalfCube;
+    let n = a.size.unwrap_or(default_cube);
+    layout::check_face_size(n, half)?;
+    let out_layout = a.layout.unwrap_or(if half {
+        CubeLayout::HalfHcross
+    } else {
+        CubeLayout::C6x1
+    });
+    if out_layout != CubeLayout::Six && out_layout.is_half() != half {
+        refuse!(
+            "--layout {} does not hold a {}",
+            out_layout.name(),
+            a.to.name()
+        );
     }
+    let build = plan(&mut cube_footprints(n, half, rot));
+    let sampler = Sampler::with_build(world, a.filter, filter_opts, &build)?;
+    let cube =
+        render_cube_with(&sampler, n, half, rot).with_context(|| a.input.display().to_string())?;
+    if out_layout == CubeLayout::Six {
+        let written = layout::write_six(&cube, &a.output, a.faces, |to, dest, img| {
+            let format = Format::of_path(dest)?;
+            encode_image_tagged(to, dest, format, img, &display, &a.to.tags())
+        })?;
+        let what = format!("{} {} faces of {n}x{n} pixels", written.len(), a.to.name());
+        note_written(&written, &what, start);
+    } else {
+        let img = layout::pack(&cube, out_layout, a.faces)?;
+        write_image_tagged(&a.output, &img, &display, &a.to.tags())?;
+        let what = format!(
+            "a {} of {n}x{n} faces in {} ({}x{} pixels)",
+            a.to.name(),
+            out_layout.name(),
+            img.width,
+            img.height
+        );
+        note_written(std::slice::from_ref(&a.output), &what, start);
+    }
+    Ok(())
+}
+
+/// A flat output (lat-long, Mercator, a lens) of the size given or natural.
+fn to_flat(a: &ConvertArgs, out: Out, opts: &LensOptions, native_width: usize) -> Result<()> {
+    let Out {
+        world,
+        rot,
+        display,
+        filter_opts,
+        start,
+    } = out;
     if let Some(l) = a.layout {
         refuse!(
             "--layout {} applies to cube outputs, not {}",
@@ -264,7 +312,7 @@ pub fn run(a: ConvertArgs) -> Result<()> {
             a.to.name()
         );
     }
-    let natural = flat_projection(a.to, &opts, default_aspect(a.to))?.natural_aspect();
+    let natural = flat_projection(a.to, opts, default_aspect(a.to))?.natural_aspect();
     let (w, h) = match (a.width, a.height) {
         (Some(w), Some(h)) => (w, h),
         (Some(w), None) => (w, ((w as f64 / natural).round() as usize).max(1)),
@@ -278,7 +326,7 @@ pub fn run(a: ConvertArgs) -> Result<()> {
         }
     };
     check_size("output", w as u64, h as u64)?;
-    let flat = flat_projection(a.to, &opts, w as f64 / h as f64)?;
+    let flat = flat_projection(a.to, opts, w as f64 / h as f64)?;
     let view = View::new(flat, rot);
     let build = if a.filter.needs_pyramid() {
         let probe = Probe {

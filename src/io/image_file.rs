@@ -437,7 +437,7 @@ pub fn write_image(path: &Path, img: &Image, display: &Display) -> Result<()> {
 }
 
 /// An error naming `path`'s folder when it does not exist (outputs never make folders).
-fn check_output_folder(path: &Path) -> Result<()> {
+pub(super) fn check_output_folder(path: &Path) -> Result<()> {
     match path.parent().filter(|d| !d.as_os_str().is_empty()) {
         Some(dir) if !dir.is_dir() => Err(Error::io(
             dir,
@@ -515,7 +515,7 @@ pub fn encode_image_tagged(
 }
 
 /// The header attributes and encoding `tags` ask for.
-fn exr_header(
+pub(super) fn exr_header(
     tags: &Tags,
 ) -> std::result::Result<(exr::prelude::LayerAttributes, exr::prelude::Encoding), String> {
     use exr::meta::attribute::EnvironmentMap;
@@ -598,79 +598,6 @@ fn write_exr(tmp: &Path, img: &Image, tags: &Tags) -> std::result::Result<(), St
             .to_file(tmp)
     };
     written.map_err(|e| format!("cannot write OpenEXR: {e}"))?;
-    super::exr_order::sort_exr_attributes(tmp)
-}
-
-/// A frame with near objects, its channels those of every layer
-/// [`crate::pipeline::layers::LAYERS`] declares: `R, G, B, A` (the composite; A is the
-/// objects' coverage), `background.R/G/B`, `objects.R/G/B/A` (premultiplied), `Z` and
-/// `N.X/Y/Z`. Colour and alpha are half float when `tags.encoding.half` says so (values
-/// beyond 65504 clamp); `Z` and `N` are always 32-bit float.
-pub fn write_layered_exr(
-    path: &Path,
-    composite: &Image,
-    background: &Image,
-    objects: &crate::pipeline::objects::ObjectLayers,
-    tags: &Tags,
-) -> Result<()> {
-    check_output_folder(path)?;
-    write_atomic(path, |tmp| {
-        write_layered(tmp, composite, background, objects, tags).map_err(|e| Error::encode(path, e))
-    })
-}
-
-fn write_layered(
-    tmp: &Path,
-    composite: &Image,
-    background: &Image,
-    objects: &crate::pipeline::objects::ObjectLayers,
-    tags: &Tags,
-) -> std::result::Result<(), String> {
-    use exr::prelude::*;
-    let (attributes, encoding) = exr_header(tags)?;
-    let half = tags.encoding.half;
-    let colour = |v: Vec<f32>| {
-        if half {
-            FlatSamples::F16(
-                v.into_iter()
-                    .map(|x| f16::from_f32(x.clamp(-65504.0, 65504.0)))
-                    .collect(),
-            )
-        } else {
-            FlatSamples::F32(v)
-        }
-    };
-    use crate::pipeline::layers::{FrameLevels, Samples, LAYERS};
-    let levels = FrameLevels {
-        composite,
-        background,
-        objects,
-    };
-    let mut list: SmallVec<[AnyChannel<FlatSamples>; 4]> = SmallVec::new();
-    for layer in LAYERS {
-        for (i, &(c, samples)) in layer.channels.iter().enumerate() {
-            let values = (layer.fill)(&levels, i);
-            let mut channel = AnyChannel::new(
-                layer.channel_name(c).as_str(),
-                match samples {
-                    Samples::Colour | Samples::Coverage => colour(values),
-                    Samples::Float => FlatSamples::F32(values),
-                },
-            );
-            channel.quantize_linearly = samples != Samples::Colour;
-            list.push(channel);
-        }
-    }
-    let size = (composite.width, composite.height);
-    exr::image::Image::from_layer(Layer::new(
-        size,
-        attributes,
-        encoding,
-        AnyChannels::sort(list),
-    ))
-    .write()
-    .to_file(tmp)
-    .map_err(|e| format!("cannot write OpenEXR: {e}"))?;
     super::exr_order::sort_exr_attributes(tmp)
 }
 

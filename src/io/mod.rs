@@ -3,6 +3,7 @@
 //! atomic ([`atomic`]); every read checks sizes before allocating.
 
 pub mod atomic;
+pub mod exr_layers;
 pub mod exr_order;
 pub mod image_file;
 pub mod layout;

@@ -52,7 +52,7 @@ impl ProjectionKind {
     /// no layout here is that (`c1x6` with natural faces ends -Z +Z, with `gl` faces the order
     /// matches but the faces are mirrored), so cube outputs carry only the projection name.
     /// OpenEXR's own lat-long directions put +Z at the centre column, where this project
-    /// (and ffmpeg's v360) puts -Z: README's Conventions say so.
+    /// (and ffmpeg's v360) puts -Z: docs/conventions.md says so.
     pub fn tags(self) -> Tags {
         Tags {
             projection: Some(self.name()),

@@ -226,7 +226,7 @@ mod tests {
         }
     }
 
-    /// The conventions table of the README, as a test: each face's right and down axes.
+    /// The conventions table of docs/conventions.md, as a test: each face's right and down axes.
     #[test]
     fn face_axes_match_the_readme_table() {
         let table = [

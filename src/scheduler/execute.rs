@@ -68,7 +68,6 @@ pub(super) fn run_waves(
         .filter(|t| t.kind == TaskKind::Frame)
         .map(|t| graph.keys.world_of(t.frame))
         .collect();
-    let size = job.world_size();
     let mut worlds: HashMap<i64, Sampler> = HashMap::new();
     let mut fars: HashMap<i64, FarLevel> = HashMap::new();
     let mut maps: HashMap<i64, DiffuseMap> = HashMap::new();
@@ -80,50 +79,15 @@ pub(super) fn run_waves(
             .make_worlds
             .par_iter()
             .filter(|_| fixed.is_none())
-            .map(|&k| -> Result<Made> {
-                progress.task_started(TaskKind::World, k);
-                let t0 = Instant::now();
-                if job.is_sequence() {
-                    // A file per frame: loaded, not cached (it is on disk already).
-                    let w = job.load_key(k, wave.make_diffuse.contains(&k))?;
-                    progress.task_done(TaskKind::World, k, t0.elapsed().as_secs_f64());
-                    if w.diffuse.is_some() {
-                        progress.task_done(TaskKind::Diffuse, k, 0.0);
-                    }
-                    return Ok(Made {
-                        key: k,
-                        sampler: read_as_world.contains(&k).then_some(w.sampler),
-                        far: None,
-                        diffuse: w.diffuse,
-                        from_cache: false,
-                    });
-                }
-                let (cube, from_cache) = world_at(job, cache, k, Level::Whole, size)?;
-                let far = if job.far_per_key() && read_as_world.contains(&k) {
-                    let (cube, _) = world_at(job, cache, k, Level::Far, size)?;
-                    Some(job.far_level(cube, job.near_reads_diffuse())?)
-                } else {
-                    None
-                };
-                progress.task_done(TaskKind::World, k, t0.elapsed().as_secs_f64());
-                let diffuse = wave.make_diffuse.contains(&k).then(|| {
-                    let t0 = Instant::now();
-                    let map = Job::diffuse_of(&cube);
-                    progress.task_done(TaskKind::Diffuse, k, t0.elapsed().as_secs_f64());
-                    map
-                });
-                let sampler = if read_as_world.contains(&k) {
-                    Some(job.prepare(cube, false)?.sampler)
-                } else {
-                    None
-                };
-                Ok(Made {
-                    key: k,
-                    sampler,
-                    far,
-                    diffuse,
-                    from_cache,
-                })
+            .map(|&k| {
+                make_key(
+                    job,
+                    cache,
+                    k,
+                    wave.make_diffuse.contains(&k),
+                    read_as_world.contains(&k),
+                    progress,
+                )
             })
             .collect::<Result<Vec<_>>>();
         // A stop ended a bake: no frame of this wave can render (those in flight in other
@@ -198,6 +162,63 @@ pub(super) fn run_waves(
         }
     }
     Ok((counts, largest))
+}
+
+/// Makes key `k`'s world (a sequence's file, or a scene's levels from the cache or rendered),
+/// with its diffuse map when `diffuse`, and prepares it for the frames when `read` (some
+/// frame reads it as its world, not only its diffuse map).
+fn make_key(
+    job: &Job,
+    cache: Option<&Cache>,
+    k: i64,
+    diffuse: bool,
+    read: bool,
+    progress: &dyn Progress,
+) -> Result<Made> {
+    let size = job.world_size();
+    progress.task_started(TaskKind::World, k);
+    let t0 = Instant::now();
+    if job.is_sequence() {
+        // A file per frame: loaded, not cached (it is on disk already).
+        let w = job.load_key(k, diffuse)?;
+        progress.task_done(TaskKind::World, k, t0.elapsed().as_secs_f64());
+        if w.diffuse.is_some() {
+            progress.task_done(TaskKind::Diffuse, k, 0.0);
+        }
+        return Ok(Made {
+            key: k,
+            sampler: read.then_some(w.sampler),
+            far: None,
+            diffuse: w.diffuse,
+            from_cache: false,
+        });
+    }
+    let (cube, from_cache) = world_at(job, cache, k, Level::Whole, size)?;
+    let far = if job.far_per_key() && read {
+        let (cube, _) = world_at(job, cache, k, Level::Far, size)?;
+        Some(job.far_level(cube, job.near_reads_diffuse())?)
+    } else {
+        None
+    };
+    progress.task_done(TaskKind::World, k, t0.elapsed().as_secs_f64());
+    let diffuse = diffuse.then(|| {
+        let t0 = Instant::now();
+        let map = Job::diffuse_of(&cube);
+        progress.task_done(TaskKind::Diffuse, k, t0.elapsed().as_secs_f64());
+        map
+    });
+    let sampler = if read {
+        Some(job.prepare(cube, false)?.sampler)
+    } else {
+        None
+    };
+    Ok(Made {
+        key: k,
+        sampler,
+        far,
+        diffuse,
+        from_cache,
+    })
 }
 
 /// The world of `level` at key `k`: from the cache when an entry is there, else rendered

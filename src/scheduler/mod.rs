@@ -23,9 +23,8 @@ pub use job::{
 use crate::error::{Error, Result};
 use crate::filter::Filter;
 use crate::io::atomic::remove_stale_temporaries;
-use crate::io::image_file::{
-    write_image_tagged, write_layered_exr, Display, ExrCompression, Format, Stamp, Tags,
-};
+use crate::io::exr_layers::write_layered_exr;
+use crate::io::image_file::{write_image_tagged, Display, ExrCompression, Format, Stamp, Tags};
 use crate::io::shot::Shot;
 use execute::run_waves;
 use graph::{Graph, TaskKind};

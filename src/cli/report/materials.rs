@@ -222,8 +222,8 @@ fn chrome(opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
          its shutter, {w}x{h}: a chrome Suzanne and a chrome ball, the preset table, \
          highlights from a sun and a point light. The renderer filters the table over each \
          pixel's reflection cone in 1-D and each highlight over the pixel; the reference \
-         takes {n}x{n} jittered samples a pixel, each with a footprint of the samples' spacing \
-         ({ref_s:.1} s). PSNR after Reinhard of the premultiplied objects level.\n"
+         takes {n}x{n} jittered samples a pixel, each shaded at its point by the materials' \
+         definitions (`validation::materials`) ({ref_s:.1} s). PSNR after Reinhard of the premultiplied objects level.\n"
     )?;
     writeln!(
         md,

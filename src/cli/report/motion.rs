@@ -32,51 +32,7 @@ pub(super) fn section(opts: &ReportOptions, reps: usize) -> Result<(String, Vec<
     let shutter = Shutter::centred(180.0, ShutterCurve::Box);
     let checker = worlds::checker(if opts.quick { 128 } else { 256 });
     let sky = worlds::sun_over_dim_sky(DVec3::new(0.2, 0.9, -0.3));
-    type Rot = Box<dyn Fn(f64) -> DMat3 + Sync>;
-    let ypr = |y: f64, p: f64, r: f64| {
-        mat(world_from_camera_ypr(
-            y.to_radians(),
-            p.to_radians(),
-            r.to_radians(),
-        ))
-    };
-    let cases: Vec<(&str, DirFn, bool, Flat, Rot)> = vec![
-        (
-            "fast pan (20 deg/frame)",
-            checker.clone(),
-            false,
-            persp(60.0, w, h),
-            Box::new(move |t| ypr(-20.0 * t, 5.0, 0.0)),
-        ),
-        (
-            "tilt through the zenith, half-world",
-            sky.clone(),
-            true,
-            persp(70.0, w, h),
-            Box::new(move |t| ypr(10.0, 90.0 + 40.0 * t, 0.0)),
-        ),
-        (
-            "roll (60 deg/frame)",
-            checker.clone(),
-            false,
-            persp(60.0, w, h),
-            Box::new(move |t| ypr(30.0, 10.0, 60.0 * t)),
-        ),
-        (
-            "whip pan across faces (150 deg/frame)",
-            checker.clone(),
-            false,
-            persp(60.0, w, h),
-            Box::new(move |t| ypr(45.0 - 150.0 * t, 0.0, 0.0)),
-        ),
-        (
-            "Omnimax frame, turning (15 deg/frame)",
-            sky.clone(),
-            false,
-            Flat::Lens(Lens::omnimax(OmnimaxParams::default())),
-            Box::new(move |t| ypr(-15.0 * t, 0.0, 0.0)),
-        ),
-    ];
+    let cases = cases(w, h, &checker, &sky);
     let mut md = String::from("\n## Motion blur\n\n");
     let _ = writeln!(
         md,
@@ -155,40 +111,8 @@ pub(super) fn section(opts: &ReportOptions, reps: usize) -> Result<(String, Vec<
         })?;
         let err_swept = row("swept ewa".into(), ms_swept, &img)?;
         // Ablations: each changes one default.
-        let defaults = MotionOptions::default();
         let fopts = FilterOptions::default();
-        let variants: Vec<(String, MotionOptions, FilterOptions)> = vec![
-            (
-                format!("swept ewa, straightness {} px", defaults.straightness * 4.0),
-                MotionOptions {
-                    straightness: defaults.straightness * 4.0,
-                    ..defaults
-                },
-                fopts,
-            ),
-            (
-                "swept ewa, at least 4 segments".into(),
-                MotionOptions {
-                    min_segments: 4,
-                    ..defaults
-                },
-                fopts,
-            ),
-        ]
-        .into_iter()
-        .chain([2.0, 0.5, 0.25].map(|k| {
-            let a = fopts.max_swept_anisotropy * k;
-            (
-                format!("swept ewa, swept anisotropy {a}"),
-                defaults,
-                FilterOptions {
-                    max_swept_anisotropy: a,
-                    ..fopts
-                },
-            )
-        }))
-        .collect();
-        for (label, mopts, fo) in variants {
+        for (label, mopts, fo) in ablations() {
             let sampler = if fo == fopts {
                 None
             } else {
@@ -207,19 +131,7 @@ pub(super) fn section(opts: &ReportOptions, reps: usize) -> Result<(String, Vec<
         for k in [4usize, 8, 16, 32, 64] {
             for (label, s) in [("bilinear", &bil), ("ewa", &ewa)] {
                 let (ms, img) = timed(if k < 64 { reps } else { 1 }, || {
-                    let mut acc = vec![DVec3::ZERO; w * h];
-                    for i in 0..k {
-                        let t = shutter.open + shutter.length() * (i as f64 + 0.5) / k as f64;
-                        let frame = render_flat_cached(s, &lens, view_at(t)?.world_from_view)?;
-                        for (a, p) in acc.iter_mut().zip(&frame.pixels) {
-                            *a += p.as_dvec3();
-                        }
-                    }
-                    Ok(Image {
-                        width: w,
-                        height: h,
-                        pixels: acc.iter().map(|a| (*a / k as f64).as_vec3()).collect(),
-                    })
+                    sub_frames(s, &lens, &view_at, &shutter, k, (w, h))
                 })?;
                 row(format!("{k} sub-frames, {label}"), ms, &img)?;
             }
@@ -251,6 +163,124 @@ pub(super) fn section(opts: &ReportOptions, reps: usize) -> Result<(String, Vec<
     );
     let _ = writeln!(md, "\n### Motion goals, as measured\n\n{goals}");
     Ok((md, rows))
+}
+
+/// A turn of the camera over the shutter: its rotation at frame time `t`.
+type Rot = Box<dyn Fn(f64) -> DMat3 + Sync>;
+
+/// The motion cases: name, world, whether it is a half-world, lens, and turn.
+fn cases(
+    w: usize,
+    h: usize,
+    checker: &DirFn,
+    sky: &DirFn,
+) -> Vec<(&'static str, DirFn, bool, Flat, Rot)> {
+    let ypr = |y: f64, p: f64, r: f64| {
+        mat(world_from_camera_ypr(
+            y.to_radians(),
+            p.to_radians(),
+            r.to_radians(),
+        ))
+    };
+    vec![
+        (
+            "fast pan (20 deg/frame)",
+            checker.clone(),
+            false,
+            persp(60.0, w, h),
+            Box::new(move |t| ypr(-20.0 * t, 5.0, 0.0)),
+        ),
+        (
+            "tilt through the zenith, half-world",
+            sky.clone(),
+            true,
+            persp(70.0, w, h),
+            Box::new(move |t| ypr(10.0, 90.0 + 40.0 * t, 0.0)),
+        ),
+        (
+            "roll (60 deg/frame)",
+            checker.clone(),
+            false,
+            persp(60.0, w, h),
+            Box::new(move |t| ypr(30.0, 10.0, 60.0 * t)),
+        ),
+        (
+            "whip pan across faces (150 deg/frame)",
+            checker.clone(),
+            false,
+            persp(60.0, w, h),
+            Box::new(move |t| ypr(45.0 - 150.0 * t, 0.0, 0.0)),
+        ),
+        (
+            "Omnimax frame, turning (15 deg/frame)",
+            sky.clone(),
+            false,
+            Flat::Lens(Lens::omnimax(OmnimaxParams::default())),
+            Box::new(move |t| ypr(-15.0 * t, 0.0, 0.0)),
+        ),
+    ]
+}
+
+/// The ablations of the swept filter, each changing one default: label, motion options,
+/// filter options.
+fn ablations() -> Vec<(String, MotionOptions, FilterOptions)> {
+    let defaults = MotionOptions::default();
+    let fopts = FilterOptions::default();
+    vec![
+        (
+            format!("swept ewa, straightness {} px", defaults.straightness * 4.0),
+            MotionOptions {
+                straightness: defaults.straightness * 4.0,
+                ..defaults
+            },
+            fopts,
+        ),
+        (
+            "swept ewa, at least 4 segments".into(),
+            MotionOptions {
+                min_segments: 4,
+                ..defaults
+            },
+            fopts,
+        ),
+    ]
+    .into_iter()
+    .chain([2.0, 0.5, 0.25].map(|k| {
+        let a = fopts.max_swept_anisotropy * k;
+        (
+            format!("swept ewa, swept anisotropy {a}"),
+            defaults,
+            FilterOptions {
+                max_swept_anisotropy: a,
+                ..fopts
+            },
+        )
+    }))
+    .collect()
+}
+
+/// The mean of `k` still frames spread evenly over the shutter.
+fn sub_frames(
+    s: &Sampler,
+    lens: &LensFootprints,
+    view_at: &dyn Fn(f64) -> Result<View>,
+    shutter: &Shutter,
+    k: usize,
+    (w, h): (usize, usize),
+) -> Result<Image> {
+    let mut acc = vec![DVec3::ZERO; w * h];
+    for i in 0..k {
+        let t = shutter.open + shutter.length() * (i as f64 + 0.5) / k as f64;
+        let frame = render_flat_cached(s, lens, view_at(t)?.world_from_view)?;
+        for (a, p) in acc.iter_mut().zip(&frame.pixels) {
+            *a += p.as_dvec3();
+        }
+    }
+    Ok(Image {
+        width: w,
+        height: h,
+        pixels: acc.iter().map(|a| (*a / k as f64).as_vec3()).collect(),
+    })
 }
 
 /// One case's line of the 10x goal: the swept filter against 32 sub-frames, the default and

@@ -383,8 +383,8 @@ fn moving(opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
          walks and pans, Suzanne turns, 180-degree shutter. The reference \
          (`validation::objects::objects_reference`) takes {n}x{n} jittered samples a pixel over \
          the pixel filter, each at its own time of the exposure with the camera and objects \
-         placed then, each hit shaded by its material with a footprint of the samples' \
-         spacing. PSNR is of the objects level's premultiplied colour after Reinhard, over the \
+         placed then, each hit shaded at its point by the materials' definitions \
+         (`validation::materials`, no code shared with the renderer's shading). PSNR is of the objects level's premultiplied colour after Reinhard, over the \
          pixels either covers, and over the reference's interior pixels (every sample on an \
          object); alpha over the other covered pixels.\n"
     )?;

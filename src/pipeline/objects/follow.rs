@@ -5,15 +5,12 @@
 
 use glam::{DVec2, Vec3};
 
-use super::frame::ObjectFrame;
+use super::frame::{ObjectFrame, PATH_STEPS};
 use super::tiles::closest_of;
 use super::{Px, EMPTY};
 use crate::scene::SurfaceHit;
 use crate::shading::material::reflection_footprint;
 use crate::shading::RayCone;
-
-/// Steps of the exposure the swept shading of a moving pixel can split its path into.
-pub(super) const PATH_STEPS: usize = 16;
 
 /// Whether a stretch of a pixel's path (its hits and rays at the stretch's start, middle and
 /// end) turns little enough for one swept lookup, as the background's motion blur asks of

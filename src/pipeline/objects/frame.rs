@@ -5,7 +5,6 @@ use glam::{DVec2, DVec3, Vec3};
 use rayon::prelude::*;
 
 use super::classify::{Kind, Probes};
-use super::follow::PATH_STEPS;
 use super::rays::Pose;
 use super::tiles::{closest_of, TileCones, Tiles};
 use super::{FrameCamera, ObjectLayers, ObjectOptions, SceneObject, Shading};
@@ -14,6 +13,9 @@ use crate::filter::LensFootprints;
 use crate::pipeline::motion::Shutter;
 use crate::scene::{Instance, SurfaceHit};
 use crate::shading::{Environment, RayCone};
+
+/// Steps of the exposure the swept shading of a moving pixel can split its path into.
+pub(super) const PATH_STEPS: usize = 16;
 
 /// The frame at one shutter time: its pose, with the objects each tile of pixels can see.
 pub(super) struct State<'a> {

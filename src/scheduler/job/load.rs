@@ -206,7 +206,7 @@ impl Loader<'_> {
         let views = if plan {
             sample_times(shot, frames)
                 .into_iter()
-                .map(|t| view_at(shot, &self.camera, t))
+                .map(|t| view_at(shot, self.camera, t))
                 .collect::<Result<Vec<_>>>()?
         } else {
             vec![]

@@ -59,7 +59,8 @@ pub struct Job {
     stop: super::Stop,
 }
 
-/// Where a job's worlds come from: one of three kinds.
+/// Where a job's worlds come from: one of three kinds (one a job, so its size is no matter).
+#[allow(clippy::large_enum_variant)]
 enum Worlds {
     /// A world that never changes (a file, a sky, or a scene whose objects stand still),
     /// made once by [`Job::new`]: prepared for the shot's filter (a mip pyramid for EWA),
