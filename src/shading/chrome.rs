@@ -88,6 +88,14 @@ impl ChromeTable {
         .expect("a valid table")
     }
 
+    /// The table's entries as given: elevation (degrees, increasing) and colour.
+    pub fn entries(&self) -> impl Iterator<Item = (f64, DVec3)> + '_ {
+        self.elevation
+            .iter()
+            .copied()
+            .zip(self.colour.iter().copied())
+    }
+
     /// The colour at elevation `e` (degrees).
     pub fn at(&self, e: f64) -> Vec3 {
         self.parts(e).0.as_vec3()

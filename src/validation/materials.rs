@@ -29,9 +29,8 @@
 //! `error` policy, as the renderer's reflections.
 //!
 //! What is shared with the renderer: the geometry (`scene`), the world's texels, the pixel
-//! filter's kernel (`filter::kernel`, for the rough lobe), the materials' parameters, and the
-//! chrome table's colour at an elevation ([`ChromeTable::at`]: its entries are private to
-//! it), never a shading function.
+//! filter's kernel (`filter::kernel`, for the rough lobe) and the materials' parameters (the
+//! chrome table's entries, read by [`chrome_colour`]), never a shading function.
 
 use std::f64::consts::{FRAC_1_PI, FRAC_PI_2, TAU};
 use std::sync::OnceLock;
@@ -46,7 +45,6 @@ use crate::math::geom::{CubeFace, FaceUv};
 use crate::math::Rng;
 use crate::projection::cube::{dir_from_face_uv, face_uv_from_dir};
 use crate::scene::{Instance, SurfaceHit};
-#[cfg(doc)]
 use crate::shading::chrome::ChromeTable;
 use crate::shading::light::HIGHLIGHT_WIDTH;
 use crate::shading::{GlassMode, Light, Material};
@@ -145,7 +143,7 @@ impl<'a> RefWorld<'a> {
             }
             Material::Chrome { table, highlights } => {
                 let r = mirror(d, n);
-                let mut c = table.at(r.y.clamp(-1.0, 1.0).asin().to_degrees());
+                let mut c = chrome_colour(table, r.y.clamp(-1.0, 1.0).asin().to_degrees());
                 if *highlights {
                     c += self.highlights(hit.point, n, d);
                 }
@@ -372,6 +370,23 @@ impl Irradiance {
     }
 }
 
+/// A chrome table's colour at elevation `e` (degrees) by its definition: linear between its
+/// entries, held beyond the first and the last.
+pub fn chrome_colour(table: &ChromeTable, e: f64) -> Vec3 {
+    let entries: Vec<(f64, DVec3)> = table.entries().collect();
+    let (first, last) = (entries[0], entries[entries.len() - 1]);
+    if e <= first.0 {
+        return first.1.as_vec3();
+    }
+    if e >= last.0 {
+        return last.1.as_vec3();
+    }
+    let i = entries.iter().rposition(|&(x, _)| x <= e).unwrap_or(0);
+    let ((e0, c0), (e1, c1)) = (entries[i], entries[(i + 1).min(entries.len() - 1)]);
+    let u = if e1 > e0 { (e - e0) / (e1 - e0) } else { 0.0 };
+    c0.lerp(c1, u).as_vec3()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -421,5 +436,26 @@ mod tests {
             den += w;
         }
         assert!((mean - num / den).abs() < 3e-3, "{mean} vs {}", num / den);
+    }
+}
+
+#[cfg(test)]
+mod chrome_tests {
+    use super::*;
+
+    /// The table read by its definition agrees with the renderer's own lookup at and between
+    /// entries and beyond both ends.
+    #[test]
+    fn chrome_colour_is_the_tables_own() {
+        let table = ChromeTable::preset();
+        for e in [
+            -120.0, -90.0, -45.5, -3.0, 0.0, 0.25, 7.0, 33.3, 89.0, 90.0, 150.0,
+        ] {
+            let (a, b) = (chrome_colour(&table, e), table.at(e));
+            assert!(
+                (a - b).abs().max_element() <= 1e-5 * b.abs().max_element().max(1.0),
+                "{e}: {a} {b}"
+            );
+        }
     }
 }

@@ -151,6 +151,18 @@ pub(super) fn section(opts: &ReportOptions, shot_path: &Path) -> Result<(String,
     }
     let _ = std::fs::remove_dir_all(&scratch);
 
+    let md = markdown(&rows, &shot, shot_path, frames.len(), reference_s)?;
+    Ok((md, rows))
+}
+
+/// The section's text: what was measured, the table and the goal.
+fn markdown(
+    rows: &[KeyRow],
+    shot: &Shot,
+    shot_path: &Path,
+    frames: usize,
+    reference_s: f64,
+) -> Result<String> {
     let mut md = String::new();
     writeln!(md, "# Diffuse keys\n")?;
     writeln!(
@@ -165,7 +177,7 @@ pub(super) fn section(opts: &ReportOptions, shot_path: &Path) -> Result<(String,
             .strip_prefix(super::REPO)
             .unwrap_or(shot_path)
             .display(),
-        frames.len(),
+        frames,
         shot.width,
         shot.height
     )?;
@@ -192,7 +204,7 @@ pub(super) fn section(opts: &ReportOptions, shot_path: &Path) -> Result<(String,
             .find(|r: &&KeyRow| r.every == 1 && r.interp == interp)
             .map_or(f64::NAN, |r| r.seconds)
     };
-    for r in &rows {
+    for r in rows {
         writeln!(
             md,
             "| {} | {} | {} | {:.3}% | {:.2}% | {:.1} s | {:.2}x faster | {} |",
@@ -231,5 +243,5 @@ pub(super) fn section(opts: &ReportOptions, shot_path: &Path) -> Result<(String,
          `python3 tools/diffuse_keys.py SHOT.ron` (or `worldproj report --only keys --shot \
          SHOT.ron --out DIR`)."
     )?;
-    Ok((md, rows))
+    Ok(md)
 }

@@ -259,42 +259,11 @@ fn run_case(case: &Case, ref_n: usize, reps: usize, rows: &mut Vec<Row>) -> Resu
             add(label, ms, &img)?;
         }
     }
-    let mut bake_rows = vec![];
-    if let Truth::LatLong(wld) = &case.truth {
+    let bake_rows = match &case.truth {
         // The bake size of a lat-long world: error, time and memory of each choice.
-        let width = wld.native_equirect_width().unwrap_or(0);
-        let default = default_bake_edge(wld);
-        for (label, n) in [
-            ("W/4", width / 4),
-            (
-                "W/pi",
-                (width as f64 / std::f64::consts::PI).round() as usize & !1,
-            ),
-            ("3W/8", width * 3 / 8),
-            ("W/2", width / 2),
-            ("3W/4", width * 3 / 4),
-            ("W", width),
-        ] {
-            let o = FilterOptions::default();
-            let t0 = Instant::now();
-            let sampler = Sampler::with_build(
-                world.clone(),
-                Filter::Ewa,
-                o,
-                &build(Filter::Ewa, &o, Some(n)),
-            )?;
-            let build_ms = t0.elapsed().as_secs_f64() * 1e3;
-            let mib = sampler.bytes() as f64 / (1 << 20) as f64;
-            let (ms, img) = timed(reps, || frame(&sampler))?;
-            let e = compare(&img, &reference, Some(Tonemap::Reinhard))?;
-            bake_rows.push(format!(
-                "| {n} ({label}){} | {:.1} | {:.4} | {build_ms:.0} | {mib:.1} | {ms:.1} |",
-                if n == default { ", the default" } else { "" },
-                e.psnr,
-                e.rel_rmse
-            ));
-        }
-    }
+        Truth::LatLong(wld) => bake_size_rows(wld, &world, &reference, reps, &build, &frame)?,
+        _ => vec![],
+    };
     let seams = (case.name == "cube corner").then(|| {
         let (edge, interior) = seam_errors(case, ewa_img.as_ref().expect("ewa ran"), &reference);
         format!(
@@ -327,6 +296,52 @@ fn run_case(case: &Case, ref_n: usize, reps: usize, rows: &mut Vec<Row>) -> Resu
         seams,
         bake_rows,
     })
+}
+
+/// The rows of the bake-size table of a lat-long world: each choice of the cube's edge, its
+/// error, build time, memory and frame time.
+fn bake_size_rows(
+    wld: &World,
+    world: &World,
+    reference: &Image,
+    reps: usize,
+    build: &dyn Fn(Filter, &FilterOptions, Option<usize>) -> BuildOptions,
+    frame: &dyn Fn(&Sampler) -> Result<Image>,
+) -> Result<Vec<String>> {
+    let mut bake_rows = vec![];
+    let width = wld.native_equirect_width().unwrap_or(0);
+    let default = default_bake_edge(wld);
+    for (label, n) in [
+        ("W/4", width / 4),
+        (
+            "W/pi",
+            (width as f64 / std::f64::consts::PI).round() as usize & !1,
+        ),
+        ("3W/8", width * 3 / 8),
+        ("W/2", width / 2),
+        ("3W/4", width * 3 / 4),
+        ("W", width),
+    ] {
+        let o = FilterOptions::default();
+        let t0 = Instant::now();
+        let sampler = Sampler::with_build(
+            world.clone(),
+            Filter::Ewa,
+            o,
+            &build(Filter::Ewa, &o, Some(n)),
+        )?;
+        let build_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let mib = sampler.bytes() as f64 / (1 << 20) as f64;
+        let (ms, img) = timed(reps, || frame(&sampler))?;
+        let e = compare(&img, reference, Some(Tonemap::Reinhard))?;
+        bake_rows.push(format!(
+            "| {n} ({label}){} | {:.1} | {:.4} | {build_ms:.0} | {mib:.1} | {ms:.1} |",
+            if n == default { ", the default" } else { "" },
+            e.psnr,
+            e.rel_rmse
+        ));
+    }
+    Ok(bake_rows)
 }
 
 /// Width and height of a flat world's image.
