@@ -87,6 +87,22 @@ pub fn fast_atan2(y: f64, x: f64) -> f64 {
     a.copysign(y)
 }
 
+/// A finite number, as shot files give one (refused while the file is parsed otherwise).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Deserialize)]
+#[serde(try_from = "f64")]
+pub struct Finite(pub f64);
+
+impl TryFrom<f64> for Finite {
+    type Error = String;
+    fn try_from(v: f64) -> std::result::Result<Self, String> {
+        if v.is_finite() {
+            Ok(Finite(v))
+        } else {
+            Err(format!("expected a finite number, got {v}"))
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -124,7 +124,7 @@ impl Keys {
 pub fn materials_read_diffuse<'a>(materials: impl IntoIterator<Item = &'a Material>) -> bool {
     materials
         .into_iter()
-        .any(|m| matches!(m, Material::Env { diffuse, .. } if *diffuse != glam::Vec3::ZERO))
+        .any(Material::reads_diffuse)
 }
 
 /// The graph of `shot`'s `frames`, from the shot file alone (nothing is read or rendered).

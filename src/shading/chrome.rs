@@ -4,6 +4,9 @@
 //! pixel filter's weight over the range of elevations the cone covers, from running integrals
 //! of the table (exact for its piecewise-linear colour), in O(1) whatever the cone's size.
 
+use super::light::MAX_RADIANCE;
+use super::material::Invalid;
+use crate::math::numeric::Finite;
 use glam::{DVec3, Vec3};
 
 use crate::filter::kernel::edge_coverage;
@@ -177,6 +180,59 @@ impl ChromeTable {
             sum += mean * w;
         }
         sum.as_vec3()
+    }
+}
+
+/// `Chrome(table: [(elevation, (r, g, b)), ...], highlights: true)` as written.
+#[derive(Debug, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChromeSchema {
+    #[serde(default)]
+    pub table: Option<Vec<ChromeEntry>>,
+    #[serde(default = "yes")]
+    pub highlights: bool,
+}
+
+/// A chrome table's entry as written: elevation in degrees, colour.
+pub type ChromeEntry = (Finite, (Finite, Finite, Finite));
+
+fn yes() -> bool {
+    true
+}
+
+impl ChromeSchema {
+    /// The material: the preset table unless one is given, each colour within
+    /// [`MAX_RADIANCE`] and the elevations in order.
+    pub fn check(self) -> Result<super::Material, Invalid> {
+        use super::Material;
+        let ChromeSchema { table, highlights } = self;
+            let table = match table {
+                None => ChromeTable::preset(),
+                Some(t) => {
+                    if let Some((i, (_, c))) = t.iter().enumerate().find(|(_, (_, c))| {
+                        [c.0 .0, c.1 .0, c.2 .0].iter().any(|&x| x > MAX_RADIANCE)
+                    }) {
+                        return Err((
+                            "table",
+                            format!(
+                                "chrome table: entry {i}: colour ({}, {}, {}) is over \
+                                 {MAX_RADIANCE:e}, the brightest radiance a shot may give",
+                                c.0 .0, c.1 .0, c.2 .0
+                            ),
+                        ));
+                    }
+                    let entries: Vec<(f64, glam::Vec3)> = t
+                        .iter()
+                        .map(|(e, c)| (e.0, glam::DVec3::new(c.0 .0, c.1 .0, c.2 .0).as_vec3()))
+                        .collect();
+                    ChromeTable::new(&entries)
+                        .map_err(|why| ("table", format!("chrome table: {why}")))?
+                }
+            };
+            Ok(Material::Chrome {
+                table: std::sync::Arc::new(table),
+                highlights,
+            })
     }
 }
 

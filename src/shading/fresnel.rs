@@ -1,6 +1,11 @@
 //! The exact Fresnel equations of a smooth dielectric boundary, for unpolarised light: how
 //! much of a ray is reflected and how much transmitted, with total internal reflection.
 
+/// The refractive indices a material's `ior` may take: from air's own (1: no reflection)
+/// to beyond diamond's 2.42 and the densest optical glasses.
+pub const MIN_IOR: f64 = 1.0;
+pub const MAX_IOR: f64 = 4.0;
+
 /// The shares of a ray's power reflected and transmitted at a smooth boundary.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Fresnel {

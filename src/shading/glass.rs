@@ -23,6 +23,9 @@
 //! leaves the object gets the factor and its inverse, so the weights here leave both out.
 //! `tint` colours the light that passes through, once a pass whatever the thickness.
 
+use super::fresnel::{MAX_IOR, MIN_IOR};
+use super::material::Invalid;
+use crate::math::numeric::Finite;
 use glam::{DVec3, Vec3};
 
 use super::fresnel::fresnel_dielectric;
@@ -338,6 +341,60 @@ impl Inner {
             }
             Inner::Hit(h) => h.normal_change(dp),
         }
+    }
+}
+
+/// `Glass(ior: n, tint: (r, g, b), mode: bent)` as written.
+#[derive(Debug, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GlassSchema {
+    #[serde(default = "glass_ior")]
+    pub ior: Finite,
+    #[serde(default)]
+    pub tint: Option<(Finite, Finite, Finite)>,
+    #[serde(default)]
+    pub mode: GlassMode,
+}
+
+fn glass_ior() -> Finite {
+    Finite(1.5)
+}
+
+impl GlassSchema {
+    /// The material: its index within [`MIN_IOR`, `MAX_IOR`], its tint a share of light.
+    pub fn check(self) -> Result<super::Material, Invalid> {
+        use super::Material;
+        let GlassSchema { ior, tint, mode } = self;
+            if !(MIN_IOR..=MAX_IOR).contains(&ior.0) {
+                return Err((
+                    "ior",
+                    format!(
+                        "ior (a refractive index) must be from {MIN_IOR} to {MAX_IOR}, got {}",
+                        ior.0
+                    ),
+                ));
+            }
+            let tint = match tint {
+                None => glam::Vec3::ONE,
+                Some((r, g, b)) => {
+                    let v = [r.0, g.0, b.0];
+                    if v.iter().any(|&x| !(0.0..=1.0).contains(&x)) {
+                        return Err((
+                            "tint",
+                            format!(
+                                "tint ({}, {}, {}) must be from 0 to 1 per channel (the share of light glass lets through)",
+                                v[0], v[1], v[2]
+                            ),
+                        ));
+                    }
+                    glam::DVec3::from_array(v).as_vec3()
+                }
+            };
+            Ok(Material::Glass {
+                ior: ior.0,
+                tint,
+                mode,
+            })
     }
 }
 

@@ -20,6 +20,12 @@ use glam::{DVec2, DVec3, Vec3};
 use crate::filter::kernel::pixel_weight;
 use crate::filter::Footprint;
 
+/// The brightest radiance (and light intensity) a shot may give: a billion, far above any
+/// real scene in scene-linear units (a sun of 1e5 in a world of 1), and far enough below
+/// f32's 3.4e38 that the products shading forms stay finite, so a frame never holds
+/// infinity however its values are written.
+pub const MAX_RADIANCE: f64 = 1e9;
+
 /// A light of a shot (`lights:`).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub enum Light {

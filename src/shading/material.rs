@@ -64,6 +64,111 @@ pub enum Material {
     },
 }
 
+/// What is wrong with a material as a shot gives it: the field (the shot's reader places it
+/// in the text) and why.
+pub type Invalid = (&'static str, String);
+
+/// Every material a shot may name, registered here once: each arm is the material's schema
+/// (its module's), read from the shot file's `Name(field: value, ...)`.
+#[derive(Debug)]
+pub enum MaterialSchema {
+    Env(super::env::EnvSchema),
+    Chrome(super::chrome::ChromeSchema),
+    Glass(super::glass::GlassSchema),
+}
+
+/// The materials' names in shot files, in [`MaterialSchema`]'s order.
+pub const MATERIAL_NAMES: &[&str] = &["Env", "Chrome", "Glass"];
+
+impl MaterialSchema {
+    /// The material, checked by its own module.
+    pub fn check(self) -> Result<Material, Invalid> {
+        match self {
+            MaterialSchema::Env(m) => m.check(),
+            MaterialSchema::Chrome(m) => m.check(),
+            MaterialSchema::Glass(m) => m.check(),
+        }
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for MaterialSchema {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::{self, EnumAccess, Visitor};
+        struct Materials;
+        impl<'de> Visitor<'de> for Materials {
+            type Value = MaterialSchema;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a material")
+            }
+            fn visit_enum<A: EnumAccess<'de>>(self, data: A) -> Result<MaterialSchema, A::Error> {
+                let (Name(name), fields) = data.variant::<Name>()?;
+                let fields = StructVariant(fields);
+                Ok(match name.as_str() {
+                    "Env" => MaterialSchema::Env(serde::Deserialize::deserialize(fields)?),
+                    "Chrome" => MaterialSchema::Chrome(serde::Deserialize::deserialize(fields)?),
+                    "Glass" => MaterialSchema::Glass(serde::Deserialize::deserialize(fields)?),
+                    other => return Err(de::Error::unknown_variant(other, MATERIAL_NAMES)),
+                })
+            }
+        }
+        d.deserialize_enum("Material", MATERIAL_NAMES, Materials)
+    }
+}
+
+/// A variant's name, read as an identifier.
+struct Name(String);
+
+impl<'de> serde::Deserialize<'de> for Name {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Id;
+        impl serde::de::Visitor<'_> for Id {
+            type Value = Name;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a material's name")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Name, E> {
+                Ok(Name(v.to_string()))
+            }
+        }
+        d.deserialize_identifier(Id)
+    }
+}
+
+/// A struct variant's fields, read as a struct: how each material's schema (a struct of
+/// its own) reads its variant's `(field: value, ...)`, with the errors a struct variant has.
+struct StructVariant<A>(A);
+
+impl<'de, A: serde::de::VariantAccess<'de>> serde::Deserializer<'de> for StructVariant<A> {
+    type Error = A::Error;
+
+    fn deserialize_struct<V: serde::de::Visitor<'de>>(
+        self,
+        _name: &'static str,
+        fields: &'static [&'static str],
+        visitor: V,
+    ) -> Result<V::Value, A::Error> {
+        self.0.struct_variant(fields, visitor)
+    }
+
+    fn deserialize_any<V: serde::de::Visitor<'de>>(self, visitor: V) -> Result<V::Value, A::Error> {
+        self.0.struct_variant(&[], visitor)
+    }
+
+    serde::forward_to_deserialize_any! {
+        bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string bytes byte_buf
+        option unit unit_struct newtype_struct seq tuple tuple_struct map enum identifier
+        ignored_any
+    }
+}
+
+impl Material {
+    /// Whether the material reads the diffuse map D (an environment-mapped surface with a
+    /// diffuse colour); chrome and glass do not.
+    pub fn reads_diffuse(&self) -> bool {
+        matches!(self, Material::Env { diffuse, .. } if *diffuse != Vec3::ZERO)
+    }
+}
+
 /// What materials read: the world prepared for filtered lookups, its diffuse map, and the
 /// kernels' tuning for reflections ([`Environment::new`]).
 pub struct Environment<'a> {

@@ -5,6 +5,7 @@
 pub mod chrome;
 pub mod diffuse;
 pub mod diffuse_keys;
+pub mod env;
 pub mod fresnel;
 pub mod glass;
 pub mod light;
@@ -13,4 +14,4 @@ pub mod rays;
 
 pub use glass::GlassMode;
 pub use light::Light;
-pub use material::{Environment, Material, RayCone};
+pub use material::{Environment, Material, MaterialSchema, RayCone};

@@ -25,7 +25,6 @@ use crate::shading::diffuse_keys::KeyInterp;
 use crate::shading::{Light, Material};
 use crate::world::sky::Sky;
 
-mod materials;
 mod patterns;
 mod place;
 mod ranges;
@@ -38,10 +37,8 @@ use place::{field_offsets, line_col, place_of, scene_objects_field};
 pub use ranges::{Finite, FovDeg, ShutterDeg};
 use resolve::Resolver;
 
-/// The refractive indices a material's `ior` may take: from air's own (1: no reflection)
-/// to beyond diamond's 2.42 and the densest optical glasses.
-pub const MIN_IOR: f64 = 1.0;
-pub const MAX_IOR: f64 = 4.0;
+pub use crate::shading::fresnel::{MAX_IOR, MIN_IOR};
+pub use crate::shading::light::MAX_RADIANCE;
 
 /// The lens of a shot, validated.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -263,11 +260,7 @@ pub fn read_text(path: &Path) -> Result<String> {
     }
 }
 
-/// The brightest radiance (and light intensity) a shot may give: a billion, far above any
-/// real scene in scene-linear units (a sun of 1e5 in a world of 1), and far enough below
-/// f32's 3.4e38 that the products shading forms stay finite, so a frame never holds
-/// infinity however its values are written.
-pub const MAX_RADIANCE: f64 = 1e9;
+
 
 impl Shot {
     /// Reads, parses and validates a shot file. Touches no image files except to check that

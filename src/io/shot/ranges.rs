@@ -2,21 +2,7 @@
 
 use serde::Deserialize;
 
-/// A finite number.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Deserialize)]
-#[serde(try_from = "f64")]
-pub struct Finite(pub f64);
-
-impl TryFrom<f64> for Finite {
-    type Error = String;
-    fn try_from(v: f64) -> std::result::Result<Self, String> {
-        if v.is_finite() {
-            Ok(Finite(v))
-        } else {
-            Err(format!("expected a finite number, got {v}"))
-        }
-    }
-}
+pub use crate::math::numeric::Finite;
 
 /// A field of view in degrees, in (0, 360].
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]

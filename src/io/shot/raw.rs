@@ -82,42 +82,8 @@ pub enum Shape {
     },
 }
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub enum Material {
-    Env {
-        #[serde(default)]
-        diffuse: (Finite, Finite, Finite),
-        #[serde(default)]
-        specular: Option<(Finite, Finite, Finite)>,
-        #[serde(default)]
-        roughness: Finite,
-        #[serde(default)]
-        ior: Option<Finite>,
-    },
-    Chrome {
-        #[serde(default)]
-        table: Option<Vec<ChromeEntry>>,
-        #[serde(default = "yes")]
-        highlights: bool,
-    },
-    Glass {
-        #[serde(default = "glass_ior")]
-        ior: Finite,
-        #[serde(default)]
-        tint: Option<(Finite, Finite, Finite)>,
-        #[serde(default)]
-        mode: crate::shading::GlassMode,
-    },
-}
-
-fn yes() -> bool {
-    true
-}
-
-fn glass_ior() -> Finite {
-    Finite(1.5)
-}
+/// A material, as its own module reads it ([`crate::shading::MaterialSchema`]).
+pub use crate::shading::MaterialSchema as Material;
 
 /// A light for highlights.
 #[derive(Debug, Deserialize)]
@@ -137,8 +103,6 @@ pub enum Light {
     },
 }
 
-/// A chrome table's entry: elevation in degrees, colour.
-pub type ChromeEntry = (Finite, (Finite, Finite, Finite));
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]

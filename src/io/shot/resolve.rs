@@ -5,7 +5,6 @@ use std::path::{Path, PathBuf};
 
 use glam::{DVec2, DVec3};
 
-use super::materials;
 use super::patterns::{check_pattern, check_sequence_pattern, expand_pattern};
 use super::place::{
     field_offsets, line_col, nth_key_place, nth_light_start, object_start, place_after, place_of,
@@ -503,7 +502,7 @@ impl Resolver<'_> {
             }
             let shape = self.shape(o.shape, &o.name, start, &here)?;
             let material =
-                materials::material(o.material).map_err(|(field, msg)| here(field, msg))?;
+                o.material.check().map_err(|(field, msg)| here(field, msg))?;
             let keys = self.object_keys(&o.name, start, &o.keys)?;
             out.push(ObjectSpec {
                 name: o.name,
