@@ -122,9 +122,7 @@ impl Keys {
 /// Whether any of `materials` reads a diffuse map (an environment-mapped material with a
 /// diffuse colour); chrome and glass do not.
 pub fn materials_read_diffuse<'a>(materials: impl IntoIterator<Item = &'a Material>) -> bool {
-    materials
-        .into_iter()
-        .any(Material::reads_diffuse)
+    materials.into_iter().any(Material::reads_diffuse)
 }
 
 /// The graph of `shot`'s `frames`, from the shot file alone (nothing is read or rendered).

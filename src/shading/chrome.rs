@@ -4,9 +4,15 @@
 //! pixel filter's weight over the range of elevations the cone covers, from running integrals
 //! of the table (exact for its piecewise-linear colour), in O(1) whatever the cone's size.
 
+use super::environment::Invalid;
+use super::environment::Sample;
 use super::light::MAX_RADIANCE;
-use super::material::Invalid;
+use super::light::{self, Light};
+use super::rays::{facing_normal, reflection_footprint, RayCone};
+use super::Environment;
+use crate::filter::Footprint;
 use crate::math::numeric::Finite;
+use crate::scene::SurfaceHit;
 use glam::{DVec3, Vec3};
 
 use crate::filter::kernel::edge_coverage;
@@ -206,7 +212,8 @@ impl ChromeSchema {
     pub fn check(self) -> Result<super::Material, Invalid> {
         use super::Material;
         let ChromeSchema { table, highlights } = self;
-            let table = match table {
+        let table =
+            match table {
                 None => ChromeTable::preset(),
                 Some(t) => {
                     if let Some((i, (_, c))) = t.iter().enumerate().find(|(_, (_, c))| {
@@ -229,11 +236,112 @@ impl ChromeSchema {
                         .map_err(|why| ("table", format!("chrome table: {why}")))?
                 }
             };
-            Ok(Material::Chrome {
-                table: std::sync::Arc::new(table),
-                highlights,
-            })
+        Ok(Material::Chrome {
+            table: std::sync::Arc::new(table),
+            highlights,
+        })
     }
+}
+
+/// Cheap chrome's colour of `hit` seen along `ray`: the table filtered over the reflection
+/// cone's elevation in 1-D, and the lights' highlights when `highlights`.
+pub(super) fn shade(
+    env: &Environment,
+    hit: &SurfaceHit,
+    ray: &RayCone,
+    table: &ChromeTable,
+    highlights: bool,
+) -> Vec3 {
+    let n = facing_normal(hit.normal, -ray.dir);
+    let fp = reflection_footprint(hit, n, ray);
+    let (e, spread) = elevation_spread(&fp);
+    let mut c = table.filtered(e, spread, 0.0);
+    if highlights && !env.lights.is_empty() {
+        c += highlight(env.lights, hit, n, ray);
+    }
+    c
+}
+
+/// The same over a stretch of the shutter (`[a, m, b]`): the middle's cone swept from the
+/// start's elevation to the end's, and the highlights along the path.
+pub(super) fn shade_swept(
+    env: &Environment,
+    [(h0, r0, _), (hm, rm, _), (h1, r1, _)]: [Sample; 3],
+    table: &ChromeTable,
+    highlights: bool,
+) -> Vec3 {
+    // The middle's cone, swept from the start's elevation to the end's (through
+    // the middle's: a stretch turns little).
+    let footprint =
+        |h: &SurfaceHit, r: &RayCone| reflection_footprint(h, facing_normal(h.normal, -r.dir), r);
+    let (f0, fm, f1) = (footprint(h0, r0), footprint(hm, rm), footprint(h1, r1));
+    let ((e0, _), (_, spread), (e1, _)) = (
+        elevation_spread(&f0),
+        elevation_spread(&fm),
+        elevation_spread(&f1),
+    );
+    let mut c = table.filtered(e0, spread, e1 - e0);
+    if highlights && !env.lights.is_empty() {
+        c += swept_highlights(env.lights, (h0, r0), (hm, rm), (h1, r1));
+    }
+    c
+}
+
+/// The lights' highlights on `hit` (unit normal `n` facing the viewer) seen along `ray`.
+fn highlight(lights: &[Light], hit: &SurfaceHit, n: DVec3, ray: &RayCone) -> Vec3 {
+    let dd = [ray.dx, ray.dy];
+    let dn = dd.map(|d| hit.normal_change(hit.point_change(ray.dir, d)));
+    light::highlights(lights, hit.point, n, ray.dir, dn, dd)
+}
+
+/// Highlights over a stretch of the shutter: the lights' lobes averaged along the path the
+/// normal and the view take from the stretch's start through its middle to its end (a
+/// quadratic through the three), in steps of a fraction of the lobe's width, each filtered
+/// over the middle's footprint.
+fn swept_highlights(
+    lights: &[Light],
+    a: (&SurfaceHit, &RayCone),
+    m: (&SurfaceHit, &RayCone),
+    b: (&SurfaceHit, &RayCone),
+) -> Vec3 {
+    let n = |(h, r): (&SurfaceHit, &RayCone)| facing_normal(h.normal, -r.dir);
+    let (n0, nm, n1) = (n(a), n(m), n(b));
+    let (v0, vm, v1) = (a.1.dir, m.1.dir, b.1.dir);
+    let path = (nm - n0).length() + (n1 - nm).length() + (vm - v0).length() + (v1 - vm).length();
+    let steps = ((8.0 * path / light::HIGHLIGHT_WIDTH).ceil() as usize).clamp(1, 64);
+    let dd = [m.1.dx, m.1.dy];
+    let dn = dd.map(|d| m.0.normal_change(m.0.point_change(m.1.dir, d)));
+    let quad = |x0: DVec3, xm: DVec3, x1: DVec3, s: f64| {
+        (x0 * (2.0 * (1.0 - s) * (0.5 - s))
+            + xm * (4.0 * s * (1.0 - s))
+            + x1 * (2.0 * s * (s - 0.5)))
+            .normalize()
+    };
+    let mut sum = Vec3::ZERO;
+    for i in 0..steps {
+        let s = (i as f64 + 0.5) / steps as f64;
+        let p = a.0.point.lerp(b.0.point, s);
+        sum += light::highlights(lights, p, quad(n0, nm, n1, s), quad(v0, vm, v1, s), dn, dd);
+    }
+    sum / steps as f32
+}
+
+/// The elevation (degrees) of a footprint's direction and its change per pixel-filter radius:
+/// the length of the elevation's gradient over the pixel, from the footprint's two axes. At
+/// the poles, where elevation turns a corner, the footprint's angular size.
+fn elevation_spread(fp: &Footprint) -> (f64, f64) {
+    let r = fp.dir;
+    let e = r.y.clamp(-1.0, 1.0).asin();
+    let cos = (1.0 - r.y * r.y).max(0.0).sqrt();
+    let size = fp.dx.length() + fp.dy.length();
+    // d(asin y) = dy / cos, of the unit direction's change (its part across r).
+    let along = |d: DVec3| (d.y - r.y * r.dot(d)) / cos.max(1e-12);
+    let spread = if cos > size {
+        along(fp.dx).hypot(along(fp.dy))
+    } else {
+        size
+    };
+    (e.to_degrees(), spread.to_degrees())
 }
 
 #[cfg(test)]

@@ -23,8 +23,10 @@
 //! leaves the object gets the factor and its inverse, so the weights here leave both out.
 //! `tint` colours the light that passes through, once a pass whatever the thickness.
 
+use super::environment::Invalid;
+use super::environment::Sample;
 use super::fresnel::{MAX_IOR, MIN_IOR};
-use super::material::Invalid;
+use super::Environment;
 use crate::math::numeric::Finite;
 use glam::{DVec3, Vec3};
 
@@ -365,37 +367,112 @@ impl GlassSchema {
     pub fn check(self) -> Result<super::Material, Invalid> {
         use super::Material;
         let GlassSchema { ior, tint, mode } = self;
-            if !(MIN_IOR..=MAX_IOR).contains(&ior.0) {
-                return Err((
-                    "ior",
-                    format!(
-                        "ior (a refractive index) must be from {MIN_IOR} to {MAX_IOR}, got {}",
-                        ior.0
-                    ),
-                ));
-            }
-            let tint = match tint {
-                None => glam::Vec3::ONE,
-                Some((r, g, b)) => {
-                    let v = [r.0, g.0, b.0];
-                    if v.iter().any(|&x| !(0.0..=1.0).contains(&x)) {
-                        return Err((
+        if !(MIN_IOR..=MAX_IOR).contains(&ior.0) {
+            return Err((
+                "ior",
+                format!(
+                    "ior (a refractive index) must be from {MIN_IOR} to {MAX_IOR}, got {}",
+                    ior.0
+                ),
+            ));
+        }
+        let tint = match tint {
+            None => glam::Vec3::ONE,
+            Some((r, g, b)) => {
+                let v = [r.0, g.0, b.0];
+                if v.iter().any(|&x| !(0.0..=1.0).contains(&x)) {
+                    return Err((
                             "tint",
                             format!(
                                 "tint ({}, {}, {}) must be from 0 to 1 per channel (the share of light glass lets through)",
                                 v[0], v[1], v[2]
                             ),
                         ));
-                    }
-                    glam::DVec3::from_array(v).as_vec3()
                 }
-            };
-            Ok(Material::Glass {
-                ior: ior.0,
-                tint,
-                mode,
-            })
+                glam::DVec3::from_array(v).as_vec3()
+            }
+        };
+        Ok(Material::Glass {
+            ior: ior.0,
+            tint,
+            mode,
+        })
     }
+}
+
+/// Glass's colour of `hit` (on `inst`) seen along `ray`: its list of weighted world lookups
+/// ([`glass_lookups`]) filtered.
+pub(super) fn shade(
+    env: &Environment,
+    hit: &SurfaceHit,
+    ray: &RayCone,
+    inst: &Instance,
+    ior: f64,
+    tint: Vec3,
+    mode: GlassMode,
+) -> Vec3 {
+    let mut out = Lookups::default();
+    glass_lookups(hit, ray, inst, ior, tint, mode, &mut out);
+    lookups(env, &out)
+}
+
+/// The same over a stretch of the shutter (`[a, m, b]`): each lookup swept from the start's
+/// direction to the end's where the three see the same surfaces, else Simpson's rule.
+pub(super) fn shade_swept(
+    env: &Environment,
+    [(h0, r0, i0), (hm, rm, im), (h1, r1, i1)]: [Sample; 3],
+    ior: f64,
+    tint: Vec3,
+    mode: GlassMode,
+) -> Vec3 {
+    // Each lookup swept from the start's direction to the end's, with the
+    // middle's footprint, where the three see the same sequence of surfaces;
+    // else (a ray crossing the critical angle) Simpson's rule over the three.
+    let mut at = [Lookups::default(); 3];
+    for (out, (h, r, i)) in at
+        .iter_mut()
+        .zip([(h0, r0, i0), (hm, rm, im), (h1, r1, i1)])
+    {
+        glass_lookups(h, r, i, ior, tint, mode, out);
+    }
+    let [l0, lm, l1] = &at;
+    if l0.len() == lm.len() && lm.len() == l1.len() {
+        lm.iter()
+            .zip(l0.iter().zip(l1.iter()))
+            .map(|(m, (a, b))| {
+                let w = (a.weight + m.weight * 4.0 + b.weight) / 6.0;
+                let s = env
+                    .sampler
+                    .sample_swept_with(&m.fp, a.fp.dir, b.fp.dir, &env.reflection);
+                w * s.unwrap_or(Vec3::ZERO)
+            })
+            .sum()
+    } else {
+        (lookups(env, l0) + lookups(env, lm) * 4.0 + lookups(env, l1)) / 6.0
+    }
+}
+
+/// A glass lookup that carries less than this share of the pixel's light (a weak outer
+/// reflection face on, the light leaving after an inner reflection) is filtered trilinearly
+/// ([`Sampler::sample_cheap`]): isotropic, so blurrier where the footprint is long, by an
+/// amount the weight makes small; it keeps a glass frame within twice a mirror frame (the
+/// report's "cost of glass" table).
+pub const MINOR_WEIGHT: f32 = 0.1;
+
+/// The sum of glass lookups: those of [`MINOR_WEIGHT`] or more by EWA, the rest by the
+/// cheap trilinear lookup.
+pub(super) fn lookups(env: &Environment, lookups: &[Lookup]) -> Vec3 {
+    lookups
+        .iter()
+        .map(|l| {
+            let s = if l.weight.max_element() < MINOR_WEIGHT {
+                env.sampler.sample_cheap(&l.fp, &env.reflection)
+            } else {
+                env.sampler.sample_with(&l.fp, &env.reflection)
+            };
+            l.weight * s.unwrap_or(Vec3::ZERO)
+        })
+        .sum()
 }
 
 #[cfg(test)]

@@ -1,17 +1,224 @@
 //! Shading near objects by environment mapping (Greene 1986, sections 5 and 7): the diffuse
 //! illumination map D indexed by the normal, and specular illumination S filtered over each
 //! pixel's reflection cone by the world's [`crate::filter::Sampler`].
+//!
+//! A material is one module holding its schema (the shot file's form), its checks and its
+//! shading, still and swept: [`env`] (the paper's `dc * D + sc * S`), [`chrome`] (cheap
+//! chrome), [`glass`]. [`Material`] has one arm per material, and [`MaterialSchema`] with
+//! [`MATERIAL_NAMES`] registers each once; both are here.
+//!
 
 pub mod chrome;
 pub mod diffuse;
 pub mod diffuse_keys;
 pub mod env;
+pub mod environment;
 pub mod fresnel;
 pub mod glass;
 pub mod light;
-pub mod material;
 pub mod rays;
 
+pub use environment::Environment;
 pub use glass::GlassMode;
 pub use light::Light;
-pub use material::{Environment, Material, MaterialSchema, RayCone};
+pub use rays::RayCone;
+
+use std::sync::Arc;
+
+use glam::Vec3;
+
+use crate::scene::{Instance, SurfaceHit};
+use chrome::ChromeTable;
+use environment::Invalid;
+
+/// How a near object's surface is coloured.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub enum Material {
+    /// The paper's environment-mapped reflector: `diffuse * D(n) + specular * S`.
+    Env {
+        diffuse: Vec3,
+        specular: Vec3,
+        /// 0 (a mirror) to 1 (a cone of 90 degrees' radius).
+        roughness: f64,
+        /// With a refractive index, the specular part is weighted by the dielectric Fresnel
+        /// reflectance at the view's angle to the normal ([`fresnel_dielectric`], from air
+        /// into the surface) times `specular`: a coated surface that reflects little face on
+        /// and everything at grazing. Without one, `specular` alone, as the paper.
+        ior: Option<f64>,
+    },
+    /// Cheap chrome (section 8): the colour of a 1-D table by the elevation of the reflected
+    /// direction, filtered over the pixel's reflection cone in 1-D ([`ChromeTable::filtered`]).
+    /// `highlights` adds the shot's lights' highlights ([`super::light`]).
+    Chrome {
+        table: Arc<ChromeTable>,
+        highlights: bool,
+    },
+    /// Glass of refractive index `ior` (section 1): the Fresnel split into a reflection and
+    /// a refraction, bent once or traced through the object ([`super::glass`]); `tint`
+    /// colours the light that passes through.
+    Glass {
+        ior: f64,
+        tint: Vec3,
+        mode: GlassMode,
+    },
+}
+
+/// Every material a shot may name, registered here once: each arm is the material's schema
+/// (its module's), read from the shot file's `Name(field: value, ...)`.
+#[derive(Debug)]
+pub enum MaterialSchema {
+    Env(env::EnvSchema),
+    Chrome(chrome::ChromeSchema),
+    Glass(glass::GlassSchema),
+}
+
+/// The materials' names in shot files, in [`MaterialSchema`]'s order.
+pub const MATERIAL_NAMES: &[&str] = &["Env", "Chrome", "Glass"];
+
+impl MaterialSchema {
+    /// The material, checked by its own module.
+    pub fn check(self) -> Result<Material, Invalid> {
+        match self {
+            MaterialSchema::Env(m) => m.check(),
+            MaterialSchema::Chrome(m) => m.check(),
+            MaterialSchema::Glass(m) => m.check(),
+        }
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for MaterialSchema {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::{self, EnumAccess, Visitor};
+        struct Materials;
+        impl<'de> Visitor<'de> for Materials {
+            type Value = MaterialSchema;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a material")
+            }
+            fn visit_enum<A: EnumAccess<'de>>(self, data: A) -> Result<MaterialSchema, A::Error> {
+                let (Name(name), fields) = data.variant::<Name>()?;
+                let fields = StructVariant(fields);
+                Ok(match name.as_str() {
+                    "Env" => MaterialSchema::Env(serde::Deserialize::deserialize(fields)?),
+                    "Chrome" => MaterialSchema::Chrome(serde::Deserialize::deserialize(fields)?),
+                    "Glass" => MaterialSchema::Glass(serde::Deserialize::deserialize(fields)?),
+                    other => return Err(de::Error::unknown_variant(other, MATERIAL_NAMES)),
+                })
+            }
+        }
+        d.deserialize_enum("Material", MATERIAL_NAMES, Materials)
+    }
+}
+
+/// A variant's name, read as an identifier.
+struct Name(String);
+
+impl<'de> serde::Deserialize<'de> for Name {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Id;
+        impl serde::de::Visitor<'_> for Id {
+            type Value = Name;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a material's name")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Name, E> {
+                Ok(Name(v.to_string()))
+            }
+        }
+        d.deserialize_identifier(Id)
+    }
+}
+
+/// A struct variant's fields, read as a struct: how each material's schema (a struct of
+/// its own) reads its variant's `(field: value, ...)`, with the errors a struct variant has.
+struct StructVariant<A>(A);
+
+impl<'de, A: serde::de::VariantAccess<'de>> serde::Deserializer<'de> for StructVariant<A> {
+    type Error = A::Error;
+
+    fn deserialize_struct<V: serde::de::Visitor<'de>>(
+        self,
+        _name: &'static str,
+        fields: &'static [&'static str],
+        visitor: V,
+    ) -> Result<V::Value, A::Error> {
+        self.0.struct_variant(fields, visitor)
+    }
+
+    fn deserialize_any<V: serde::de::Visitor<'de>>(self, visitor: V) -> Result<V::Value, A::Error> {
+        self.0.struct_variant(&[], visitor)
+    }
+
+    serde::forward_to_deserialize_any! {
+        bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string bytes byte_buf
+        option unit unit_struct newtype_struct seq tuple tuple_struct map enum identifier
+        ignored_any
+    }
+}
+
+impl Material {
+    /// Whether the material reads the diffuse map D (an environment-mapped surface with a
+    /// diffuse colour); chrome and glass do not.
+    pub fn reads_diffuse(&self) -> bool {
+        matches!(self, Material::Env { diffuse, .. } if *diffuse != Vec3::ZERO)
+    }
+}
+
+impl Material {
+    /// The colour of `hit` (on `inst`, the object hit) seen along `ray`.
+    pub fn shade(
+        &self,
+        env: &Environment,
+        hit: &SurfaceHit,
+        ray: &RayCone,
+        inst: &Instance,
+    ) -> Vec3 {
+        match *self {
+            Material::Env {
+                diffuse,
+                specular,
+                roughness,
+                ior,
+            } => env::shade(env, hit, ray, diffuse, specular, roughness, ior),
+            Material::Chrome {
+                ref table,
+                highlights,
+            } => chrome::shade(env, hit, ray, table, highlights),
+            Material::Glass { ior, tint, mode } => {
+                glass::shade(env, hit, ray, inst, ior, tint, mode)
+            }
+        }
+    }
+}
+
+impl Material {
+    /// The colour of a surface followed over a stretch of the shutter: its hits and rays at
+    /// the stretch's start `a`, middle `m` and end `b` (each with the object hit then). D is averaged by Simpson's rule over
+    /// the three normals; S is the world filtered over the region the reflection's footprint
+    /// sweeps from `a`'s reflected direction through `m`'s to `b`'s
+    /// ([`Sampler::sample_swept`]), which models a stretch that turns little; the caller
+    /// splits a longer path into such stretches.
+    pub fn shade_swept(
+        &self,
+        env: &Environment,
+        a: (&SurfaceHit, &RayCone, &Instance),
+        m: (&SurfaceHit, &RayCone, &Instance),
+        b: (&SurfaceHit, &RayCone, &Instance),
+    ) -> Vec3 {
+        match *self {
+            Material::Env {
+                diffuse,
+                specular,
+                roughness,
+                ior,
+            } => env::shade_swept(env, [a, m, b], diffuse, specular, roughness, ior),
+            Material::Chrome {
+                ref table,
+                highlights,
+            } => chrome::shade_swept(env, [a, m, b], table, highlights),
+            Material::Glass { ior, tint, mode } => {
+                glass::shade_swept(env, [a, m, b], ior, tint, mode)
+            }
+        }
+    }
+}

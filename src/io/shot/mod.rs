@@ -260,8 +260,6 @@ pub fn read_text(path: &Path) -> Result<String> {
     }
 }
 
-
-
 impl Shot {
     /// Reads, parses and validates a shot file. Touches no image files except to check that
     /// the world file exists.

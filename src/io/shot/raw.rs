@@ -103,7 +103,6 @@ pub enum Light {
     },
 }
 
-
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ObjectKey {

@@ -501,8 +501,10 @@ impl Resolver<'_> {
                 return Err(here("name", "another object has this name".into()));
             }
             let shape = self.shape(o.shape, &o.name, start, &here)?;
-            let material =
-                o.material.check().map_err(|(field, msg)| here(field, msg))?;
+            let material = o
+                .material
+                .check()
+                .map_err(|(field, msg)| here(field, msg))?;
             let keys = self.object_keys(&o.name, start, &o.keys)?;
             out.push(ObjectSpec {
                 name: o.name,

@@ -9,7 +9,7 @@ use super::frame::{ObjectFrame, PATH_STEPS};
 use super::tiles::closest_of;
 use super::{Px, EMPTY};
 use crate::scene::SurfaceHit;
-use crate::shading::material::reflection_footprint;
+use crate::shading::rays::reflection_footprint;
 use crate::shading::RayCone;
 
 /// Whether a stretch of a pixel's path (its hits and rays at the stretch's start, middle and
