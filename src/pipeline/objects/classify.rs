@@ -62,7 +62,7 @@ impl Probes {
         self.np
     }
 
-    fn at(&self, x: usize, y: usize, slot: usize) -> Probe {
+    pub(super) fn at(&self, x: usize, y: usize, slot: usize) -> Probe {
         self.data[(y * self.width + x) * self.np + slot]
     }
 

@@ -291,3 +291,136 @@ impl<'a, 'e> ObjectFrame<'a, 'e> {
             .sum()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use glam::{DMat3, DVec2};
+
+    use super::*;
+    use crate::filter::{Filter, FilterOptions, Sampler};
+    use crate::projection::{Flat, Lens, View};
+    use crate::scene::Shape;
+    use crate::shading::Material;
+    use crate::world::World;
+
+    const N: usize = 96;
+    const FOV: f64 = 60.0;
+    /// A unit sphere 5 ahead of the camera, on its axis: its silhouette subtends asin(1/5).
+    const DIST: f64 = 5.0;
+
+    fn scene() -> (Vec<SceneObject>, Sampler, FrameCamera) {
+        let white = Material::Env {
+            diffuse: Vec3::ONE,
+            specular: Vec3::ZERO,
+            roughness: 0.0,
+            ior: None,
+        };
+        let ball = SceneObject::still(
+            "ball",
+            Shape::Sphere { radius: 1.0 },
+            white,
+            DVec3::new(0.0, 0.0, -DIST),
+        );
+        let world = World::Function(Arc::new(|_| Vec3::ONE));
+        let sampler = Sampler::new(world, Filter::Bilinear, FilterOptions::default()).unwrap();
+        let lens = Lens::perspective(FOV.to_radians(), 1.0, DVec2::ZERO);
+        let cam = FrameCamera {
+            view: View::new(Flat::Lens(lens), DMat3::IDENTITY),
+            eye: DVec3::ZERO,
+        };
+        (vec![ball], sampler, cam)
+    }
+
+    /// The angle between pixel (x, y)'s centre ray and the view axis, and the ray's distance
+    /// to the sphere when it hits (by the pinhole's own geometry, not the lens code).
+    fn analytic(x: usize, y: usize) -> (f64, Option<f64>) {
+        let half = (FOV.to_radians() / 2.0).tan();
+        let u = ((x as f64 + 0.5) / N as f64 * 2.0 - 1.0) * half;
+        let v = ((y as f64 + 0.5) / N as f64 * 2.0 - 1.0) * half;
+        let d = DVec3::new(u, -v, -1.0).normalize();
+        let angle = d.dot(-DVec3::Z).acos();
+        // |t d - c|^2 = 1 with c = (0, 0, -DIST): t^2 - 2 t (d . c) + DIST^2 - 1 = 0.
+        let b = d.dot(DVec3::new(0.0, 0.0, -DIST));
+        let disc = b * b - (DIST * DIST - 1.0);
+        (angle, (disc >= 0.0).then(|| b - disc.sqrt()))
+    }
+
+    fn with_frame(f: impl FnOnce(&ObjectFrame)) {
+        let (objects, sampler, cam) = scene();
+        let env = Environment::without_diffuse(&sampler);
+        let shading = Shading {
+            envs: &[&env],
+            env_of: &[0],
+        };
+        let opts = ObjectOptions::default();
+        let camera_at = move |_t: f64| -> Result<FrameCamera> { Ok(cam) };
+        let frame =
+            ObjectFrame::new(&objects, &shading, &camera_at, 1.0, None, N, N, None, &opts).unwrap();
+        f(&frame)
+    }
+
+    /// Pass 1 alone: a still frame has one state and one probe time; each pixel's centre
+    /// probe hits the sphere exactly where its ray meets it, at the ray's distance, and away
+    /// from the silhouette (a tenth of a pixel's angle) the analytic answer is the probe's.
+    #[test]
+    fn the_probe_pass_sees_the_sphere_where_its_rays_meet_it() {
+        with_frame(|f| {
+            assert!(!f.moving());
+            assert_eq!(f.probe_times, vec![0]);
+            let (layers, probes) = f.probe_pass();
+            let rim = (1.0 / DIST).asin();
+            let pixel = FOV.to_radians() / N as f64;
+            for y in 0..N {
+                for x in 0..N {
+                    let (angle, t) = analytic(x, y);
+                    if (angle - rim).abs() < 0.1 * pixel {
+                        continue;
+                    }
+                    let i = y * N + x;
+                    assert_eq!(probes.at(x, y, 0).is_some(), t.is_some(), "({x}, {y})");
+                    match t {
+                        Some(t) => {
+                            assert_eq!(layers.alpha[i], 1.0);
+                            assert!((layers.depth[i] as f64 - t).abs() < 1e-4 * t, "({x}, {y})");
+                        }
+                        None => {
+                            assert_eq!((layers.alpha[i], layers.depth[i]), (0.0, f32::INFINITY))
+                        }
+                    }
+                }
+            }
+        });
+    }
+
+    /// Pass 2 alone, after pass 1: the pixels the probes found simple keep pass 1's values,
+    /// and the coverage summed over the frame is the sphere's image, a disc of radius
+    /// tan(asin(1/5)) / tan(30 degrees) half-frames: its area in pixels within 0.3%.
+    #[test]
+    fn the_refine_pass_covers_the_spheres_image_and_keeps_simple_pixels() {
+        with_frame(|f| {
+            let (mut layers, probes) = f.probe_pass();
+            let before = layers.clone();
+            let supersampled = f.refine_pass(&probes, &mut layers);
+            assert!(supersampled > 0);
+            let kinds = probes.neighbours(f.opts.normal_cos as f32);
+            for y in 0..N {
+                for x in 0..N {
+                    if let Kind::Simple(_) | Kind::Empty = kinds.classify(&probes, x, y) {
+                        let i = y * N + x;
+                        assert_eq!(layers.colour[i], before.colour[i], "({x}, {y})");
+                        assert_eq!(layers.alpha[i], before.alpha[i], "({x}, {y})");
+                    }
+                }
+            }
+            let r = (1.0 / DIST).asin().tan() / (FOV.to_radians() / 2.0).tan() * N as f64 / 2.0;
+            let area = std::f64::consts::PI * r * r;
+            let covered: f64 = layers.alpha.iter().map(|&a| a as f64).sum();
+            assert!(
+                (covered / area - 1.0).abs() < 0.003,
+                "{covered} against {area}"
+            );
+        });
+    }
+}
