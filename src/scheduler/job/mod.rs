@@ -40,6 +40,9 @@ pub struct Job {
     /// The lens's footprints, when the lens is the same in every frame (no key changes its
     /// field of view): still frames turn them instead of differentiating the projection.
     lens: Option<LensFootprints>,
+    /// The frame's projection, made and checked once when it is the same in every frame (no
+    /// key changes its field of view); else made at each frame time from the keys.
+    flat: Option<Flat>,
     /// The shot's near objects, their models read once each.
     pub objects: Vec<SceneObject>,
     /// When the world and its diffuse maps are made.
@@ -123,13 +126,11 @@ impl Job {
         // Models are read (and checked) before the world.
         let mut objects = load_objects(&shot)?;
         let mut keys = Keys::of(&shot, reads_diffuse(&objects));
-        let lens = match (shot.keys.iter().all(|k| k.fov.is_none()), frames.first()) {
-            (true, Some(&f)) => {
-                let flat = view_at(&shot, &camera, f as f64)?.flat;
-                LensFootprints::new(flat, shot.width, shot.height)
-            }
+        let flat = match (shot.keys.iter().all(|k| k.fov.is_none()), frames.first()) {
+            (true, Some(&f)) => Some(view_at(&shot, &camera, f as f64)?.flat),
             _ => None,
         };
+        let lens = flat.and_then(|flat| LensFootprints::new(flat, shot.width, shot.height));
         let (mut loaded, mut far, mut near_from) = (None, None, 0);
         let mut baked_faces_fixed = FaceSet::ALL;
         let worlds = match &shot.world {
@@ -203,6 +204,7 @@ impl Job {
             loaded,
             camera,
             lens,
+            flat,
             objects,
             keys,
             worlds,
@@ -326,7 +328,13 @@ impl Job {
 
     /// The view at frame time `t`.
     pub fn view_at(&self, t: f64) -> Result<View> {
-        view_at(&self.shot, &self.camera, t)
+        match self.flat {
+            Some(flat) => Ok(View::new(
+                flat,
+                DMat3::from_quat(self.camera.pose(t).world_from_camera),
+            )),
+            None => view_at(&self.shot, &self.camera, t),
+        }
     }
 
     /// Before any frame is rendered: a half-cube world whose policy is `error` must not be
