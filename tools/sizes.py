@@ -5,7 +5,7 @@ functions longer than a limit, longest first. The figures step 11 judged the hou
   python3 tools/sizes.py [SRC_FOLDER] [--files 900] [--functions 150]
 
 Counts every line (blank and comment lines too) of a file except those of `#[cfg(test)]`
-modules; a function's length runs from its `fn` line to its closing brace. Exits non-zero
+modules (and files named `tests.rs`, which hold a module's tests); a function's length runs from its `fn` line to its closing brace. Exits non-zero
 when a file or a function is over its limit, so the limits can be held in CI.
 """
 import os
@@ -102,7 +102,8 @@ def main():
     files, long_fns = [], []
     for dp, _, names in os.walk(root):
         for f in names:
-            if f.endswith(".rs"):
+            # A test module in a file of its own (`#[cfg(test)] mod tests;`) is tests.
+            if f.endswith(".rs") and f != "tests.rs":
                 p = os.path.join(dp, f)
                 n, fns = measure(p)
                 rel = os.path.relpath(p, root)
