@@ -710,19 +710,20 @@ fn the_library_keeps_its_layers() {
         r.faults.len(),
         r.faults.join("\n")
     );
-    // The check read the whole tree: every layer is there, and paths written after the first
-    // `#[cfg(test)]` of a file are among the edges (scene/bvh.rs has one on a method at line
-    // 112; its tests, from line 764, use math's generator).
+    // The check read the whole tree: every layer is there, and test code is among the edges
+    // (scene/bvh.rs has a `#[cfg(test)]` on a method at line 112 and declares its tests,
+    // `#[cfg(test)] mod tests;`, in scene/bvh/tests.rs, which use math's generator).
     for l in ORDER.iter().chain(LEAVES.iter()).chain([&VALIDATION]) {
         assert!(r.modules.contains(*l), "no module {l}");
     }
     assert!(r.edges.len() > 300, "{} edges", r.edges.len());
     assert!(
-        r.edges.iter().any(|e| e.file.ends_with("src/scene/bvh.rs")
-            && e.line > 700
-            && e.from == "scene::bvh::tests"
-            && e.to == "math"),
-        "scene/bvh.rs was not read past its first #[cfg(test)]"
+        r.edges
+            .iter()
+            .any(|e| e.file.ends_with("src/scene/bvh/tests.rs")
+                && e.from == "scene::bvh::tests"
+                && e.to == "math"),
+        "scene/bvh/tests.rs (the tests scene/bvh.rs declares) was not read"
     );
 }
 

@@ -305,7 +305,7 @@ pub fn run_loaded(
     };
     let graph = Graph::new(job.keys.clone(), &todo_frames);
     let cache = (!opts.no_cache).then(|| Cache::under(&output_folder(&todo)));
-    let summary = if opts.keys_only {
+    if opts.keys_only {
         // What the worlds' stage says: the keys made, nothing of the frames'.
         let keys = make_keys_only(&job, &graph, cache.as_ref(), todo.len(), opts, progress)?;
         return Ok(Summary {
@@ -314,17 +314,16 @@ pub fn run_loaded(
             previews_only: 0,
             ..keys.after(base)
         });
-    } else {
-        let frames = Frames {
-            job: &job,
-            todo: &todo,
-            fingerprint: &fingerprint,
-            progress,
-            done: AtomicUsize::new(0),
-            written: Mutex::new(vec![]),
-        };
-        frames.render(&graph, cache.as_ref(), opts)?
+    }
+    let frames = Frames {
+        job: &job,
+        todo: &todo,
+        fingerprint: &fingerprint,
+        progress,
+        done: AtomicUsize::new(0),
+        written: Mutex::new(vec![]),
     };
+    let summary = frames.render(&graph, cache.as_ref(), opts)?;
     Ok(Summary {
         seconds: seconds(),
         ..summary.after(base)
