@@ -316,20 +316,11 @@ impl Resolver<'_> {
                 k.look_at.is_none().then(|| k.pitch.map_or(0.0, |v| v.0)),
                 Some(k.roll.map_or(0.0, |v| v.0)),
             ];
-            if let Some(prev) = written {
-                if let Some(msg) = short_way_turn(prev, angles) {
-                    return Err(key_err(msg));
-                }
+            let prev = written.zip(keys.last().map(|p| p.frame));
+            if let Some(msg) = cannot_follow(prev, angles, k.frame.0) {
+                return Err(key_err(msg));
             }
             written = Some(angles);
-            if let Some(prev) = keys.last() {
-                if k.frame.0 <= prev.frame {
-                    return Err(key_err(format!(
-                        "frame {} is not after the previous key's frame {}",
-                        k.frame.0, prev.frame
-                    )));
-                }
-            }
             keys.push(Keyframe {
                 frame: k.frame.0,
                 position,
@@ -661,20 +652,11 @@ impl Resolver<'_> {
             };
             let deg = |v: Option<Finite>| v.map_or(0.0, |v| v.0);
             let angles = [Some(deg(k.yaw)), Some(deg(k.pitch)), Some(deg(k.roll))];
-            if let Some(prev) = written {
-                if let Some(msg) = short_way_turn(prev, angles) {
-                    return Err(key_err(msg));
-                }
+            let prev = written.zip(keys.last().map(|p| p.frame));
+            if let Some(msg) = cannot_follow(prev, angles, k.frame.0) {
+                return Err(key_err(msg));
             }
             written = Some(angles);
-            if let Some(prev) = keys.last() {
-                if k.frame.0 <= prev.frame {
-                    return Err(key_err(format!(
-                        "frame {} is not after the previous key's frame {}",
-                        k.frame.0, prev.frame
-                    )));
-                }
-            }
             let scale = match &k.scale {
                 None => DVec3::ONE,
                 Some(raw::Scale::Uniform(s)) => DVec3::splat(s.0),
@@ -719,6 +701,21 @@ impl Resolver<'_> {
             },
         )))
     }
+}
+
+/// Why a key (its written angles, its frame) cannot follow the previous one (`prev`: its
+/// written angles and frame), camera's or object's alike: a turn the shorter way would not
+/// render as written ([`short_way_turn`]), or a frame not after the previous key's.
+fn cannot_follow(
+    prev: Option<([Option<f64>; 3], f64)>,
+    angles: [Option<f64>; 3],
+    frame: f64,
+) -> Option<String> {
+    let (prev_angles, prev_frame) = prev?;
+    short_way_turn(prev_angles, angles).or_else(|| {
+        (frame <= prev_frame)
+            .then(|| format!("frame {frame} is not after the previous key's frame {prev_frame}"))
+    })
 }
 
 /// Why a turn between two keys' written angles (yaw, pitch, roll in degrees; `None` where a
