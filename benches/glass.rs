@@ -9,7 +9,7 @@ use glam::{DVec3, Vec3};
 use worldproj::filter::{BuildOptions, Filter, FilterOptions, Sampler};
 use worldproj::scene::{Instance, Placement, Shape, SurfaceHit};
 use worldproj::shading::diffuse::{DiffuseMap, DiffuseMethod};
-use worldproj::shading::{Environment, GlassMode, Material, RayCone};
+use worldproj::shading::{Environment, GlassMode, Material, RayCone, Sight};
 use worldproj::world::World;
 
 fn bench(c: &mut Criterion) {
@@ -88,7 +88,7 @@ fn bench(c: &mut Criterion) {
         g.bench_function(*name, |b| {
             b.iter(|| {
                 hits.iter()
-                    .map(|(h, r)| m.shade(&env, h, r, &inst))
+                    .map(|(h, r)| m.shade(&env, Sight::Instant((h, r, &inst))))
                     .sum::<Vec3>()
             })
         });

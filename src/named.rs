@@ -45,6 +45,26 @@ macro_rules! named {
     };
 }
 
+/// A name read as an identifier (a variant's, a field's) by hand-written serde readers that
+/// take their list of names from a table: the shot file's materials and lenses.
+pub struct Ident(pub String);
+
+impl<'de> serde::Deserialize<'de> for Ident {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Id;
+        impl serde::de::Visitor<'_> for Id {
+            type Value = Ident;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a name")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Ident, E> {
+                Ok(Ident(v.to_string()))
+            }
+        }
+        d.deserialize_identifier(Id)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -71,7 +91,7 @@ mod tests {
         agrees_with_serde::<crate::io::image_file::Tonemap>();
         agrees_with_serde::<crate::io::layout::CubeLayout>();
         agrees_with_serde::<crate::io::layout::FaceConvention>();
-        agrees_with_serde::<crate::io::spec::ProjectionKind>();
+        agrees_with_serde::<crate::projection::ProjectionKind>();
         agrees_with_serde::<crate::io::spec::NanPolicy>();
         agrees_with_serde::<crate::shading::GlassMode>();
         agrees_with_serde::<crate::shading::diffuse_keys::KeyInterp>();

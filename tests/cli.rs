@@ -396,7 +396,7 @@ fn malformed_shots_point_at_the_line() {
             "perspective fov of 180 or more",
             &[(5, "        lens: Perspective(fov: 200),")],
             5,
-            &["below 180", "200"],
+            &["(0, 180)", "200"],
         ),
         (
             "backwards frames",

@@ -9,13 +9,13 @@ use std::sync::Arc;
 use glam::{DMat3, DQuat, DVec2, DVec3, Vec3};
 use worldproj::filter::{BuildOptions, Filter, FilterOptions, Sampler};
 use worldproj::io::shot::Shot;
-use worldproj::io::spec::{flat_projection, LensOptions, ProjectionKind};
 use worldproj::named::Named;
 use worldproj::pipeline::objects::{
     composite, render_objects, FrameCamera, ObjectKey, ObjectLayers, ObjectOptions, ObjectPath,
     SceneObject,
 };
 use worldproj::projection::View;
+use worldproj::projection::{LensOptions, ProjectionKind};
 use worldproj::scene::mesh::TriMesh;
 use worldproj::scene::{Instance, MeshShape, Placement, Shape};
 use worldproj::shading::chrome::ChromeTable;
@@ -51,7 +51,9 @@ fn perspective(fov: f64, w: usize, h: usize, world_from_view: DMat3) -> View {
         ..LensOptions::default()
     };
     View::new(
-        flat_projection(ProjectionKind::Perspective, &o, w as f64 / h as f64).unwrap(),
+        ProjectionKind::Perspective
+            .flat(&o, w as f64 / h as f64)
+            .unwrap(),
         world_from_view,
     )
 }
@@ -1061,7 +1063,7 @@ fn objects_line_up_through_a_fisheye() {
         ..LensOptions::default()
     };
     let view = View::new(
-        flat_projection(ProjectionKind::Fisheye, &o, 1.0).unwrap(),
+        ProjectionKind::Fisheye.flat(&o, 1.0).unwrap(),
         DMat3::IDENTITY,
     );
     let ball = object(
@@ -1122,10 +1124,7 @@ fn objects_line_up_through_every_lens() {
             fov,
             ..LensOptions::default()
         };
-        let view = View::new(
-            flat_projection(kind, &o, w as f64 / h as f64).unwrap(),
-            DMat3::IDENTITY,
-        );
+        let view = View::new(kind.flat(&o, w as f64 / h as f64).unwrap(), DMat3::IDENTITY);
         let layers = render(std::slice::from_ref(&ball), &sampler, &diffuse, view, w, h);
         assert_finite(&layers);
         let ray = |x: f64, y: f64| view.dir_from_uv(DVec2::new(x / w as f64, y / h as f64));
@@ -1221,10 +1220,7 @@ fn tiles_cull_no_object_the_view_sees() {
     let views = [
         (perspective(100.0, 160, 90, turn), 160, 90, 100f64),
         (
-            View::new(
-                flat_projection(ProjectionKind::Fisheye, &fisheye, 1.0).unwrap(),
-                turn,
-            ),
+            View::new(ProjectionKind::Fisheye.flat(&fisheye, 1.0).unwrap(), turn),
             160,
             160,
             220.0,

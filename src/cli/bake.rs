@@ -14,8 +14,8 @@ use worldproj::filter::FilterOptions;
 use worldproj::io::image_file::{encode_image_tagged, write_image_tagged, Display, Format};
 use worldproj::io::layout::{self, CubeLayout, FaceConvention};
 use worldproj::io::shot::{Shot, WorldSpec};
-use worldproj::io::spec::ProjectionKind;
 use worldproj::named::Named;
+use worldproj::projection::ProjectionKind;
 use worldproj::scheduler::bake_scene_cube;
 
 #[derive(Args)]

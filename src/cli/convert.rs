@@ -17,15 +17,14 @@ use worldproj::io::image_file::{
     encode_image_tagged, write_image_tagged, Display, Format, Tonemap,
 };
 use worldproj::io::layout::{self, CubeLayout, FaceConvention};
-use worldproj::io::spec::{
-    flat_projection, load_world, LensOptions, NanPolicy, ProjectionKind, WorldSource,
-};
+use worldproj::io::spec::{load_world, NanPolicy, WorldSource};
 use worldproj::math::geom::{mat, world_from_camera_ypr};
 use worldproj::named::Named;
 use worldproj::pipeline::plan::{
     cube_footprints, faces_read_strided, finest_level, finest_level_of, Probe, PLAN_STRIDE,
 };
-use worldproj::projection::{LensModel, View};
+use worldproj::projection::kind::{Shape, PROJECTIONS};
+use worldproj::projection::{LensModel, LensOption, LensOptions, ProjectionKind, View};
 use worldproj::world::image::check_size;
 use worldproj::world::World;
 
@@ -312,21 +311,26 @@ fn to_flat(a: &ConvertArgs, out: Out, opts: &LensOptions, native_width: usize) -
             a.to.name()
         );
     }
-    let natural = flat_projection(a.to, opts, default_aspect(a.to))?.natural_aspect();
+    // A frame given one side takes the shape the projection has at its own aspect.
+    let (aspect, fixed) = match a.to.projection().shape {
+        Shape::Frame { aspect, fixed } => (aspect, fixed),
+        Shape::Map | Shape::Cube { .. } => (1.0, false),
+    };
+    let natural = a.to.flat(opts, aspect)?.natural_aspect();
     let (w, h) = match (a.width, a.height) {
         (Some(w), Some(h)) => (w, h),
         (Some(w), None) => (w, ((w as f64 / natural).round() as usize).max(1)),
         (None, Some(h)) => (((h as f64 * natural).round() as usize).max(1), h),
         (None, None) => {
-            let w = match a.to {
-                ProjectionKind::Equirect | ProjectionKind::Mercator => native_width,
+            let w = match a.to.projection().shape {
+                Shape::Map => native_width,
                 _ => 1024,
             };
             (w, ((w as f64 / natural).round() as usize).max(1))
         }
     };
     check_size("output", w as u64, h as u64)?;
-    let flat = flat_projection(a.to, opts, w as f64 / h as f64)?;
+    let flat = a.to.flat(opts, w as f64 / h as f64)?;
     let view = View::new(flat, rot);
     let build = if a.filter.needs_pyramid() {
         let probe = Probe {
@@ -347,7 +351,7 @@ fn to_flat(a: &ConvertArgs, out: Out, opts: &LensOptions, native_width: usize) -
     } else {
         BuildOptions::default()
     };
-    if matches!(a.to, ProjectionKind::Dome | ProjectionKind::Omnimax) {
+    if fixed {
         let want = flat.natural_aspect();
         let got = w as f64 / h as f64;
         if (got / want - 1.0).abs() > 0.01 {
@@ -366,30 +370,21 @@ fn to_flat(a: &ConvertArgs, out: Out, opts: &LensOptions, native_width: usize) -
     Ok(())
 }
 
-/// The frame shape a lens gets when the user gives only one side.
-fn default_aspect(kind: ProjectionKind) -> f64 {
-    match kind {
-        ProjectionKind::Perspective => 16.0 / 9.0,
-        _ => 1.0,
-    }
-}
-
 /// Refuses output options that the output would ignore (`--fov` on an equirect, `--width` on a
 /// cube, `--tonemap` on an EXR), so that a mistyped command does not quietly do something else.
 fn check_options_apply(a: &ConvertArgs, format: Format) -> Result<()> {
-    use ProjectionKind as K;
     let to = a.to;
     let flat_only = [
         ("--width", a.width.is_some()),
         ("--height", a.height.is_some()),
     ];
     let lens_options = [
-        ("--fov", a.fov.is_some(), &[K::Perspective, K::Fisheye][..]),
-        ("--lens", a.lens.is_some(), &[K::Fisheye][..]),
-        ("--max-lat", a.max_lat.is_some(), &[K::Mercator][..]),
-        ("--shift-x", a.shift_x.is_some(), &[K::Perspective][..]),
-        ("--shift-y", a.shift_y.is_some(), &[K::Perspective][..]),
-        ("--tilt", a.tilt.is_some(), &[K::Omnimax][..]),
+        ("--fov", a.fov.is_some(), LensOption::Fov),
+        ("--lens", a.lens.is_some(), LensOption::Model),
+        ("--max-lat", a.max_lat.is_some(), LensOption::MaxLat),
+        ("--shift-x", a.shift_x.is_some(), LensOption::Shift),
+        ("--shift-y", a.shift_y.is_some(), LensOption::Shift),
+        ("--tilt", a.tilt.is_some(), LensOption::Tilt),
     ];
     for (name, given) in flat_only {
         if given && to.is_cube() {
@@ -405,9 +400,13 @@ fn check_options_apply(a: &ConvertArgs, format: Format) -> Result<()> {
             to.name()
         );
     }
-    for (name, given, kinds) in lens_options {
-        if given && !kinds.contains(&to) {
-            let names: Vec<&str> = kinds.iter().map(|k| k.name()).collect();
+    for (name, given, option) in lens_options {
+        if given && !to.reads(option) {
+            let names: Vec<&str> = PROJECTIONS
+                .iter()
+                .filter(|p| p.options.contains(&option))
+                .map(|p| p.name)
+                .collect();
             refuse!(
                 "{name} applies to {} outputs, not to {}",
                 names.join(" and "),

@@ -20,9 +20,10 @@ use worldproj::filter::{render_cube_with, Filter, FilterOptions, Sampler, MAX_DE
 use worldproj::io::image_file::read_dimensions;
 use worldproj::io::layout::{self, six_paths, CubeLayout};
 use worldproj::io::prepared::{prepared_face, write_prepared};
-use worldproj::io::spec::{detect_world, load_world, NanPolicy, ProjectionKind, WorldSource};
+use worldproj::io::spec::{detect_world, load_world, NanPolicy, WorldSource};
 use worldproj::math::geom::CubeFace;
 use worldproj::named::Named;
+use worldproj::projection::ProjectionKind;
 use worldproj::scheduler::prepare_folders;
 use worldproj::world::bake::SPLAT_SUM_BYTES;
 use worldproj::world::cubemap::face_dims;

@@ -1,9 +1,10 @@
-//! Projection and world specifications as users give them (by name, in degrees), shared by the
-//! command line and shot files, and their validation into [`Flat`] projections and [`World`]s.
+//! Worlds as users give them (a file, its projection by name, lens options in degrees),
+//! shared by the command line and shot files: what a file is, and loading it into a
+//! [`World`]. The projections themselves are described in [`crate::projection::kind`].
 
 use std::path::{Path, PathBuf};
 
-use glam::{DMat3, DVec2};
+use glam::DMat3;
 
 use super::image_file::{read_dimensions, read_image, Envmap, ExrEncoding, Tags};
 use super::layout::{self, CubeLayout, FaceConvention, Shape};
@@ -12,37 +13,10 @@ use crate::error::{Error, Result};
 use crate::math::geom::FaceSet;
 use crate::named::Named;
 use crate::pipeline::plan::TilePlan;
-use crate::projection::{Flat, Lens, LensModel, Mercator, OmnimaxParams, View};
+use crate::projection::{LensOptions, ProjectionKind, View};
 use crate::world::{BelowHorizon, Image, World};
 
-/// Projection names, as on the command line and in shots.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ProjectionKind {
-    /// Latitude-longitude (the paper's "Mercator").
-    Equirect,
-    /// True conformal Mercator with a latitude cut-off.
-    Mercator,
-    Cube,
-    HalfCube,
-    Perspective,
-    Fisheye,
-    /// 180-degree equidistant dome master, zenith at the centre, forward at the bottom.
-    Dome,
-    Omnimax,
-}
-
-crate::named!(ProjectionKind {
-    Equirect => "equirect": "latitude-longitude (the paper's \"Mercator\")",
-    Mercator => "mercator": "true conformal Mercator with a latitude cut-off",
-    Cube => "cube": "cube projection (six faces)",
-    HalfCube => "half-cube": "the upper half of a cube, for skies",
-    Perspective => "perspective": "pinhole camera",
-    Fisheye => "fisheye": "circular fisheye (see --lens)",
-    Dome => "dome": "180-degree dome master, zenith at the centre, forward at the bottom",
-    Omnimax => "omnimax": "Omnimax film frame",
-});
-
+/// A projection's EXR header tags: written here, beside the writer, not in `projection`.
 impl ProjectionKind {
     /// The header tags of an EXR image in this projection (a cube in any layout: `cube` or
     /// `half-cube`).
@@ -61,91 +35,6 @@ impl ProjectionKind {
             encoding: ExrEncoding::FLOAT_RLE,
         }
     }
-
-    pub fn is_cube(self) -> bool {
-        matches!(self, ProjectionKind::Cube | ProjectionKind::HalfCube)
-    }
-}
-
-/// Lens and map options, in degrees.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
-pub struct LensOptions {
-    /// Fisheye model; only used by `fisheye`.
-    pub model: LensModel,
-    /// Full field of view in degrees: horizontal for perspective, across the image circle for
-    /// fisheye. `None` takes 90 (perspective) or 180 (fisheye).
-    pub fov: Option<f64>,
-    /// Mercator cut-off latitude in degrees.
-    pub max_lat: f64,
-    /// Perspective lens shift in fractions of the frame (x right, y up).
-    pub shift: DVec2,
-    /// Omnimax dome tilt in degrees.
-    pub tilt: f64,
-}
-
-impl Default for LensOptions {
-    fn default() -> Self {
-        LensOptions {
-            model: LensModel::Equidistant,
-            fov: None,
-            max_lat: Mercator::square().max_lat.to_degrees(),
-            shift: DVec2::ZERO,
-            tilt: OmnimaxParams::default().tilt.to_degrees(),
-        }
-    }
-}
-
-/// The flat projection for `kind`, drawn at `aspect` (width / height) where the projection
-/// lets the frame shape vary.
-pub fn flat_projection(kind: ProjectionKind, o: &LensOptions, aspect: f64) -> Result<Flat> {
-    let fov = |default: f64| o.fov.unwrap_or(default);
-    if !aspect.is_finite() || aspect <= 0.0 {
-        return Err(Error::invalid(format!(
-            "aspect ratio {aspect} is not positive"
-        )));
-    }
-    Ok(match kind {
-        ProjectionKind::Equirect => Flat::Equirect,
-        ProjectionKind::Mercator => {
-            if !(o.max_lat > 0.0 && o.max_lat < 90.0) {
-                return Err(Error::invalid(format!(
-                    "Mercator cut-off latitude must be in (0, 90) degrees, got {}",
-                    o.max_lat
-                )));
-            }
-            Flat::Mercator(Mercator {
-                max_lat: o.max_lat.to_radians(),
-            })
-        }
-        ProjectionKind::Perspective => {
-            let f = fov(90.0);
-            if !(f > 0.0 && f < 180.0) {
-                return Err(Error::invalid(format!(
-                    "perspective fov must be in (0, 180) degrees, got {f}"
-                )));
-            }
-            Flat::Lens(Lens::perspective(f.to_radians(), aspect, o.shift))
-        }
-        ProjectionKind::Fisheye => {
-            let f = fov(180.0);
-            if !o.model.accepts_fov(f.to_radians()) {
-                return Err(Error::invalid(format!(
-                    "{:?} fisheye fov must be in (0, {}] degrees, got {f}",
-                    o.model,
-                    o.model.max_fov().to_degrees()
-                )));
-            }
-            Flat::Lens(Lens::fisheye(o.model, f.to_radians(), aspect))
-        }
-        ProjectionKind::Dome => Flat::Lens(Lens::dome()),
-        ProjectionKind::Omnimax => Flat::Lens(Lens::omnimax(OmnimaxParams {
-            tilt: o.tilt.to_radians(),
-            ..OmnimaxParams::default()
-        })),
-        ProjectionKind::Cube | ProjectionKind::HalfCube => {
-            return Err(Error::invalid("a cube is not a flat projection"))
-        }
-    })
 }
 
 /// Everything needed to load a world from files.
@@ -409,7 +298,7 @@ pub fn load_world_part(
     }
     let image = read(&src.path)?;
     let aspect = image.width as f64 / image.height as f64;
-    let flat = flat_projection(det.projection, &src.lens, aspect)?;
+    let flat = det.projection.flat(&src.lens, aspect)?;
     let world = World::Flat {
         image,
         view: View::new(flat, src.world_from_input),

@@ -6,11 +6,14 @@
 //! written once, generic over [`Real`]; the Jacobians come from evaluating the same formula
 //! with [`Dual3`], so they are exact derivatives of the closed form, not finite differences.
 //!
-//! Cube and half-cube projections have several faces and live in [`cube`].
+//! Cube and half-cube projections have several faces and live in [`cube`]. Every projection
+//! users name is described once in [`kind`]: its name, options, shot form and image shape.
 
 pub mod cube;
+pub mod kind;
 mod lens;
 
+pub use kind::{LensOption, LensOptions, ProjectionKind};
 pub use lens::{Lens, LensModel, OmnimaxParams};
 
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI, TAU};

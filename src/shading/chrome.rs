@@ -4,8 +4,7 @@
 //! pixel filter's weight over the range of elevations the cone covers, from running integrals
 //! of the table (exact for its piecewise-linear colour), in O(1) whatever the cone's size.
 
-use super::environment::Invalid;
-use super::environment::Sample;
+use super::environment::{Invalid, Sample, Sight};
 use super::light::MAX_RADIANCE;
 use super::light::{self, Light};
 use super::rays::{facing_normal, reflection_footprint, RayCone};
@@ -243,46 +242,27 @@ impl ChromeSchema {
     }
 }
 
-/// Cheap chrome's colour of `hit` seen along `ray`: the table filtered over the reflection
-/// cone's elevation in 1-D, and the lights' highlights when `highlights`.
+/// The colour of the surface `seen`: the table filtered over the reflection's cone in
+/// elevation (over a stretch of the shutter, the middle's cone swept from the start's
+/// elevation to the end's: a stretch turns little), and the lights' highlights, at the
+/// instant or along the stretch's path.
 pub(super) fn shade(
     env: &Environment,
-    hit: &SurfaceHit,
-    ray: &RayCone,
+    seen: &Sight,
     table: &ChromeTable,
     highlights: bool,
 ) -> Vec3 {
-    let n = facing_normal(hit.normal, -ray.dir);
-    let fp = reflection_footprint(hit, n, ray);
-    let (e, spread) = elevation_spread(&fp);
-    let mut c = table.filtered(e, spread, 0.0);
-    if highlights && !env.lights.is_empty() {
-        c += highlight(env.lights, hit, n, ray);
-    }
-    c
-}
-
-/// The same over a stretch of the shutter (`[a, m, b]`): the middle's cone swept from the
-/// start's elevation to the end's, and the highlights along the path.
-pub(super) fn shade_swept(
-    env: &Environment,
-    [(h0, r0, _), (hm, rm, _), (h1, r1, _)]: [Sample; 3],
-    table: &ChromeTable,
-    highlights: bool,
-) -> Vec3 {
-    // The middle's cone, swept from the start's elevation to the end's (through
-    // the middle's: a stretch turns little).
-    let footprint =
-        |h: &SurfaceHit, r: &RayCone| reflection_footprint(h, facing_normal(h.normal, -r.dir), r);
-    let (f0, fm, f1) = (footprint(h0, r0), footprint(hm, rm), footprint(h1, r1));
-    let ((e0, _), (_, spread), (e1, _)) = (
-        elevation_spread(&f0),
-        elevation_spread(&fm),
-        elevation_spread(&f1),
-    );
+    let n = |(h, r, _): Sample| facing_normal(h.normal, -r.dir);
+    let elevation = |s: Sample| elevation_spread(&reflection_footprint(s.0, n(s), s.1));
+    let ((e0, _), (_, spread), (e1, _)) = seen.ends(elevation);
     let mut c = table.filtered(e0, spread, e1 - e0);
     if highlights && !env.lights.is_empty() {
-        c += swept_highlights(env.lights, (h0, r0), (hm, rm), (h1, r1));
+        c += match *seen {
+            Sight::Instant(s) => highlight(env.lights, s.0, n(s), s.1),
+            Sight::Stretch([(h0, r0, _), (hm, rm, _), (h1, r1, _)]) => {
+                swept_highlights(env.lights, (h0, r0), (hm, rm), (h1, r1))
+            }
+        };
     }
     c
 }

@@ -19,16 +19,15 @@
 //! An `ior` weights S by the dielectric Fresnel reflectance at the pixel's view angle
 //! ([`super::fresnel`]), times `sc`.
 
-use glam::{DVec3, Vec3};
+use glam::Vec3;
 use serde::Deserialize;
 
-use super::environment::{fresnel_weight, widen, Invalid, Sample};
+use super::environment::{fresnel_weight, widen, Invalid, Sample, Sight};
 use super::fresnel::{MAX_IOR, MIN_IOR};
-use super::rays::{facing_normal, reflection_footprint, RayCone};
+use super::rays::{facing_normal, reflection_footprint};
 use super::Environment;
 use super::Material;
 use crate::math::numeric::Finite;
-use crate::scene::SurfaceHit;
 
 /// `Env(...)` as written: every field may be left out.
 #[derive(Debug, Deserialize)]
@@ -100,61 +99,32 @@ impl EnvSchema {
     }
 }
 
-/// The colour of `hit` seen along `ray`: `diffuse * D(n) + specular * S`, S the world over
-/// the reflection's footprint widened by `roughness`, weighted by Fresnel with an `ior`.
+/// The colour of the surface `seen`: `diffuse * D(n) + specular * S`, S the world over the
+/// reflection's footprint widened by `roughness`, weighted by Fresnel with an `ior`. Over a
+/// stretch of the shutter D and Fresnel are Simpson's rule over its three normals and S is
+/// swept along the mirror direction's path ([`Sight`]).
 pub(super) fn shade(
     env: &Environment,
-    hit: &SurfaceHit,
-    ray: &RayCone,
+    seen: &Sight,
     diffuse: Vec3,
     specular: Vec3,
     roughness: f64,
     ior: Option<f64>,
 ) -> Vec3 {
-    let n = facing_normal(hit.normal, -ray.dir);
+    let n = |(h, r, _): Sample| facing_normal(h.normal, -r.dir);
     let mut c = Vec3::ZERO;
     if diffuse != Vec3::ZERO {
-        c += diffuse * env.diffuse.eval(n);
+        c += diffuse * seen.sum(|s| env.diffuse.eval(n(s))) / seen.weight();
     }
-    let specular = specular * fresnel_weight(ior, n, ray.dir);
+    let specular = specular * seen.mean(|s| fresnel_weight(ior, n(s), s.1.dir));
     if specular != Vec3::ZERO {
-        let fp = widen(reflection_footprint(hit, n, ray), roughness);
-        c += specular * env.lookup(&fp);
-    }
-    c
-}
-
-/// The same over a stretch of the shutter (`[a, m, b]`: its start, middle and end): D and
-/// Fresnel by Simpson's rule over the three normals, S swept over the reflection's path
-/// ([`crate::filter::Sampler::sample_swept_with`]).
-pub(super) fn shade_swept(
-    env: &Environment,
-    [(h0, r0, _), (hm, rm, _), (h1, r1, _)]: [Sample; 3],
-    diffuse: Vec3,
-    specular: Vec3,
-    roughness: f64,
-    ior: Option<f64>,
-) -> Vec3 {
-    let n = |h: &SurfaceHit, r: &RayCone| facing_normal(h.normal, -r.dir);
-    let (n0, nm, n1) = (n(h0, r0), n(hm, rm), n(h1, r1));
-    let mut c = Vec3::ZERO;
-    if diffuse != Vec3::ZERO {
-        let d = env.diffuse.eval(n0) + env.diffuse.eval(nm) * 4.0 + env.diffuse.eval(n1);
-        c += diffuse * d / 6.0;
-    }
-    // Fresnel by Simpson's rule over the stretch, as D.
-    let specular = specular
-        * ((fresnel_weight(ior, n0, r0.dir)
-            + fresnel_weight(ior, nm, rm.dir) * 4.0
-            + fresnel_weight(ior, n1, r1.dir))
-            / 6.0);
-    if specular != Vec3::ZERO {
-        let fp = widen(reflection_footprint(hm, nm, rm), roughness);
-        let mirror = |r: &RayCone, n: DVec3| (r.dir - n * (2.0 * r.dir.dot(n))).normalize();
-        let s = env
-            .sampler
-            .sample_swept_with(&fp, mirror(r0, n0), mirror(r1, n1), &env.reflection);
-        c += specular * s.unwrap_or(Vec3::ZERO);
+        let m = seen.middle();
+        let fp = widen(reflection_footprint(m.0, n(m), m.1), roughness);
+        let mirror = |s: Sample| {
+            let (d, n) = (s.1.dir, n(s));
+            (d - n * (2.0 * d.dot(n))).normalize()
+        };
+        c += specular * seen.world(env, &fp, mirror);
     }
     c
 }

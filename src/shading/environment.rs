@@ -17,6 +17,87 @@ use crate::scene::{Instance, SurfaceHit};
 /// object hit.
 pub type Sample<'a> = (&'a SurfaceHit, &'a RayCone, &'a Instance);
 
+/// What a pixel's shading sees of a surface: one instant (a still pixel, a pixel's sample),
+/// or a stretch of the shutter followed from its start through its middle to its end. A
+/// material's `shade` is written once over it: means are Simpson's rule over a stretch and
+/// the value itself at an instant, world lookups are swept over a stretch's path and still
+/// at an instant.
+#[derive(Clone, Copy)]
+pub enum Sight<'a> {
+    Instant(Sample<'a>),
+    Stretch([Sample<'a>; 3]),
+}
+
+impl<'a> Sight<'a> {
+    /// The instant, or the stretch's middle.
+    pub fn middle(&self) -> Sample<'a> {
+        match *self {
+            Sight::Instant(s) => s,
+            Sight::Stretch([_, m, _]) => m,
+        }
+    }
+
+    /// `f` at the instant, or at the stretch's start, middle and end.
+    pub fn ends<T: Copy>(&self, f: impl Fn(Sample<'a>) -> T) -> (T, T, T) {
+        match *self {
+            Sight::Instant(s) => {
+                let v = f(s);
+                (v, v, v)
+            }
+            Sight::Stretch([a, m, b]) => (f(a), f(m), f(b)),
+        }
+    }
+
+    /// Simpson's rule's weighted sum of `f`, to be divided by [`Sight::weight`]: `f` at
+    /// an instant, `f(a) + 4 f(m) + f(b)` over a stretch.
+    pub fn sum<T>(&self, f: impl Fn(Sample<'a>) -> T) -> T
+    where
+        T: std::ops::Add<Output = T> + std::ops::Mul<f32, Output = T>,
+    {
+        match *self {
+            Sight::Instant(s) => f(s),
+            Sight::Stretch([a, m, b]) => f(a) + f(m) * 4.0 + f(b),
+        }
+    }
+
+    /// What [`Sight::sum`]'s weights add up to: 1 at an instant, 6 over a stretch.
+    pub fn weight(&self) -> f32 {
+        match self {
+            Sight::Instant(_) => 1.0,
+            Sight::Stretch(_) => 6.0,
+        }
+    }
+
+    /// The mean of `f` (Simpson's rule over a stretch).
+    pub fn mean<T>(&self, f: impl Fn(Sample<'a>) -> T) -> T
+    where
+        T: std::ops::Add<Output = T>
+            + std::ops::Mul<f32, Output = T>
+            + std::ops::Div<f32, Output = T>,
+    {
+        self.sum(f) / self.weight()
+    }
+
+    /// The world over footprint `fp` (the middle's) for a reflection or refraction: still
+    /// at an instant ([`Environment::lookup`]); over a stretch, swept along the path from
+    /// `dir`'s direction at the start to that at the end
+    /// ([`Sampler::sample_swept_with`]), which models a stretch that turns little.
+    pub fn world(
+        &self,
+        env: &Environment,
+        fp: &Footprint,
+        dir: impl Fn(Sample<'a>) -> DVec3,
+    ) -> Vec3 {
+        match *self {
+            Sight::Instant(_) => env.lookup(fp),
+            Sight::Stretch([a, _, b]) => env
+                .sampler
+                .sample_swept_with(fp, dir(a), dir(b), &env.reflection)
+                .unwrap_or(Vec3::ZERO),
+        }
+    }
+}
+
 /// What is wrong with a material as a shot gives it: the field (the shot's reader places it
 /// in the text) and why.
 pub type Invalid = (&'static str, String);

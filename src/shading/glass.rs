@@ -23,8 +23,7 @@
 //! leaves the object gets the factor and its inverse, so the weights here leave both out.
 //! `tint` colours the light that passes through, once a pass whatever the thickness.
 
-use super::environment::Invalid;
-use super::environment::Sample;
+use super::environment::{Invalid, Sample, Sight};
 use super::fresnel::{MAX_IOR, MIN_IOR};
 use super::Environment;
 use crate::math::numeric::Finite;
@@ -400,55 +399,46 @@ impl GlassSchema {
     }
 }
 
-/// Glass's colour of `hit` (on `inst`) seen along `ray`: its list of weighted world lookups
-/// ([`glass_lookups`]) filtered.
+/// The colour of the surface `seen`: the world over each of its lookups (the Fresnel split,
+/// bent once or traced through the object, [`glass_lookups`]). Over a stretch of the shutter
+/// each lookup is swept from the start's direction to the end's, with the middle's
+/// footprint and weight by Simpson's rule, where the three see the same sequence of
+/// surfaces; else (a ray crossing the critical angle) the stretch is Simpson's rule over the
+/// three instants.
 pub(super) fn shade(
     env: &Environment,
-    hit: &SurfaceHit,
-    ray: &RayCone,
-    inst: &Instance,
+    seen: &Sight,
     ior: f64,
     tint: Vec3,
     mode: GlassMode,
 ) -> Vec3 {
-    let mut out = Lookups::default();
-    glass_lookups(hit, ray, inst, ior, tint, mode, &mut out);
-    lookups(env, &out)
-}
-
-/// The same over a stretch of the shutter (`[a, m, b]`): each lookup swept from the start's
-/// direction to the end's where the three see the same surfaces, else Simpson's rule.
-pub(super) fn shade_swept(
-    env: &Environment,
-    [(h0, r0, i0), (hm, rm, im), (h1, r1, i1)]: [Sample; 3],
-    ior: f64,
-    tint: Vec3,
-    mode: GlassMode,
-) -> Vec3 {
-    // Each lookup swept from the start's direction to the end's, with the
-    // middle's footprint, where the three see the same sequence of surfaces;
-    // else (a ray crossing the critical angle) Simpson's rule over the three.
-    let mut at = [Lookups::default(); 3];
-    for (out, (h, r, i)) in at
-        .iter_mut()
-        .zip([(h0, r0, i0), (hm, rm, im), (h1, r1, i1)])
-    {
-        glass_lookups(h, r, i, ior, tint, mode, out);
-    }
-    let [l0, lm, l1] = &at;
-    if l0.len() == lm.len() && lm.len() == l1.len() {
-        lm.iter()
-            .zip(l0.iter().zip(l1.iter()))
-            .map(|(m, (a, b))| {
-                let w = (a.weight + m.weight * 4.0 + b.weight) / 6.0;
-                let s = env
-                    .sampler
-                    .sample_swept_with(&m.fp, a.fp.dir, b.fp.dir, &env.reflection);
-                w * s.unwrap_or(Vec3::ZERO)
-            })
-            .sum()
-    } else {
-        (lookups(env, l0) + lookups(env, lm) * 4.0 + lookups(env, l1)) / 6.0
+    let of = |(h, r, i): Sample| {
+        let mut out = Lookups::default();
+        glass_lookups(h, r, i, ior, tint, mode, &mut out);
+        out
+    };
+    match *seen {
+        Sight::Instant(s) => lookups(env, &of(s)),
+        Sight::Stretch(_) => {
+            let (l0, lm, l1) = seen.ends(of);
+            if l0.len() == lm.len() && lm.len() == l1.len() {
+                lm.iter()
+                    .zip(l0.iter().zip(l1.iter()))
+                    .map(|(m, (a, b))| {
+                        let w = (a.weight + m.weight * 4.0 + b.weight) / 6.0;
+                        let s = env.sampler.sample_swept_with(
+                            &m.fp,
+                            a.fp.dir,
+                            b.fp.dir,
+                            &env.reflection,
+                        );
+                        w * s.unwrap_or(Vec3::ZERO)
+                    })
+                    .sum()
+            } else {
+                (lookups(env, &l0) + lookups(env, &lm) * 4.0 + lookups(env, &l1)) / 6.0
+            }
+        }
     }
 }
 

@@ -18,7 +18,7 @@ pub mod glass;
 pub mod light;
 pub mod rays;
 
-pub use environment::Environment;
+pub use environment::{Environment, Sight};
 pub use glass::GlassMode;
 pub use light::Light;
 pub use rays::RayCone;
@@ -27,7 +27,7 @@ use std::sync::Arc;
 
 use glam::Vec3;
 
-use crate::scene::{Instance, SurfaceHit};
+use crate::named::Ident;
 use chrome::ChromeTable;
 use environment::Invalid;
 
@@ -96,7 +96,7 @@ impl<'de> serde::Deserialize<'de> for MaterialSchema {
                 f.write_str("a material")
             }
             fn visit_enum<A: EnumAccess<'de>>(self, data: A) -> Result<MaterialSchema, A::Error> {
-                let (Name(name), fields) = data.variant::<Name>()?;
+                let (Ident(name), fields) = data.variant::<Ident>()?;
                 let fields = StructVariant(fields);
                 Ok(match name.as_str() {
                     "Env" => MaterialSchema::Env(serde::Deserialize::deserialize(fields)?),
@@ -107,25 +107,6 @@ impl<'de> serde::Deserialize<'de> for MaterialSchema {
             }
         }
         d.deserialize_enum("Material", MATERIAL_NAMES, Materials)
-    }
-}
-
-/// A variant's name, read as an identifier.
-struct Name(String);
-
-impl<'de> serde::Deserialize<'de> for Name {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        struct Id;
-        impl serde::de::Visitor<'_> for Id {
-            type Value = Name;
-            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                f.write_str("a material's name")
-            }
-            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Name, E> {
-                Ok(Name(v.to_string()))
-            }
-        }
-        d.deserialize_identifier(Id)
     }
 }
 
@@ -165,60 +146,23 @@ impl Material {
 }
 
 impl Material {
-    /// The colour of `hit` (on `inst`, the object hit) seen along `ray`.
-    pub fn shade(
-        &self,
-        env: &Environment,
-        hit: &SurfaceHit,
-        ray: &RayCone,
-        inst: &Instance,
-    ) -> Vec3 {
+    /// The colour of the surface `seen`, at an instant or over a stretch of the shutter
+    /// (its start, middle and end, each with the object hit then: the caller splits a
+    /// longer path into stretches that turn little). Each material's `shade` is written
+    /// once over [`Sight`].
+    pub fn shade(&self, env: &Environment, seen: Sight) -> Vec3 {
         match *self {
             Material::Env {
                 diffuse,
                 specular,
                 roughness,
                 ior,
-            } => env::shade(env, hit, ray, diffuse, specular, roughness, ior),
+            } => env::shade(env, &seen, diffuse, specular, roughness, ior),
             Material::Chrome {
                 ref table,
                 highlights,
-            } => chrome::shade(env, hit, ray, table, highlights),
-            Material::Glass { ior, tint, mode } => {
-                glass::shade(env, hit, ray, inst, ior, tint, mode)
-            }
-        }
-    }
-}
-
-impl Material {
-    /// The colour of a surface followed over a stretch of the shutter: its hits and rays at
-    /// the stretch's start `a`, middle `m` and end `b` (each with the object hit then). D is averaged by Simpson's rule over
-    /// the three normals; S is the world filtered over the region the reflection's footprint
-    /// sweeps from `a`'s reflected direction through `m`'s to `b`'s
-    /// ([`Sampler::sample_swept`]), which models a stretch that turns little; the caller
-    /// splits a longer path into such stretches.
-    pub fn shade_swept(
-        &self,
-        env: &Environment,
-        a: (&SurfaceHit, &RayCone, &Instance),
-        m: (&SurfaceHit, &RayCone, &Instance),
-        b: (&SurfaceHit, &RayCone, &Instance),
-    ) -> Vec3 {
-        match *self {
-            Material::Env {
-                diffuse,
-                specular,
-                roughness,
-                ior,
-            } => env::shade_swept(env, [a, m, b], diffuse, specular, roughness, ior),
-            Material::Chrome {
-                ref table,
-                highlights,
-            } => chrome::shade_swept(env, [a, m, b], table, highlights),
-            Material::Glass { ior, tint, mode } => {
-                glass::shade_swept(env, [a, m, b], ior, tint, mode)
-            }
+            } => chrome::shade(env, &seen, table, highlights),
+            Material::Glass { ior, tint, mode } => glass::shade(env, &seen, ior, tint, mode),
         }
     }
 }

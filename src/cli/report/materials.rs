@@ -14,9 +14,9 @@ use super::{timed, timed_together, ReportOptions, REPO};
 use worldproj::filter::{render_flat_with, Filter, FilterOptions, Sampler};
 use worldproj::io::image_file::read_image;
 use worldproj::io::shot::Shot;
-use worldproj::io::spec::{flat_projection, LensOptions, ProjectionKind};
 use worldproj::pipeline::objects::composite;
 use worldproj::projection::{Flat, View};
+use worldproj::projection::{LensOptions, ProjectionKind};
 use worldproj::scheduler::Job;
 use worldproj::shading::diffuse::{DiffuseMap, DiffuseMethod};
 use worldproj::shading::glass::MAX_INTERNAL_BOUNCES;
@@ -51,7 +51,7 @@ fn perspective(fov: f64, w: usize, h: usize) -> worldproj::error::Result<View> {
         ..LensOptions::default()
     };
     Ok(View::new(
-        flat_projection(ProjectionKind::Perspective, &lens, w as f64 / h as f64)?,
+        ProjectionKind::Perspective.flat(&lens, w as f64 / h as f64)?,
         DMat3::IDENTITY,
     ))
 }

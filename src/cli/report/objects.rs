@@ -14,13 +14,13 @@ use super::{timed, timed_together, ReportOptions, REPO};
 use worldproj::filter::{render_flat_with, FilterOptions, Sampler};
 use worldproj::io::image_file::{read_image, Tonemap};
 use worldproj::io::shot::Shot;
-use worldproj::io::spec::{flat_projection, LensOptions, ProjectionKind};
 use worldproj::math::geom::FaceSet;
 use worldproj::math::Rng;
 use worldproj::pipeline::objects::{
     render_objects, FrameCamera, ObjectKey, ObjectLayers, ObjectOptions, ObjectPath, SceneObject,
 };
 use worldproj::projection::{equirect_dir, Flat, View};
+use worldproj::projection::{LensOptions, ProjectionKind};
 use worldproj::scene::bvh::Bvh;
 use worldproj::scene::{MeshShape, Shape};
 use worldproj::scheduler::Job;
@@ -237,7 +237,7 @@ fn spheres(opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
         ..LensOptions::default()
     };
     let view = View::new(
-        flat_projection(ProjectionKind::Perspective, &lens, w as f64 / h as f64)?,
+        ProjectionKind::Perspective.flat(&lens, w as f64 / h as f64)?,
         DMat3::IDENTITY,
     );
     let sphere = RefSphere {

@@ -6,10 +6,11 @@ use super::ranges::{Finite, FovDeg, ShutterDeg};
 use crate::filter::Filter;
 use crate::io::image_file::{ExrCompression, Tonemap};
 use crate::io::layout::{CubeLayout, FaceConvention};
-use crate::io::spec::ProjectionKind;
+use crate::named::Ident;
 use crate::pipeline::camera::RotationInterp;
 use crate::pipeline::motion::ShutterCurve;
-use crate::projection::LensModel;
+use crate::projection::kind::{self, Projection};
+use crate::projection::{LensModel, LensOption, ProjectionKind};
 use crate::shading::diffuse_keys::KeyInterp;
 use crate::world::sky::Sky;
 
@@ -183,33 +184,95 @@ pub struct Camera {
     pub rotation: RotationInterp,
 }
 
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub enum Lens {
-    /// `fov` is horizontal, degrees.
-    Perspective {
-        fov: FovDeg,
-        #[serde(default)]
-        shift: (f64, f64),
-    },
-    Fisheye {
-        #[serde(default = "equidistant")]
-        model: LensModel,
-        fov: FovDeg,
-    },
-    Dome,
-    Omnimax {
-        #[serde(default = "omnimax_tilt")]
-        tilt: Finite,
-    },
+/// A camera's lens as written, `Perspective(fov: 60)`: a projection's camera form and the
+/// options given, read through the projection's description ([`crate::projection::kind`])
+/// with the errors a derived enum of struct variants has.
+#[derive(Debug)]
+pub struct Lens {
+    pub kind: ProjectionKind,
+    pub given: GivenOptions,
 }
 
-fn equidistant() -> LensModel {
-    LensModel::Equidistant
+/// The lens options a shot gives (the rest take their defaults when resolved).
+#[derive(Debug, Default)]
+pub struct GivenOptions {
+    pub model: Option<LensModel>,
+    /// Degrees.
+    pub fov: Option<FovDeg>,
+    /// Degrees.
+    pub max_lat: Option<Finite>,
+    pub shift: Option<(f64, f64)>,
+    /// Degrees.
+    pub tilt: Option<Finite>,
 }
 
-fn omnimax_tilt() -> Finite {
-    Finite(20.0)
+impl<'de> Deserialize<'de> for Lens {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::{self, EnumAccess, VariantAccess, Visitor};
+        struct Lenses;
+        impl<'de> Visitor<'de> for Lenses {
+            type Value = Lens;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a lens")
+            }
+            fn visit_enum<A: EnumAccess<'de>>(self, data: A) -> Result<Lens, A::Error> {
+                let (Ident(name), fields) = data.variant::<Ident>()?;
+                let p = kind::camera_lens(&name)
+                    .ok_or_else(|| de::Error::unknown_variant(&name, kind::CAMERA_LENSES))?;
+                let camera = p.camera.expect("camera_lens finds camera lenses");
+                let given = if camera.fields.is_empty() {
+                    fields.unit_variant()?;
+                    GivenOptions::default()
+                } else {
+                    fields.struct_variant(camera.fields, Options(p))?
+                };
+                Ok(Lens {
+                    kind: p.kind,
+                    given,
+                })
+            }
+        }
+        d.deserialize_enum("Lens", kind::CAMERA_LENSES, Lenses)
+    }
+}
+
+/// A lens's `(field: value, ...)`: the fields its projection reads, each once, the required
+/// ones present.
+struct Options(&'static Projection);
+
+impl<'de> serde::de::Visitor<'de> for Options {
+    type Value = GivenOptions;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        write!(f, "the options of a {} lens", self.0.name)
+    }
+
+    fn visit_map<M: serde::de::MapAccess<'de>>(self, mut map: M) -> Result<GivenOptions, M::Error> {
+        use serde::de::Error;
+        let camera = self.0.camera.expect("only camera lenses are read");
+        let mut given = GivenOptions::default();
+        let mut seen: Vec<LensOption> = vec![];
+        while let Some(Ident(key)) = map.next_key::<Ident>()? {
+            let Some(&option) = self.0.options.iter().find(|o| o.field() == key) else {
+                return Err(M::Error::unknown_field(&key, camera.fields));
+            };
+            if seen.contains(&option) {
+                return Err(M::Error::duplicate_field(option.field()));
+            }
+            seen.push(option);
+            match option {
+                LensOption::Model => given.model = Some(map.next_value()?),
+                LensOption::Fov => given.fov = Some(map.next_value()?),
+                LensOption::MaxLat => given.max_lat = Some(map.next_value()?),
+                LensOption::Shift => given.shift = Some(map.next_value()?),
+                LensOption::Tilt => given.tilt = Some(map.next_value()?),
+            }
+        }
+        if let Some(missing) = camera.required.iter().find(|r| !seen.contains(r)) {
+            return Err(M::Error::missing_field(missing.field()));
+        }
+        Ok(given)
+    }
 }
 
 #[derive(Debug, Deserialize)]

@@ -16,13 +16,14 @@ use super::{ObjectSpec, SceneCentre, SceneSpec, ShapeSpec, ShotLens, WorldSpec, 
 use crate::error::{Error, Result};
 use crate::io::image_file::Display;
 use crate::io::layout::{looks_like_six, six_paths, CubeLayout};
-use crate::io::spec::{LensOptions, ProjectionKind, WorldSource};
+use crate::io::spec::WorldSource;
 use crate::math::geom::{world_from_camera_ypr, yaw_pitch_towards};
 use crate::named::Named;
 use crate::pipeline::camera::Keyframe;
 use crate::pipeline::frames::{frame_number_error, MAX_FRAMES};
 use crate::pipeline::motion::Shutter;
 use crate::pipeline::objects::ObjectKey;
+use crate::projection::{LensOption, LensOptions};
 use crate::shading::Light;
 use crate::world::image::check_size;
 use crate::world::BelowHorizon;
@@ -211,58 +212,27 @@ impl Resolver<'_> {
         }
         Ok(WorldSpec::File(source(full)))
     }
-
+    /// The camera's lens: the options given over the defaults, checked by the projection.
     pub(super) fn lens(&self, lens: raw::Lens) -> Result<ShotLens> {
-        Ok(match lens {
-            raw::Lens::Perspective { fov, shift } => {
-                if fov.0 >= 180.0 {
-                    return Err(self.err(
-                        "Perspective",
-                        "fov",
-                        format!("a perspective fov must be below 180 degrees, got {}", fov.0),
-                    ));
-                }
-                ShotLens {
-                    kind: ProjectionKind::Perspective,
-                    options: LensOptions {
-                        fov: Some(fov.0),
-                        shift: DVec2::new(shift.0, shift.1),
-                        ..LensOptions::default()
-                    },
-                }
-            }
-            raw::Lens::Fisheye { model, fov } => {
-                if !model.accepts_fov(fov.0.to_radians()) {
-                    return Err(self.err(
-                        "Fisheye",
-                        "fov",
-                        format!(
-                            "a {model:?} fisheye accepts fov up to {} degrees, got {}",
-                            model.max_fov().to_degrees(),
-                            fov.0
-                        ),
-                    ));
-                }
-                ShotLens {
-                    kind: ProjectionKind::Fisheye,
-                    options: LensOptions {
-                        model,
-                        fov: Some(fov.0),
-                        ..LensOptions::default()
-                    },
-                }
-            }
-            raw::Lens::Dome => ShotLens {
-                kind: ProjectionKind::Dome,
-                options: LensOptions::default(),
-            },
-            raw::Lens::Omnimax { tilt } => ShotLens {
-                kind: ProjectionKind::Omnimax,
-                options: LensOptions {
-                    tilt: tilt.0,
-                    ..LensOptions::default()
-                },
-            },
+        let g = lens.given;
+        let defaults = LensOptions::default();
+        let options = LensOptions {
+            model: g.model.unwrap_or(defaults.model),
+            fov: g.fov.map(|f| f.0),
+            max_lat: g.max_lat.map_or(defaults.max_lat, |m| m.0),
+            shift: g.shift.map_or(defaults.shift, |(x, y)| DVec2::new(x, y)),
+            tilt: g.tilt.map_or(defaults.tilt, |t| t.0),
+        };
+        if let Err(r) = lens.kind.try_flat(&options, 1.0) {
+            let camera = lens.kind.projection().camera.map_or("lens", |c| c.name);
+            return Err(match r.option {
+                Some(o) => self.err(camera, o.field(), r.message),
+                None => self.err("lens", camera, r.message),
+            });
+        }
+        Ok(ShotLens {
+            kind: lens.kind,
+            options,
         })
     }
 
@@ -298,11 +268,12 @@ impl Resolver<'_> {
                 )
             };
             if let Some(f) = k.fov {
-                let ok = match lens.kind {
-                    ProjectionKind::Perspective => f.0 < 180.0,
-                    ProjectionKind::Fisheye => lens.options.model.accepts_fov(f.0.to_radians()),
-                    _ => false,
+                let with_fov = LensOptions {
+                    fov: Some(f.0),
+                    ..lens.options
                 };
+                let ok =
+                    lens.kind.reads(LensOption::Fov) && lens.kind.try_flat(&with_fov, 1.0).is_ok();
                 if !ok {
                     return Err(key_err(format!(
                         "fov {} does not suit the {} lens",

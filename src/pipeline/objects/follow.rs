@@ -10,7 +10,7 @@ use super::tiles::closest_of;
 use super::{Px, EMPTY};
 use crate::scene::SurfaceHit;
 use crate::shading::rays::reflection_footprint;
-use crate::shading::RayCone;
+use crate::shading::{RayCone, Sight};
 
 /// Whether a stretch of a pixel's path (its hits and rays at the stretch's start, middle and
 /// end) turns little enough for one swept lookup, as the background's motion blur asks of
@@ -102,12 +102,12 @@ impl ObjectFrame<'_, '_> {
             let share = (j - i) as f32 / PATH_STEPS as f32;
             let material = &self.objects[a.0.id].material;
             let id = a.0.id;
-            c += material.shade_swept(
-                self.env_of(id),
+            let stretch = Sight::Stretch([
                 (&a.0, &a.1, &poses[i].inst[id]),
                 (&m.0, &m.1, &poses[k].inst[id]),
                 (&b.0, &b.1, &poses[j].inst[id]),
-            ) * share;
+            ]);
+            c += material.shade(self.env_of(id), stretch) * share;
         }
         let mid = at(PATH_STEPS / 2)?.0;
         Some(Px {

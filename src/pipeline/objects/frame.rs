@@ -12,7 +12,7 @@ use crate::error::Result;
 use crate::filter::LensFootprints;
 use crate::pipeline::motion::Shutter;
 use crate::scene::{Instance, SurfaceHit};
-use crate::shading::{Environment, RayCone};
+use crate::shading::{Environment, RayCone, Sight};
 
 /// Steps of the exposure the swept shading of a moving pixel can split its path into.
 pub(super) const PATH_STEPS: usize = 16;
@@ -181,9 +181,10 @@ impl<'a, 'e> ObjectFrame<'a, 'e> {
 
     /// A hit shaded by its object's material, seen along `ray`.
     pub(super) fn shade(&self, hit: &SurfaceHit, ray: &RayCone, inst: &[Instance]) -> Vec3 {
-        self.objects[hit.id]
-            .material
-            .shade(self.env_of(hit.id), hit, ray, &inst[hit.id])
+        self.objects[hit.id].material.shade(
+            self.env_of(hit.id),
+            Sight::Instant((hit, ray, &inst[hit.id])),
+        )
     }
 
     /// Pass 1: the centre probes, against the objects each pixel's tile can see. In a still

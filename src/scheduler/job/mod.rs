@@ -9,11 +9,11 @@ use crate::error::{Error, Result};
 use crate::filter::{FilterOptions, LensFootprints, Sampler};
 use crate::io::prepared::ReadStats;
 use crate::io::shot::{Shot, WorldSpec};
-use crate::io::spec::{flat_projection, LensOptions};
 use crate::math::geom::FaceSet;
 use crate::pipeline::camera::CameraPath;
 use crate::pipeline::objects::{ObjectLayers, SceneObject};
 use crate::pipeline::plan::{faces_read_strided, PLAN_STRIDE};
+use crate::projection::LensOptions;
 use crate::projection::{Flat, View};
 use crate::shading::diffuse::{DiffuseMap, DiffuseMethod};
 use crate::shading::diffuse_keys::DiffuseBlend;
@@ -426,7 +426,7 @@ fn view_at(shot: &Shot, camera: &CameraPath, t: f64) -> Result<View> {
         ..lens.options
     };
     let aspect = shot.width as f64 / shot.height as f64;
-    let flat = flat_projection(lens.kind, &options, aspect)?;
+    let flat = lens.kind.flat(&options, aspect)?;
     Ok(View::new(flat, DMat3::from_quat(pose.world_from_camera)))
 }
 
