@@ -3,7 +3,7 @@
 
 use rayon::prelude::*;
 
-use super::*;
+use super::{sample_times, view_at, Job, KeyWorld, Worlds, DIFFUSE_EDGE};
 use crate::error::{Error, Result};
 use crate::filter::{pyramid_edge, BuildOptions, FilterOptions, Sampler};
 use crate::io::prepared::{prepared_face, ReadStats, TILE};

@@ -25,8 +25,8 @@ mod render;
 mod scene_baker;
 
 pub use load::load_objects;
-use load::*;
-use scene_baker::*;
+use load::{check_sequence, prepare_cube, Loader};
+use scene_baker::SceneBaker;
 pub use scene_baker::{bake_scene_cube, Level};
 
 /// A shot ready to render: validated, its models read, its camera path built, and its world

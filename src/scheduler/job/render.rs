@@ -1,7 +1,8 @@
 //! Rendering a job's frame from the world it reads: the background, and the objects shaded
 //! by the world at the frame's key and composited over it.
 
-use super::*;
+use super::scene_baker::Level;
+use super::{Frame, FrameLayers, FrameWorld, Job};
 use crate::error::Result;
 use crate::filter::{render_flat_cached, render_flat_with, Sampler};
 use crate::pipeline::motion::{render_motion_cached, MotionOptions};

@@ -3,7 +3,8 @@
 
 use glam::DVec3;
 
-use super::*;
+use super::load::{load_objects, load_objects_of, load_world};
+use super::{reads_diffuse, DIFFUSE_EDGE};
 use crate::error::{Error, Result};
 use crate::filter::{BuildOptions, FilterOptions, Sampler};
 use crate::io::shot::{SceneCentre, SceneSpec, Shot};

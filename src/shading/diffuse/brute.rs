@@ -3,7 +3,8 @@
 use glam::DVec3;
 use rayon::prelude::*;
 
-use super::*;
+use super::grid::FaceGrid;
+use super::LEAF;
 use crate::math::geom::CubeFace;
 use crate::world::cubemap::FaceTexels;
 

@@ -7,7 +7,8 @@ use std::ops::Range;
 use glam::{DMat3, DVec3};
 use rayon::prelude::*;
 
-use super::*;
+use super::grid::FaceGrid;
+use super::{LEAF, LUMINANCE};
 use crate::math::geom::CubeFace;
 use crate::world::cubemap::FaceTexels;
 

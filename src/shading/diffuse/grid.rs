@@ -4,7 +4,7 @@
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
-use super::*;
+use super::Reconstruction;
 use crate::math::geom::CubeFace;
 use crate::projection::cube::face_uv_from_dir;
 

@@ -85,11 +85,11 @@ mod grid;
 mod sh9;
 mod sources;
 
-use brute::*;
-use direct::*;
-use grid::*;
-use sh9::*;
-use sources::*;
+use brute::brute_sums;
+use direct::{build_leaves, ClipTable, Direct, Tree};
+use grid::{FaceGrid, Stored, STORED_BORDER};
+use sh9::Sh9;
+use sources::{take_sources, Sources};
 
 /// Rec. 709 luminance weights of linear RGB, what the error figures and the refinement
 /// budget are measured in.
@@ -372,6 +372,7 @@ mod tests {
 
     use std::f64::consts::PI;
 
+    use super::direct::clip_mean;
     use super::*;
     use crate::math::geom::CubeFace;
     use crate::math::geom::FaceUv;

@@ -6,7 +6,8 @@ use std::f64::consts::PI;
 use glam::DVec3;
 use rayon::prelude::*;
 
-use super::*;
+use super::grid::FaceGrid;
+use super::LEAF;
 use crate::math::geom::CubeFace;
 use crate::world::cubemap::FaceTexels;
 

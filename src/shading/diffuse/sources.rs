@@ -5,7 +5,9 @@ use std::f64::consts::PI;
 
 use glam::{DMat3, DVec3};
 
-use super::*;
+use super::direct::{block_cone, Leaves, Node, Side};
+use super::grid::FaceGrid;
+use super::{DiffuseOptions, LEAF};
 use crate::math::geom::CubeFace;
 use crate::world::cubemap::FaceTexels;
 use crate::world::mip::plane_solid_angle;
