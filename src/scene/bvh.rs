@@ -628,6 +628,56 @@ impl Bvh {
             v,
         })
     }
+
+    /// Whether any triangle meets the ray `origin + t dir` with `t` in `(0, t_max)` (the
+    /// any-hit query of shadow rays): the traversal stops at the first triangle found and
+    /// visits children in stored order, nearest first being worth nothing without a closest
+    /// hit to keep. `false` for a zero or non-finite ray, as [`Bvh::intersect`] gives none.
+    pub fn occluded(&self, origin: Vec3, dir: Vec3, t_max: f32) -> bool {
+        let Some(ray) = BoxRay::new(origin, dir) else {
+            return false;
+        };
+        if self.pairs.is_empty() {
+            return false;
+        }
+        let mut tri_ray: Option<TriRay> = None;
+        // The second children still to visit.
+        let mut stack = [Link::default(); MAX_LEVELS];
+        let mut depth = 0;
+        let mut link = Link::default();
+        loop {
+            if link.count > 0 {
+                let tri = tri_ray.get_or_insert_with(|| TriRay::new(origin, dir));
+                if tri
+                    .hit(&self.packets[link.index as usize], t_max)
+                    .min_element()
+                    < t_max
+                {
+                    return true;
+                }
+            } else {
+                let pair = &self.pairs[link.index as usize];
+                match ray.enter(pair, t_max).0 {
+                    hits @ (1 | 2) => {
+                        link = pair.link[(hits >> 1) as usize];
+                        continue;
+                    }
+                    3 => {
+                        stack[depth] = pair.link[1];
+                        depth += 1;
+                        link = pair.link[0];
+                        continue;
+                    }
+                    _ => {}
+                }
+            }
+            if depth == 0 {
+                return false;
+            }
+            depth -= 1;
+            link = stack[depth];
+        }
+    }
 }
 
 /// `p` moved outwards (`side` -1 for a lower, +1 for an upper bound) by [`PAD`] of its size plus

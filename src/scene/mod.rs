@@ -216,6 +216,25 @@ impl Instance {
         }
     }
 
+    /// Whether the object meets the ray (unit `dir`) closer than `t_max`: the shadow ray's
+    /// question, which a mesh answers by [`bvh::Bvh::occluded`] without finding the closest
+    /// triangle.
+    #[inline]
+    pub fn blocks(&self, origin: DVec3, dir: DVec3, t_max: f64) -> bool {
+        if self.round.is_some() {
+            return ray_unit_sphere(origin - self.centre, dir, self.radius, t_max).is_some();
+        }
+        if !self.may_hit(origin, dir, t_max) {
+            return false;
+        }
+        let o = self.object_from_world * (origin - self.position);
+        let d = self.object_from_world * dir;
+        match &self.shape {
+            Shape::Mesh(m) => m.bvh.occluded(o.as_vec3(), d.as_vec3(), t_max as f32),
+            _ => self.object_hit(o, d, t_max).is_some(),
+        }
+    }
+
     /// The closest hit of the ray (unit `dir`) closer than `t_max`.
     pub fn intersect(&self, origin: DVec3, dir: DVec3, t_max: f64) -> Option<SurfaceHit> {
         if let (Some(scale), Shape::Sphere { radius }) = (self.round, &self.shape) {
@@ -538,5 +557,119 @@ mod tests {
             .unwrap();
         assert!((h.normal - DVec3::NEG_Y).length() < 1e-12);
         assert!((h.t - 2.0).abs() < 1e-12);
+    }
+
+    /// A box [-1, 1]^3 as a closed mesh of 12 triangles.
+    fn box_mesh() -> TriMesh {
+        let positions: Vec<glam::Vec3> = (0..8)
+            .map(|i| {
+                let c = |b: usize| if i & b != 0 { 1.0 } else { -1.0 };
+                glam::Vec3::new(c(1), c(2), c(4))
+            })
+            .collect();
+        let quads = [
+            [0, 2, 6, 4],
+            [1, 5, 7, 3],
+            [0, 4, 5, 1],
+            [2, 3, 7, 6],
+            [0, 1, 3, 2],
+            [4, 6, 7, 5],
+        ];
+        let triangles = quads
+            .iter()
+            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+            .collect();
+        TriMesh {
+            normals: positions.iter().map(|p| p.normalize()).collect(),
+            positions,
+            triangles,
+        }
+    }
+
+    /// Shadow rays against an ellipsoid (a turned, unevenly scaled sphere), a turned box mesh
+    /// and a plane, judged by marching each segment through the shape's own inside test: a
+    /// segment with a point inside by a margin is blocked, one whose every point stays outside
+    /// by more than the march can miss is open.
+    #[test]
+    fn blocks_agrees_with_marching_through_the_inside() {
+        let placement = Placement {
+            position: DVec3::new(0.3, -0.2, 0.1),
+            rotation: DQuat::from_euler(glam::EulerRot::YXZ, 0.7, -0.4, 0.2),
+            scale: DVec3::new(1.6, 0.8, 1.2),
+        };
+        let ellipsoid = Instance::new(Shape::Sphere { radius: 1.0 }, 0, &placement);
+        let cube = Instance::new(
+            Shape::Mesh(std::sync::Arc::new(MeshShape::new(box_mesh()))),
+            1,
+            &Placement {
+                scale: DVec3::splat(0.9),
+                ..placement
+            },
+        );
+        let to_object =
+            |x: DVec3, s: DVec3| placement.rotation.inverse() * (x - placement.position) / s;
+        // Signed "distances" in object units and their Lipschitz bound in world units.
+        let inside_ellipsoid = |x: DVec3| to_object(x, placement.scale).length() - 1.0;
+        let inside_cube = |x: DVec3| to_object(x, DVec3::splat(0.9)).abs().max_element() - 1.0;
+        let cases: [(&Instance, &dyn Fn(DVec3) -> f64, f64); 2] = [
+            (&ellipsoid, &inside_ellipsoid, 1.0 / 0.8),
+            (&cube, &inside_cube, 1.0 / 0.9 * 3f64.sqrt()),
+        ];
+        let mut rng = crate::math::Rng(9);
+        for (inst, inside, lipschitz) in cases {
+            let (mut blocked, mut open) = (0, 0);
+            for n in 0..4000 {
+                let o = DVec3::new(
+                    rng.range(-3.0, 3.0),
+                    rng.range(-3.0, 3.0),
+                    rng.range(-3.0, 3.0),
+                );
+                let aim = DVec3::new(
+                    rng.range(-1.5, 1.5),
+                    rng.range(-1.5, 1.5),
+                    rng.range(-1.5, 1.5),
+                );
+                let d = (placement.position + aim - o).normalize();
+                let t_max = [0.5, 2.0, 8.0][n % 3];
+                if inside(o) < 0.05 {
+                    continue;
+                }
+                let steps = 4000;
+                let h = t_max / steps as f64;
+                let f: Vec<f64> = (0..=steps)
+                    .map(|i| inside(o + d * (h * i as f64)))
+                    .collect();
+                let min = f.iter().cloned().fold(f64::INFINITY, f64::min);
+                let ours = inst.blocks(o, d, t_max);
+                if min < -1e-3 {
+                    assert!(ours, "ray {n}: ({o}, {d}, {t_max}) passes inside");
+                    blocked += 1;
+                } else if min - lipschitz * h > 1e-3 {
+                    assert!(!ours, "ray {n}: ({o}, {d}, {t_max}) stays outside");
+                    open += 1;
+                }
+            }
+            assert!(
+                blocked > 300 && open > 300,
+                "{blocked} blocked, {open} open"
+            );
+        }
+        // A plane blocks a ray that crosses it within its size and closer than t_max.
+        let plane = Instance::new(
+            Shape::Plane {
+                size: glam::DVec2::new(4.0, 2.0),
+            },
+            2,
+            &Placement {
+                position: DVec3::new(0.0, -1.0, 0.0),
+                ..Placement::IDENTITY
+            },
+        );
+        let down = DVec3::NEG_Y;
+        assert!(plane.blocks(DVec3::new(1.9, 0.0, 0.9), down, 1.01));
+        assert!(!plane.blocks(DVec3::new(1.9, 0.0, 0.9), down, 0.99));
+        assert!(!plane.blocks(DVec3::new(2.1, 0.0, 0.0), down, 5.0));
+        assert!(!plane.blocks(DVec3::new(0.0, 0.0, 1.1), down, 5.0));
+        assert!(!plane.blocks(DVec3::ZERO, DVec3::Y, 5.0));
     }
 }

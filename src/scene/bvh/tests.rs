@@ -823,3 +823,75 @@ fn unbalanced_geometry_stays_within_the_stack() {
         .collect();
     assert!(compare(&mesh, &bvh, &rays) <= 5);
 }
+
+/// Whether the ray meets a triangle by the brute force, with every triangle shrunk (`grow`
+/// negative) or grown by `grow` in barycentrics and the distance range narrowed or widened by
+/// a relative `grow`: the answers a correct any-hit test must lie between.
+fn brute_any(mesh: &TriMesh, o: Vec3, d: Vec3, t_max: f32, grow: f64) -> bool {
+    let (o, d) = (o.as_dvec3(), d.as_dvec3());
+    mesh.triangles.iter().any(|tri| {
+        let [p0, p1, p2] = tri.map(|k| mesh.positions[k as usize].as_dvec3());
+        let (e1, e2) = (p1 - p0, p2 - p0);
+        let pv = d.cross(e2);
+        let det = e1.dot(pv);
+        if det == 0.0 {
+            return false;
+        }
+        let tv = o - p0;
+        let u = tv.dot(pv) / det;
+        let qv = tv.cross(e1);
+        let v = d.dot(qv) / det;
+        let t = e2.dot(qv) / det;
+        let t_max = t_max as f64;
+        u.min(v).min(1.0 - u - v) >= -grow && t > -grow * t_max && t < t_max * (1.0 + grow)
+    })
+}
+
+/// The any-hit query against the brute force on random rays, short and long, through a soup
+/// and around a closed sphere: a ray the shrunk triangles block is occluded, and one the
+/// grown triangles do not block is not.
+#[test]
+fn occluded_matches_brute_force() {
+    let mut rng = Rng(17);
+    for (mesh, name) in [(soup(300, 5), "soup"), (icosphere(3), "icosphere")] {
+        let bvh = Bvh::new(&mesh);
+        let (mut blocked, mut open) = (0, 0);
+        for n in 0..20_000 {
+            let o = rand_vec(&mut rng, -1.5, 1.5);
+            let d = rand_dir(&mut rng) * (0.5 + rng.next_f64() as f32);
+            let t_max = [0.05, 0.5, 2.0, f32::INFINITY][n % 4];
+            let ours = bvh.occluded(o, d, t_max);
+            let t_cap = t_max.min(1e6);
+            if brute_any(&mesh, o, d, t_cap, -1e-5) {
+                assert!(
+                    ours,
+                    "{name} ray {n}: ({o}, {d}, {t_max}) blocked by the brute force"
+                );
+                blocked += 1;
+            } else if !brute_any(&mesh, o, d, t_cap, 1e-5) {
+                assert!(
+                    !ours,
+                    "{name} ray {n}: ({o}, {d}, {t_max}) open by the brute force"
+                );
+                open += 1;
+            }
+            assert_eq!(
+                ours,
+                bvh.intersect(o, d, t_max).is_some(),
+                "{name} ray {n}: any-hit and closest hit disagree"
+            );
+        }
+        // Both answers are common, so both are tested.
+        assert!(
+            blocked > 1000 && open > 1000,
+            "{name}: {blocked} blocked, {open} open"
+        );
+    }
+    let empty = Bvh::new(&mesh_of(&[]));
+    assert!(!empty.occluded(Vec3::ZERO, Vec3::X, f32::INFINITY));
+    let one = Bvh::new(&mesh_of(&[[Vec3::X, Vec3::Y, Vec3::Z]]));
+    assert!(!one.occluded(Vec3::ZERO, Vec3::ZERO, 1.0));
+    assert!(!one.occluded(Vec3::splat(f32::NAN), Vec3::ONE, 1.0));
+    assert!(one.occluded(Vec3::ZERO, Vec3::ONE, 1.0));
+    assert!(!one.occluded(Vec3::ZERO, Vec3::ONE, 0.3));
+}
