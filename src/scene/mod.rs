@@ -611,7 +611,8 @@ mod tests {
         // Signed "distances" in object units and their Lipschitz bound in world units.
         let inside_ellipsoid = |x: DVec3| to_object(x, placement.scale).length() - 1.0;
         let inside_cube = |x: DVec3| to_object(x, DVec3::splat(0.9)).abs().max_element() - 1.0;
-        let cases: [(&Instance, &dyn Fn(DVec3) -> f64, f64); 2] = [
+        type Inside<'a> = &'a dyn Fn(DVec3) -> f64;
+        let cases: [(&Instance, Inside, f64); 2] = [
             (&ellipsoid, &inside_ellipsoid, 1.0 / 0.8),
             (&cube, &inside_cube, 1.0 / 0.9 * 3f64.sqrt()),
         ];
