@@ -16,6 +16,7 @@ pub mod environment;
 pub mod fresnel;
 pub mod glass;
 pub mod light;
+pub mod occlusion;
 pub mod rays;
 
 pub use environment::{Environment, Sight};

@@ -13,4 +13,5 @@ pub mod metrics;
 pub mod objects;
 pub mod reference;
 pub mod scenes;
+pub mod shadows;
 pub mod worlds;

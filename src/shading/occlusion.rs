@@ -1,0 +1,310 @@
+//! The world's light that near objects hide: visibility only, the world at infinity.
+//!
+//! Greene's environment map lights every point of an object as if nothing stood between it
+//! and the world (sections 1-3). With near objects that is wrong where they hide part of the
+//! world from a point: a ball's shadow on the ground, a ball darkening its neighbour's side.
+//! [`WorldLight`] answers, for a point `p` with normal `n` and a set of blockers, how much of
+//! the world's irradiance `E(n) = sum L max(0, n . w) dW` over the world's texels the
+//! blockers hide from `p`, per channel, with one visibility test per texel where a blocker's
+//! silhouette crosses it, as a brute-force sum over every texel would, but looking only where
+//! the blockers are.
+//!
+//! The texels are held in a quadtree per cube face (level 0 the texels, each level above
+//! merging 2 x 2): each node keeps `sum L dW`, the first moments `sum L w dW` per channel
+//! (so a node wholly above the horizon of `n` gives `n . m` at once) and a cone holding its
+//! texels. A query descends only into nodes whose cone meets a blocker's bounding cone as
+//! seen from `p`; a node wholly inside an exact sphere's disc and above the horizon is hidden
+//! whole, without rays; a texel the blockers' cones cross is tested by one shadow ray through
+//! its centre ([`Instance::blocks`]).
+
+use glam::{DVec3, Vec3};
+
+use crate::math::geom::CubeFace;
+use crate::scene::Instance;
+use crate::world::cubemap::FaceTexels;
+use crate::world::mip::texel_solid_angle;
+
+/// One block of texels.
+#[derive(Clone, Copy, Debug)]
+struct Node {
+    /// `sum L dW` per channel.
+    e: DVec3,
+    /// Per channel `c`, `sum L_c w dW` (`w` each texel's centre direction).
+    m: [DVec3; 3],
+    /// A cone holding every direction of the block: its unit axis and half-angle (radians).
+    axis: DVec3,
+    half: f64,
+}
+
+impl Node {
+    /// `sum L (n . w) dW` per channel: the block's irradiance on `n` when it is wholly above
+    /// the horizon.
+    fn on(&self, n: DVec3) -> DVec3 {
+        DVec3::new(self.m[0].dot(n), self.m[1].dot(n), self.m[2].dot(n))
+    }
+}
+
+/// The world's texels as a quadtree of light for visibility queries (see the module notes).
+pub struct WorldLight {
+    /// The face edge of level 0.
+    n: usize,
+    /// Level `k` has `g_k` blocks a face side; nodes are indexed `face * g * g + y * g + x`.
+    levels: Vec<(usize, Vec<Node>)>,
+}
+
+/// A near object as it may hide the world from a point: its bounding cone from there.
+struct Cone<'a> {
+    inst: &'a Instance,
+    axis: DVec3,
+    /// The bounding sphere's angular radius from the point (pi when the point is inside it).
+    half: f64,
+    /// An exact sphere's angular radius (the object is its bounding sphere), if it is one.
+    exact: Option<f64>,
+}
+
+impl WorldLight {
+    /// The quadtree of `world`'s texels (rows a half-cube does not store give no light).
+    pub fn new<T: FaceTexels>(world: &T) -> WorldLight {
+        let n = world.size();
+        let corner = |i: usize| 2.0 * i as f64 / n as f64 - 1.0;
+        let mut texels = Vec::with_capacity(6 * n * n);
+        for face in CubeFace::ALL {
+            for y in 0..n {
+                for x in 0..n {
+                    let l = if y < world.rows(face) {
+                        world.stored(face, x, y).as_dvec3()
+                    } else {
+                        DVec3::ZERO
+                    };
+                    let e = l * texel_solid_angle(n, x, y);
+                    let w = face_dir(
+                        face,
+                        0.5 * (corner(x) + corner(x + 1)),
+                        0.5 * (corner(y) + corner(y + 1)),
+                    );
+                    texels.push(Node {
+                        e,
+                        m: [w * e.x, w * e.y, w * e.z],
+                        axis: w,
+                        half: block_half_angle(
+                            face,
+                            w,
+                            [corner(x), corner(x + 1)],
+                            [corner(y), corner(y + 1)],
+                        ),
+                    });
+                }
+            }
+        }
+        let mut levels = vec![(n, texels)];
+        // Texels a block side at the level being built.
+        let mut span = 1;
+        while let Some((g, below)) = levels.last().filter(|(g, _)| *g > 1) {
+            let (g0, g) = (*g, g.div_ceil(2));
+            span *= 2;
+            let mut nodes = Vec::with_capacity(6 * g * g);
+            for face in CubeFace::ALL {
+                for y in 0..g {
+                    for x in 0..g {
+                        let (mut e, mut m) = (DVec3::ZERO, [DVec3::ZERO; 3]);
+                        for (cx, cy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                            let (bx, by) = (2 * x + cx, 2 * y + cy);
+                            if bx < g0 && by < g0 {
+                                let c = &below[face.index() * g0 * g0 + by * g0 + bx];
+                                e += c.e;
+                                for (m, cm) in m.iter_mut().zip(c.m) {
+                                    *m += cm;
+                                }
+                            }
+                        }
+                        let a = [corner(x * span), corner(((x + 1) * span).min(n))];
+                        let b = [corner(y * span), corner(((y + 1) * span).min(n))];
+                        let axis = face_dir(face, 0.5 * (a[0] + a[1]), 0.5 * (b[0] + b[1]));
+                        nodes.push(Node {
+                            e,
+                            m,
+                            axis,
+                            half: block_half_angle(face, axis, a, b),
+                        });
+                    }
+                }
+            }
+            levels.push((g, nodes));
+        }
+        WorldLight { n, levels }
+    }
+
+    /// The face edge of the texels.
+    pub fn size(&self) -> usize {
+        self.n
+    }
+
+    /// The world's irradiance on a surface of unit normal `n` with nothing in the way:
+    /// `sum L max(0, n . w) dW` over every texel, per channel.
+    pub fn irradiance(&self, n: DVec3) -> DVec3 {
+        let mut sum = DVec3::ZERO;
+        let top = self.levels.len() - 1;
+        let mut stack: Vec<(usize, usize)> = (0..6).map(|f| (top, f)).collect();
+        while let Some((level, i)) = stack.pop() {
+            let node = &self.levels[level].1[i];
+            let t = n.dot(node.axis);
+            // The angle between n and the axis against the cone's half-angle: wholly above
+            // the horizon, wholly below, or across it.
+            let a = t.clamp(-1.0, 1.0).acos();
+            if a + node.half <= std::f64::consts::FRAC_PI_2 {
+                sum += node.on(n);
+            } else if a - node.half >= std::f64::consts::FRAC_PI_2 {
+            } else if level == 0 {
+                sum += node.e * t.max(0.0);
+            } else {
+                self.push_children(level, i, &mut stack);
+            }
+        }
+        sum
+    }
+
+    /// The part of [`WorldLight::irradiance`] at `p` (normal `n`) that `blockers` hide: the
+    /// texels whose centre direction from `p` meets one of them, per channel.
+    pub fn hidden(&self, p: DVec3, n: DVec3, blockers: &[Instance]) -> DVec3 {
+        let cones: Vec<Cone> = blockers
+            .iter()
+            .map(|inst| {
+                let to = inst.centre - p;
+                let d = to.length();
+                let half = if d <= inst.radius {
+                    std::f64::consts::PI
+                } else {
+                    (inst.radius / d).asin()
+                };
+                let exact = inst.round_sphere().and_then(|(c, r)| {
+                    let d = (c - p).length();
+                    (d > r).then(|| (r / d).asin())
+                });
+                Cone {
+                    inst,
+                    axis: if d > 0.0 { to / d } else { DVec3::Y },
+                    half,
+                    exact,
+                }
+            })
+            .collect();
+        let mut sum = DVec3::ZERO;
+        let top = self.levels.len() - 1;
+        let all: Vec<usize> = (0..cones.len()).collect();
+        let mut stack: Vec<(usize, usize, Vec<usize>)> =
+            (0..6).map(|f| (top, f, all.clone())).collect();
+        while let Some((level, i, near)) = stack.pop() {
+            let node = &self.levels[level].1[i];
+            let t = n.dot(node.axis);
+            let a = t.clamp(-1.0, 1.0).acos();
+            if a - node.half >= std::f64::consts::FRAC_PI_2 {
+                continue;
+            }
+            let meets: Vec<usize> = near
+                .into_iter()
+                .filter(|&k| {
+                    let c = &cones[k];
+                    angle(node.axis, c.axis) < node.half + c.half
+                })
+                .collect();
+            if meets.is_empty() {
+                continue;
+            }
+            let above = a + node.half <= std::f64::consts::FRAC_PI_2;
+            let inside = meets.iter().any(|&k| {
+                let c = &cones[k];
+                c.exact
+                    .is_some_and(|r| angle(node.axis, c.axis) + node.half < r)
+            });
+            if inside && above {
+                sum += node.on(n);
+            } else if level == 0 {
+                if t > 0.0
+                    && meets
+                        .iter()
+                        .any(|&k| cones[k].inst.blocks(p, node.axis, f64::INFINITY))
+                {
+                    sum += node.e * t;
+                }
+            } else {
+                let (g0, g) = (self.levels[level - 1].0, self.levels[level].0);
+                let face = i / (g * g);
+                let (y, x) = ((i % (g * g)) / g, i % g);
+                for (cx, cy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                    let (bx, by) = (2 * x + cx, 2 * y + cy);
+                    if bx < g0 && by < g0 {
+                        stack.push((level - 1, face * g0 * g0 + by * g0 + bx, meets.clone()));
+                    }
+                }
+            }
+        }
+        sum
+    }
+
+    /// The share of the world's irradiance at `p` (normal `n`) that reaches it past
+    /// `blockers`, per channel: 1 where nothing is hidden (or the world gives no light).
+    pub fn unhidden_ratio(&self, p: DVec3, n: DVec3, blockers: &[Instance]) -> Vec3 {
+        ratio(self.irradiance(n), self.hidden(p, n, blockers))
+    }
+
+    fn push_children(&self, level: usize, i: usize, stack: &mut Vec<(usize, usize)>) {
+        let (g0, g) = (self.levels[level - 1].0, self.levels[level].0);
+        let face = i / (g * g);
+        let (y, x) = ((i % (g * g)) / g, i % g);
+        for (cx, cy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+            let (bx, by) = (2 * x + cx, 2 * y + cy);
+            if bx < g0 && by < g0 {
+                stack.push((level - 1, face * g0 * g0 + by * g0 + bx));
+            }
+        }
+    }
+}
+
+/// `(total - hidden) / total` per channel, 1 where the total is zero.
+pub fn ratio(total: DVec3, hidden: DVec3) -> Vec3 {
+    let r = |t: f64, h: f64| {
+        if t > 0.0 {
+            ((t - h) / t).clamp(0.0, 1.0) as f32
+        } else {
+            1.0
+        }
+    };
+    Vec3::new(
+        r(total.x, hidden.x),
+        r(total.y, hidden.y),
+        r(total.z, hidden.z),
+    )
+}
+
+/// The angle between unit vectors, robust near 0 and pi.
+fn angle(a: DVec3, b: DVec3) -> f64 {
+    a.cross(b).length().atan2(a.dot(b))
+}
+
+/// The unit direction through face coordinates `(a, b)` of `face`.
+fn face_dir(face: CubeFace, a: f64, b: f64) -> DVec3 {
+    (face.normal() + face.right() * a + face.down() * b).normalize()
+}
+
+/// A half-angle (radians) around `axis` that holds every direction of the face rectangle
+/// `[a0, a1] x [b0, b1]`: the largest angle to its corners and edge midpoints, widened by
+/// a twentieth (a gnomonic rectangle's farthest point from an off-centre axis may lie a
+/// little inside an edge).
+fn block_half_angle(face: CubeFace, axis: DVec3, a: [f64; 2], b: [f64; 2]) -> f64 {
+    let am = 0.5 * (a[0] + a[1]);
+    let bm = 0.5 * (b[0] + b[1]);
+    let mut half: f64 = 0.0;
+    for (x, y) in [
+        (a[0], b[0]),
+        (a[1], b[0]),
+        (a[0], b[1]),
+        (a[1], b[1]),
+        (am, b[0]),
+        (am, b[1]),
+        (a[0], bm),
+        (a[1], bm),
+    ] {
+        half = half.max(angle(axis, face_dir(face, x, y)));
+    }
+    half * 1.05 + 1e-9
+}

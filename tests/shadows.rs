@@ -1,0 +1,103 @@
+//! The world's light that near objects hide (`shading::occlusion`), against the brute force
+//! over every texel with a visibility ray per texel (`validation::shadows`).
+
+mod common;
+
+use std::sync::Arc;
+
+use glam::{DQuat, DVec3};
+use worldproj::io::model::load_model;
+use worldproj::io::spec::{load_world, WorldSource};
+use worldproj::math::geom::FaceSet;
+use worldproj::scene::{Instance, MeshShape, Placement, Shape};
+use worldproj::shading::occlusion::{ratio, WorldLight};
+use worldproj::validation::shadows::unhidden_irradiance;
+use worldproj::world::bake::bake;
+use worldproj::world::CubeMap;
+
+/// The courtyard HDRI as a cube of face edge `n`.
+fn courtyard(n: usize) -> CubeMap {
+    let world = load_world(&WorldSource::new(common::courtyard()), &|_, _| Ok(())).unwrap();
+    bake(&world, n, FaceSet::ALL)
+}
+
+/// A ball resting on the ground (y = 0) and Suzanne beside it, turned and raised a little.
+fn scene() -> Vec<Instance> {
+    let ball = Instance::new(
+        Shape::Sphere { radius: 0.5 },
+        0,
+        &Placement {
+            position: DVec3::new(0.0, 0.5, 0.0),
+            ..Placement::IDENTITY
+        },
+    );
+    let suzanne = load_model(&common::repo().join("assets/models/suzanne.glb")).unwrap();
+    let head = Instance::new(
+        Shape::Mesh(Arc::new(MeshShape::new(suzanne))),
+        1,
+        &Placement {
+            position: DVec3::new(1.3, 0.9, 0.4),
+            rotation: DQuat::from_rotation_y(-0.6),
+            scale: DVec3::splat(0.6),
+        },
+    );
+    vec![ball, head]
+}
+
+/// Irradiance with nothing in the way, by the tree and by the brute force, on normals in
+/// every direction (the tree's sums are exact: only rounding differs).
+#[test]
+fn the_trees_irradiance_is_the_sum_over_every_texel() {
+    let world = courtyard(24);
+    let light = WorldLight::new(&world);
+    let mut rng = worldproj::math::Rng(3);
+    for _ in 0..40 {
+        let n = rng.unit_dir();
+        let ours = light.irradiance(n);
+        let truth = unhidden_irradiance(&world, DVec3::ZERO, n, &[]);
+        assert!(
+            (ours - truth).abs().max_element() <= 1e-9 * truth.max_element().max(1e-12),
+            "n {n}: {ours} against {truth}"
+        );
+    }
+}
+
+/// The share of the ground's irradiance reaching points around a ball and Suzanne: the
+/// step's goal is a mean absolute error of at most 0.01 and a 99th percentile of at most
+/// 0.05; the tree visits the same texels the brute force does, so it is far inside.
+#[test]
+fn the_ground_shadow_matches_the_brute_force() {
+    let world = courtyard(32);
+    let light = WorldLight::new(&world);
+    let objects = scene();
+    let n = DVec3::Y;
+    let total = unhidden_irradiance(&world, DVec3::ZERO, n, &[]);
+    let mut errors = vec![];
+    let (mut dark, mut penumbra) = (0, 0);
+    for i in 0..21 {
+        for j in 0..21 {
+            let p = DVec3::new(-2.0 + 0.2 * i as f64, 0.0, -2.0 + 0.2 * j as f64);
+            let ours = light.unhidden_ratio(p, n, &objects);
+            let truth = ratio(total, total - unhidden_irradiance(&world, p, n, &objects));
+            for c in 0..3 {
+                errors.push((ours[c] - truth[c]).abs() as f64);
+            }
+            dark += usize::from(truth.x < 0.5);
+            penumbra += usize::from(truth.x > 0.05 && truth.x < 0.95);
+        }
+    }
+    errors.sort_by(f64::total_cmp);
+    let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+    let p99 = errors[errors.len() * 99 / 100];
+    let max = errors[errors.len() - 1];
+    eprintln!("ground shadow: mean {mean:.2e}, p99 {p99:.2e}, max {max:.2e}; {dark} dark, {penumbra} in penumbra");
+    assert!(
+        mean <= 1e-4 && p99 <= 1e-3 && max <= 0.01,
+        "mean {mean}, p99 {p99}, max {max}"
+    );
+    // The points see deep shadow and penumbra, so the comparison judges both.
+    assert!(
+        dark >= 3 && penumbra >= 40,
+        "{dark} dark, {penumbra} in penumbra"
+    );
+}
