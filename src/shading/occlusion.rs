@@ -157,7 +157,7 @@ impl WorldLight {
             } else if level == 0 {
                 sum += node.e * t.max(0.0);
             } else {
-                self.push_children(level, i, &mut stack);
+                stack.extend(self.children(level, i).map(|c| (level - 1, c)));
             }
         }
         sum
@@ -227,14 +227,8 @@ impl WorldLight {
                     sum += node.e * t;
                 }
             } else {
-                let (g0, g) = (self.levels[level - 1].0, self.levels[level].0);
-                let face = i / (g * g);
-                let (y, x) = ((i % (g * g)) / g, i % g);
-                for (cx, cy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-                    let (bx, by) = (2 * x + cx, 2 * y + cy);
-                    if bx < g0 && by < g0 {
-                        stack.push((level - 1, face * g0 * g0 + by * g0 + bx, meets.clone()));
-                    }
+                for child in self.children(level, i) {
+                    stack.push((level - 1, child, meets.clone()));
                 }
             }
         }
@@ -247,16 +241,16 @@ impl WorldLight {
         ratio(self.irradiance(n), self.hidden(p, n, blockers))
     }
 
-    fn push_children(&self, level: usize, i: usize, stack: &mut Vec<(usize, usize)>) {
+    /// The blocks of level `level - 1` that block `i` of `level` merges.
+    fn children(&self, level: usize, i: usize) -> impl Iterator<Item = usize> {
         let (g0, g) = (self.levels[level - 1].0, self.levels[level].0);
         let face = i / (g * g);
         let (y, x) = ((i % (g * g)) / g, i % g);
-        for (cx, cy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-            let (bx, by) = (2 * x + cx, 2 * y + cy);
-            if bx < g0 && by < g0 {
-                stack.push((level - 1, face * g0 * g0 + by * g0 + bx));
-            }
-        }
+        [(0, 0), (1, 0), (0, 1), (1, 1)]
+            .into_iter()
+            .map(move |(cx, cy)| (2 * x + cx, 2 * y + cy))
+            .filter(move |&(bx, by)| bx < g0 && by < g0)
+            .map(move |(bx, by)| face * g0 * g0 + by * g0 + bx)
     }
 }
 
