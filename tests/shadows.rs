@@ -101,3 +101,73 @@ fn the_ground_shadow_matches_the_brute_force() {
         "{dark} dark, {penumbra} in penumbra"
     );
 }
+
+/// The shadow layer of a frame looking down at the ground past the ball and Suzanne, pixel
+/// by pixel against the brute force at each pixel centre's ground point: the layer computes
+/// every fourth pixel and interpolates only smooth blocks, so it must stay within the step's
+/// goal (mean absolute error 0.01, 99th percentile 0.05) and far inside it.
+#[test]
+fn the_shadow_layer_matches_the_brute_force_at_every_pixel() {
+    use worldproj::pipeline::shadows::shadow_layer;
+    use worldproj::projection::{Flat, Lens, View};
+    let world = courtyard(24);
+    let light = WorldLight::new(&world);
+    let objects = scene();
+    let ground = Instance::new(
+        Shape::Plane {
+            size: glam::DVec2::new(40.0, 40.0),
+        },
+        0,
+        &Placement::IDENTITY,
+    );
+    let (w, h) = (96, 64);
+    let view = View::new(
+        Flat::Lens(Lens::perspective(
+            70f64.to_radians(),
+            w as f64 / h as f64,
+            glam::DVec2::ZERO,
+        )),
+        glam::DMat3::from_rotation_y(0.3) * glam::DMat3::from_rotation_x(-0.6),
+    );
+    let eye = DVec3::new(0.8, 2.5, 4.0);
+    let layer = shadow_layer(
+        std::slice::from_ref(&ground),
+        &objects,
+        &light,
+        &view,
+        eye,
+        w,
+        h,
+    );
+    assert_eq!(layer.len(), w * h);
+    let total = unhidden_irradiance(&world, DVec3::ZERO, DVec3::Y, &[]);
+    let mut errors = vec![];
+    let mut shadowed = 0;
+    for y in 0..h {
+        for x in 0..w {
+            let uv = glam::DVec2::new((x as f64 + 0.5) / w as f64, (y as f64 + 0.5) / h as f64);
+            let d = view.dir_from_uv(uv).unwrap();
+            // The ground y = 0 by the ray's own arithmetic.
+            let truth = if d.y < 0.0 {
+                let p = eye + d * (-eye.y / d.y);
+                ratio(
+                    total,
+                    total - unhidden_irradiance(&world, p, DVec3::Y, &objects),
+                )
+            } else {
+                glam::Vec3::ONE
+            };
+            shadowed += usize::from(truth.x < 0.9);
+            let got = layer[y * w + x];
+            for c in 0..3 {
+                errors.push((got[c] - truth[c]).abs() as f64);
+            }
+        }
+    }
+    errors.sort_by(f64::total_cmp);
+    let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+    let p99 = errors[errors.len() * 99 / 100];
+    eprintln!("shadow layer: mean {mean:.2e}, p99 {p99:.2e}; {shadowed} pixels below 0.9");
+    assert!(mean <= 1e-3 && p99 <= 5e-3, "mean {mean}, p99 {p99}");
+    assert!(shadowed > 100, "{shadowed} shadowed pixels");
+}

@@ -9,3 +9,4 @@ pub mod motion;
 pub mod objects;
 pub mod plan;
 pub mod scene_bake;
+pub mod shadows;

@@ -31,9 +31,9 @@ struct Node {
     e: DVec3,
     /// Per channel `c`, `sum L_c w dW` (`w` each texel's centre direction).
     m: [DVec3; 3],
-    /// A cone holding every direction of the block: its unit axis and half-angle (radians).
+    /// A cone holding every direction of the block: its unit axis and half-angle.
     axis: DVec3,
-    half: f64,
+    half: Arc,
 }
 
 impl Node {
@@ -56,10 +56,75 @@ pub struct WorldLight {
 struct Cone<'a> {
     inst: &'a Instance,
     axis: DVec3,
-    /// The bounding sphere's angular radius from the point (pi when the point is inside it).
-    half: f64,
+    /// The bounding sphere's angular radius from the point (the whole sphere of directions
+    /// when the point is inside it).
+    half: Arc,
     /// An exact sphere's angular radius (the object is its bounding sphere), if it is one.
-    exact: Option<f64>,
+    exact: Option<Arc>,
+}
+
+/// A cone's half-angle (from 0 to pi), by its cosine and sine,
+/// so that the tests a traversal makes are dot products against precomputed values.
+#[derive(Clone, Copy, Debug)]
+struct Arc {
+    cos: f64,
+    sin: f64,
+}
+
+impl Arc {
+    /// The angle whose sine is `sin` (in [0, 1]), at most a right angle.
+    fn new(sin: f64) -> Arc {
+        let sin = sin.clamp(0.0, 1.0);
+        Arc {
+            cos: (1.0 - sin * sin).sqrt(),
+            sin,
+        }
+    }
+
+    /// The angle `a` (radians, in [0, pi]).
+    fn of(a: f64) -> Arc {
+        let (sin, cos) = a.clamp(0.0, std::f64::consts::PI).sin_cos();
+        Arc { cos, sin }
+    }
+
+    /// Half-angle pi: every direction.
+    fn whole() -> Arc {
+        Arc {
+            cos: -1.0,
+            sin: 0.0,
+        }
+    }
+
+    /// Whether a cone of this half-angle whose axis makes cosine `t` with a normal lies
+    /// wholly above the normal's horizon (angle to the normal plus half-angle at most a
+    /// right angle).
+    fn above(self, t: f64) -> bool {
+        self.cos >= 0.0 && t >= self.sin
+    }
+
+    /// Whether it lies wholly below the horizon.
+    fn below(self, t: f64) -> bool {
+        self.cos >= 0.0 && t <= -self.sin
+    }
+
+    /// Whether two cones of half-angles `self` and `other` whose axes make cosine `d` meet:
+    /// the angle between the axes below the sum of the half-angles.
+    fn plus_holds(self, other: Arc, d: f64) -> bool {
+        // When a + b reaches pi (its sine is negative, or zero with a negative cosine) the
+        // cones always meet; below, the axes' cosine must exceed cos(a + b).
+        let sum_sin = self.sin * other.cos + self.cos * other.sin;
+        let sum_cos = self.cos * other.cos - self.sin * other.sin;
+        sum_sin < 0.0 || (sum_sin <= 0.0 && sum_cos < 0.0) || d > sum_cos
+    }
+
+    /// Whether a cone of half-angle `inner` whose axis makes cosine `d` with this cone's
+    /// lies wholly inside it: the angle between the axes plus `inner` below this angle.
+    fn minus_holds(self, inner: Arc, d: f64) -> bool {
+        // The difference self - inner must be positive, and d above its cosine.
+        let diff_sin = self.sin * inner.cos - self.cos * inner.sin;
+        let diff_cos = self.cos * inner.cos + self.sin * inner.sin;
+        diff_sin > 0.0 && d > diff_cos
+    }
 }
 
 impl WorldLight {
@@ -86,12 +151,12 @@ impl WorldLight {
                         e,
                         m: [w * e.x, w * e.y, w * e.z],
                         axis: w,
-                        half: block_half_angle(
+                        half: Arc::of(block_half_angle(
                             face,
                             w,
                             [corner(x), corner(x + 1)],
                             [corner(y), corner(y + 1)],
-                        ),
+                        )),
                     });
                 }
             }
@@ -124,7 +189,7 @@ impl WorldLight {
                             e,
                             m,
                             axis,
-                            half: block_half_angle(face, axis, a, b),
+                            half: Arc::of(block_half_angle(face, axis, a, b)),
                         });
                     }
                 }
@@ -148,12 +213,11 @@ impl WorldLight {
         while let Some((level, i)) = stack.pop() {
             let node = &self.levels[level].1[i];
             let t = n.dot(node.axis);
-            // The angle between n and the axis against the cone's half-angle: wholly above
-            // the horizon, wholly below, or across it.
-            let a = t.clamp(-1.0, 1.0).acos();
-            if a + node.half <= std::f64::consts::FRAC_PI_2 {
+            if node.half.below(t) {
+                continue;
+            }
+            if node.half.above(t) {
                 sum += node.on(n);
-            } else if a - node.half >= std::f64::consts::FRAC_PI_2 {
             } else if level == 0 {
                 sum += node.e * t.max(0.0);
             } else {
@@ -171,14 +235,15 @@ impl WorldLight {
             .map(|inst| {
                 let to = inst.centre - p;
                 let d = to.length();
-                let half = if d <= inst.radius {
-                    std::f64::consts::PI
+                let sin = (inst.radius / d).min(1.0);
+                let half = if d > inst.radius {
+                    Arc::new(sin)
                 } else {
-                    (inst.radius / d).asin()
+                    Arc::whole()
                 };
                 let exact = inst.round_sphere().and_then(|(c, r)| {
                     let d = (c - p).length();
-                    (d > r).then(|| (r / d).asin())
+                    (d > r).then(|| Arc::new(r / d))
                 });
                 Cone {
                     inst,
@@ -190,46 +255,34 @@ impl WorldLight {
             .collect();
         let mut sum = DVec3::ZERO;
         let top = self.levels.len() - 1;
-        let all: Vec<usize> = (0..cones.len()).collect();
-        let mut stack: Vec<(usize, usize, Vec<usize>)> =
-            (0..6).map(|f| (top, f, all.clone())).collect();
-        while let Some((level, i, near)) = stack.pop() {
+        let mut stack: Vec<(usize, usize)> = (0..6).map(|f| (top, f)).collect();
+        while let Some((level, i)) = stack.pop() {
             let node = &self.levels[level].1[i];
             let t = n.dot(node.axis);
-            let a = t.clamp(-1.0, 1.0).acos();
-            if a - node.half >= std::f64::consts::FRAC_PI_2 {
+            if node.half.below(t) {
                 continue;
             }
-            let meets: Vec<usize> = near
-                .into_iter()
-                .filter(|&k| {
-                    let c = &cones[k];
-                    angle(node.axis, c.axis) < node.half + c.half
-                })
-                .collect();
-            if meets.is_empty() {
+            let meets = |c: &Cone| node.half.plus_holds(c.half, node.axis.dot(c.axis));
+            if !cones.iter().any(meets) {
                 continue;
             }
-            let above = a + node.half <= std::f64::consts::FRAC_PI_2;
-            let inside = meets.iter().any(|&k| {
-                let c = &cones[k];
+            let inside = cones.iter().any(|c| {
                 c.exact
-                    .is_some_and(|r| angle(node.axis, c.axis) + node.half < r)
+                    .is_some_and(|r| r.minus_holds(node.half, node.axis.dot(c.axis)))
             });
-            if inside && above {
+            if inside && node.half.above(t) {
                 sum += node.on(n);
             } else if level == 0 {
-                if t > 0.0
-                    && meets
+                let blocked = || {
+                    cones
                         .iter()
-                        .any(|&k| cones[k].inst.blocks(p, node.axis, f64::INFINITY))
-                {
+                        .any(|c| meets(c) && c.inst.blocks(p, node.axis, f64::INFINITY))
+                };
+                if t > 0.0 && blocked() {
                     sum += node.e * t;
                 }
             } else {
-                for child in self.children(level, i) {
-                    stack.push((level - 1, child, meets.clone()));
-                }
+                stack.extend(self.children(level, i).map(|c| (level - 1, c)));
             }
         }
         sum
@@ -301,4 +354,62 @@ fn block_half_angle(face: CubeFace, axis: DVec3, a: [f64; 2], b: [f64; 2]) -> f6
         half = half.max(angle(axis, face_dir(face, x, y)));
     }
     half * 1.05 + 1e-9
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The cone tests by sines and cosines against the same tests on the angles themselves,
+    /// over random half-angles from 0 to pi and axes at random angles.
+    #[test]
+    fn cone_tests_agree_with_the_angles() {
+        let mut rng = crate::math::Rng(11);
+        let pi = std::f64::consts::PI;
+        for _ in 0..100_000 {
+            let (a, b, g) = (rng.range(0.0, pi), rng.range(0.0, pi), rng.range(0.0, pi));
+            let (ca, cb) = (Arc::of(a), Arc::of(b));
+            let d = g.cos();
+            // Far from the boundaries, where rounding cannot decide.
+            if (g - (a + b)).abs() > 1e-9 {
+                assert_eq!(ca.plus_holds(cb, d), g < a + b, "{a} + {b} against {g}");
+            }
+            if (g + b - a).abs() > 1e-9 && a <= pi / 2.0 {
+                assert_eq!(ca.minus_holds(cb, d), g + b < a, "{a} - {b} against {g}");
+            }
+            let t = (rng.range(0.0, pi)).cos();
+            let angle = t.acos();
+            if (angle + a - pi / 2.0).abs() > 1e-9 {
+                assert_eq!(ca.above(t), angle + a < pi / 2.0, "above: {a}, {angle}");
+            }
+            if (angle - a - pi / 2.0).abs() > 1e-9 {
+                assert_eq!(ca.below(t), angle - a > pi / 2.0, "below: {a}, {angle}");
+            }
+        }
+        assert!(Arc::whole().plus_holds(Arc::of(0.0), -1.0));
+        assert!(Arc::new(1.0).cos.abs() < 1e-15);
+    }
+
+    /// Every texel's direction lies within its block's cone at every level.
+    #[test]
+    fn blocks_hold_their_texels() {
+        let world = crate::world::CubeMap::new(12, false);
+        let light = WorldLight::new(&world);
+        for (level, (g, nodes)) in light.levels.iter().enumerate() {
+            for (i, node) in nodes.iter().enumerate() {
+                let mut leaves = vec![(level, i)];
+                while let Some((l, j)) = leaves.pop() {
+                    if l == 0 {
+                        let w = light.levels[0].1[j].axis;
+                        assert!(
+                            angle(node.axis, w) <= node.half.sin.atan2(node.half.cos),
+                            "level {level} ({g} a side) block {i}"
+                        );
+                    } else {
+                        leaves.extend(light.children(l, j).map(|c| (l - 1, c)));
+                    }
+                }
+            }
+        }
+    }
 }
