@@ -594,6 +594,7 @@ fn compositing_is_premultiplied_over() {
         alpha: vec![0.0, 1.0, 0.5, 0.0],
         depth: vec![f32::INFINITY, 2.0, 3.0, f32::INFINITY],
         normal: vec![Vec3::ZERO; 4],
+        shadow: None,
         supersampled: 0,
         times: Default::default(),
     };

@@ -171,3 +171,89 @@ fn the_shadow_layer_matches_the_brute_force_at_every_pixel() {
     assert!(mean <= 1e-3 && p99 <= 5e-3, "mean {mean}, p99 {p99}");
     assert!(shadowed > 100, "{shadowed} shadowed pixels");
 }
+
+/// Every channel of an OpenEXR file by its full name, as `f32`, read by the `exr` crate.
+fn exr_channels(path: &std::path::Path) -> std::collections::BTreeMap<String, Vec<f32>> {
+    let image = exr::prelude::read_all_flat_layers_from_file(path).unwrap();
+    let mut out = std::collections::BTreeMap::new();
+    for layer in &image.layer_data {
+        let prefix = layer
+            .attributes
+            .layer_name
+            .as_ref()
+            .map_or(String::new(), |n| format!("{n}."));
+        for c in &layer.channel_data.list {
+            out.insert(
+                format!("{prefix}{}", c.name),
+                c.sample_data.values_as_f32().collect(),
+            );
+        }
+    }
+    out
+}
+
+/// A shot with a matte ball over a `Catcher` ground, from the command line: the frame has
+/// `shadow.R/G/B`, the ball's shadow is in it, the composite is the background times the
+/// shadow with the objects over it, and the catcher is seen by no ray: every other layer is
+/// the same frame's without the catcher, bit for bit, and that frame has no shadow layer.
+#[test]
+fn a_catcher_takes_shadows_and_is_seen_by_no_ray() {
+    let dir = tempfile::tempdir().unwrap();
+    let shot = |catcher: bool, name: &str| {
+        let ground = if catcher {
+            "(name: \"ground\", shape: Plane(size: (40.0, 40.0)), material: Catcher, \
+             keys: [(frame: 1, position: (0.0, -0.5, 0.0))]),"
+        } else {
+            ""
+        };
+        let text = format!(
+            "Shot(name: \"{name}\", world: File(path: {:?}, projection: equirect),
+              camera: (lens: Perspective(fov: 60), keys: [(frame: 1, position: (0.0, 1.0, 2.5), pitch: -25)]),
+              resolution: (64, 36), frames: (1, 1), output: {:?},
+              exr: (half: false),
+              objects: [{ground}
+                (name: \"ball\", shape: Sphere(radius: 0.5), material: Env(diffuse: (0.7, 0.7, 0.7)),
+                 keys: [(frame: 1, position: (0.0, 0.0, 0.0))]),
+              ])",
+            common::courtyard(),
+            dir.path().join(format!("{name}.{{frame}}.exr")),
+        );
+        let path = dir.path().join(format!("{name}.ron"));
+        std::fs::write(&path, text).unwrap();
+        common::worldproj_ok(&["render", path.to_str().unwrap()]);
+        exr_channels(&dir.path().join(format!("{name}.1.exr")))
+    };
+    let with = shot(true, "with");
+    let without = shot(false, "without");
+    for name in without.keys() {
+        if name != "R" && name != "G" && name != "B" {
+            assert_eq!(with[name], without[name], "{name} changes with the catcher");
+        }
+    }
+    assert!(!without.contains_key("shadow.R"));
+    let (shadow, a) = (&with["shadow.R"], &with["A"]);
+    assert!(shadow.iter().all(|s| (0.0..=1.0).contains(s)));
+    // Under the ball (the frame's centre column, below it) the ground is darker.
+    let dark = shadow.iter().filter(|&&s| s < 0.8).count();
+    let open = shadow.iter().filter(|&&s| s > 0.99).count();
+    assert!(
+        dark > 10 && open > 200,
+        "{dark} shadowed and {open} open pixels"
+    );
+    for c in ["R", "G", "B"] {
+        let (comp, bg, obj, sh) = (
+            &with[c],
+            &with[&format!("background.{c}")],
+            &with[&format!("objects.{c}")],
+            &with[&format!("shadow.{c}")],
+        );
+        for i in 0..comp.len() {
+            let want = obj[i] + (1.0 - a[i]) * bg[i] * sh[i];
+            assert!(
+                (comp[i] - want).abs() <= 1e-5 * want.abs().max(1e-3),
+                "{c} pixel {i}: {} against {want}",
+                comp[i]
+            );
+        }
+    }
+}

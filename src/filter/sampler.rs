@@ -129,6 +129,14 @@ impl Sampler {
         &self.opts
     }
 
+    /// The world itself, when the filter reads it directly (no pyramid).
+    pub fn world(&self) -> Option<&World> {
+        match &self.source {
+            Source::World(w) => Some(w),
+            Source::Pyramid { .. } => None,
+        }
+    }
+
     /// The mip pyramid, when the filter uses one.
     pub fn pyramid(&self) -> Option<&Pyramid> {
         self.pyramid_and_policy().map(|(p, _)| p)

@@ -10,8 +10,8 @@ use crate::world::Image;
 
 /// A frame with near objects, its channels those of every layer
 /// [`crate::pipeline::layers::LAYERS`] declares: `R, G, B, A` (the composite; A is the
-/// objects' coverage), `background.R/G/B`, `objects.R/G/B/A` (premultiplied), `Z` and
-/// `N.X/Y/Z`. Colour and alpha are half float when `tags.encoding.half` says so (values
+/// objects' coverage), `background.R/G/B`, `shadow.R/G/B` (with catchers), `objects.R/G/B/A`
+/// (premultiplied), `Z` and `N.X/Y/Z`. Colour and alpha are half float when `tags.encoding.half` says so (values
 /// beyond 65504 clamp); `Z` and `N` are always 32-bit float.
 pub fn write_layered_exr(
     path: &Path,
@@ -54,7 +54,7 @@ fn write_layered(
         objects,
     };
     let mut list: SmallVec<[AnyChannel<FlatSamples>; 4]> = SmallVec::new();
-    for layer in LAYERS {
+    for layer in LAYERS.iter().filter(|l| (l.present)(&levels)) {
         for (i, &(c, samples)) in layer.channels.iter().enumerate() {
             let values = (layer.fill)(&levels, i);
             let mut channel = AnyChannel::new(

@@ -38,6 +38,12 @@ pub struct Layer {
     pub fill: fn(&FrameLevels, usize) -> Vec<f32>,
     /// What the layer holds, for the documentation.
     pub about: &'static str,
+    /// Whether a frame has the layer (most always do).
+    pub present: fn(&FrameLevels) -> bool,
+}
+
+fn always(_: &FrameLevels) -> bool {
+    true
 }
 
 impl Layer {
@@ -68,19 +74,29 @@ pub const LAYERS: &[Layer] = &[
         name: "",
         channels: RGB,
         fill: |f, i| lane(&f.composite.pixels, i),
+        present: always,
         about: "the composite: the objects over the background",
     },
     Layer {
         name: "",
         channels: &[("A", Samples::Coverage)],
         fill: |f, _| f.objects.alpha.clone(),
+        present: always,
         about: "the objects' coverage",
     },
     Layer {
         name: "background",
         channels: RGB,
         fill: |f, i| lane(&f.background.pixels, i),
+        present: always,
         about: "the background level: the world through the camera",
+    },
+    Layer {
+        name: "shadow",
+        channels: RGB,
+        fill: |f, i| lane(f.objects.shadow.as_deref().unwrap_or(&[]), i),
+        present: |f| f.objects.shadow.is_some(),
+        about: "with catchers, the share of the world's light the catcher seen at each pixel keeps past the near objects (1 where none is seen); the composite is the background times it, then the objects over",
     },
     Layer {
         name: "objects",
@@ -94,12 +110,14 @@ pub const LAYERS: &[Layer] = &[
             3 => f.objects.alpha.clone(),
             i => lane(&f.objects.colour, i),
         },
+        present: always,
         about: "the objects level, premultiplied",
     },
     Layer {
         name: "",
         channels: &[("Z", Samples::Float)],
         fill: |f, _| f.objects.depth.clone(),
+        present: always,
         about: "distance from the camera along each pixel's ray to the nearest object (+inf where there is none)",
     },
     Layer {
@@ -110,6 +128,7 @@ pub const LAYERS: &[Layer] = &[
             ("Z", Samples::Float),
         ],
         fill: |f, i| lane(&f.objects.normal, i),
+        present: always,
         about: "the unit world-space normal there (0 where there is none)",
     },
 ];

@@ -62,6 +62,10 @@ pub enum Material {
         tint: Vec3,
         mode: GlassMode,
     },
+    /// A shadow catcher: the real ground the world already holds, standing in for it. No
+    /// ray meets it (the renderer keeps it out of the objects it traces); it receives the
+    /// near objects' shadows, the frame's shadow layer ([`crate::pipeline::shadows`]).
+    Catcher,
 }
 
 /// Every material a shot may name, registered here once: each arm is the material's schema
@@ -71,10 +75,12 @@ pub enum MaterialSchema {
     Env(env::EnvSchema),
     Chrome(chrome::ChromeSchema),
     Glass(glass::GlassSchema),
+    /// `Catcher`: no fields.
+    Catcher,
 }
 
 /// The materials' names in shot files, in [`MaterialSchema`]'s order.
-pub const MATERIAL_NAMES: &[&str] = &["Env", "Chrome", "Glass"];
+pub const MATERIAL_NAMES: &[&str] = &["Env", "Chrome", "Glass", "Catcher"];
 
 impl MaterialSchema {
     /// The material, checked by its own module.
@@ -83,6 +89,7 @@ impl MaterialSchema {
             MaterialSchema::Env(m) => m.check(),
             MaterialSchema::Chrome(m) => m.check(),
             MaterialSchema::Glass(m) => m.check(),
+            MaterialSchema::Catcher => Ok(Material::Catcher),
         }
     }
 }
@@ -97,7 +104,12 @@ impl<'de> serde::Deserialize<'de> for MaterialSchema {
                 f.write_str("a material")
             }
             fn visit_enum<A: EnumAccess<'de>>(self, data: A) -> Result<MaterialSchema, A::Error> {
+                use serde::de::VariantAccess;
                 let (Ident(name), fields) = data.variant::<Ident>()?;
+                if name == "Catcher" {
+                    fields.unit_variant()?;
+                    return Ok(MaterialSchema::Catcher);
+                }
                 let fields = StructVariant(fields);
                 Ok(match name.as_str() {
                     "Env" => MaterialSchema::Env(serde::Deserialize::deserialize(fields)?),
@@ -164,6 +176,8 @@ impl Material {
                 highlights,
             } => chrome::shade(env, &seen, table, highlights),
             Material::Glass { ior, tint, mode } => glass::shade(env, &seen, ior, tint, mode),
+            // Never met by a ray: the renderer keeps catchers out of the objects it traces.
+            Material::Catcher => Vec3::ZERO,
         }
     }
 }

@@ -130,33 +130,48 @@ impl Arc {
 impl WorldLight {
     /// The quadtree of `world`'s texels (rows a half-cube does not store give no light).
     pub fn new<T: FaceTexels>(world: &T) -> WorldLight {
-        let n = world.size();
-        let corner = |i: usize| 2.0 * i as f64 / n as f64 - 1.0;
+        WorldLight::with_edge(world, usize::MAX)
+    }
+
+    /// The quadtree of `world` with at most `edge` blocks a face side at its finest level:
+    /// each finest block sums its texels' light and first moments exactly (their own
+    /// directions and solid angles), and a shadow ray through the block's centre stands for
+    /// all of them.
+    pub fn with_edge<T: FaceTexels>(world: &T, edge: usize) -> WorldLight {
+        let fine = world.size();
+        // Texels a finest block side, and finest blocks a face side.
+        let k = fine.div_ceil(edge.clamp(1, fine.max(1)));
+        let n = fine.div_ceil(k.max(1));
+        let fine_corner = |i: usize| 2.0 * i as f64 / fine as f64 - 1.0;
+        let corner = |i: usize| fine_corner((i * k).min(fine));
         let mut texels = Vec::with_capacity(6 * n * n);
         for face in CubeFace::ALL {
             for y in 0..n {
                 for x in 0..n {
-                    let l = if y < world.rows(face) {
-                        world.stored(face, x, y).as_dvec3()
-                    } else {
-                        DVec3::ZERO
-                    };
-                    let e = l * texel_solid_angle(n, x, y);
-                    let w = face_dir(
-                        face,
-                        0.5 * (corner(x) + corner(x + 1)),
-                        0.5 * (corner(y) + corner(y + 1)),
-                    );
+                    let (mut e, mut m) = (DVec3::ZERO, [DVec3::ZERO; 3]);
+                    for fy in y * k..((y + 1) * k).min(world.rows(face)) {
+                        for fx in x * k..((x + 1) * k).min(fine) {
+                            let l = world.stored(face, fx, fy).as_dvec3();
+                            let de = l * texel_solid_angle(fine, fx, fy);
+                            let w = face_dir(
+                                face,
+                                0.5 * (fine_corner(fx) + fine_corner(fx + 1)),
+                                0.5 * (fine_corner(fy) + fine_corner(fy + 1)),
+                            );
+                            e += de;
+                            m[0] += w * de.x;
+                            m[1] += w * de.y;
+                            m[2] += w * de.z;
+                        }
+                    }
+                    let a = [corner(x), corner(x + 1)];
+                    let b = [corner(y), corner(y + 1)];
+                    let axis = face_dir(face, 0.5 * (a[0] + a[1]), 0.5 * (b[0] + b[1]));
                     texels.push(Node {
                         e,
-                        m: [w * e.x, w * e.y, w * e.z],
-                        axis: w,
-                        half: Arc::of(block_half_angle(
-                            face,
-                            w,
-                            [corner(x), corner(x + 1)],
-                            [corner(y), corner(y + 1)],
-                        )),
+                        m,
+                        axis,
+                        half: Arc::of(block_half_angle(face, axis, a, b)),
                     });
                 }
             }

@@ -150,6 +150,8 @@ impl<'a> RefWorld<'a> {
                 c
             }
             Material::Glass { ior, tint, mode } => self.glass(inst, hit, d, *ior, *tint, *mode),
+            // A catcher is no surface a ray meets: nothing of it is seen.
+            Material::Catcher => Vec3::ZERO,
         }
     }
 

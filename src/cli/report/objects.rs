@@ -456,6 +456,7 @@ fn speed(_opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
                     roughness: 0.0,
                     ior: None,
                 },
+                Material::Catcher => Material::Catcher,
             })
             .collect()
     };

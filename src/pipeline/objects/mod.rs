@@ -189,6 +189,10 @@ pub struct ObjectLayers {
     pub alpha: Vec<f32>,
     pub depth: Vec<f32>,
     pub normal: Vec<Vec3>,
+    /// With catchers in the shot, the shadow layer ([`crate::pipeline::shadows`]): per
+    /// pixel, the share of the world's light the catcher seen there keeps past the objects
+    /// (1 where none is seen); the background is multiplied by it under the objects.
+    pub shadow: Option<Vec<Vec3>>,
     /// Pixels that were supersampled.
     pub supersampled: usize,
     /// Where the time went: placing the objects and culling them per tile, the first pass
@@ -216,6 +220,7 @@ impl ObjectLayers {
             alpha: vec![0.0; n],
             depth: vec![f32::INFINITY; n],
             normal: vec![Vec3::ZERO; n],
+            shadow: None,
             supersampled: 0,
             times: [std::time::Duration::ZERO; 3],
         }
@@ -306,10 +311,16 @@ fn jittered(rng: &mut Rng, n: usize, mut f: impl FnMut(DVec2, f64, usize)) {
     }
 }
 
-/// The premultiplied "over" of `fg` onto `bg`: `fg + (1 - alpha) bg` per pixel. Where no
-/// object is (alpha 0, colour 0) the background is copied, bit for bit.
+/// The premultiplied "over" of `fg` onto `bg`: `fg + (1 - alpha) bg` per pixel, the
+/// background first multiplied by the shadow layer when there is one. Where no object is
+/// (alpha 0, colour 0) and no shadow, the background is copied, bit for bit.
 pub fn composite(bg: &Image, fg: &ObjectLayers) -> Image {
     let mut out = bg.clone();
+    if let Some(shadow) = &fg.shadow {
+        for (px, s) in out.pixels.iter_mut().zip(shadow) {
+            *px *= *s;
+        }
+    }
     for (i, px) in out.pixels.iter_mut().enumerate() {
         let a = fg.alpha[i];
         if a == 0.0 && fg.colour[i] == Vec3::ZERO {

@@ -17,6 +17,7 @@ use crate::projection::LensOptions;
 use crate::projection::{Flat, View};
 use crate::shading::diffuse::{DiffuseMap, DiffuseMethod};
 use crate::shading::diffuse_keys::DiffuseBlend;
+use crate::shading::Material;
 use crate::world::cubemap::CubeMap;
 use crate::world::{BelowHorizon, Image};
 
@@ -43,8 +44,10 @@ pub struct Job {
     /// The frame's projection, made and checked once when it is the same in every frame (no
     /// key changes its field of view); else made at each frame time from the keys.
     flat: Option<Flat>,
-    /// The shot's near objects, their models read once each.
+    /// The shot's near objects, their models read once each (catchers not among them).
     pub objects: Vec<SceneObject>,
+    /// The shot's catchers: traced by no ray, receiving the objects' shadows.
+    pub catchers: Vec<SceneObject>,
     /// When the world and its diffuse maps are made.
     pub keys: Keys,
     /// Where the frames' worlds come from.
@@ -90,6 +93,10 @@ pub fn reads_diffuse(objects: &[SceneObject]) -> bool {
 /// Face edge of the diffuse illumination map.
 pub const DIFFUSE_EDGE: usize = 32;
 
+/// The face edge of the world's light that shadows on catchers are computed from
+/// ([`crate::shading::occlusion::WorldLight::with_edge`]).
+pub const SHADOW_EDGE: usize = 32;
+
 /// A rendered frame: the image written as the frame's RGB (the composite, when the shot has
 /// objects) and, with objects, the levels it was composited from.
 pub struct Frame {
@@ -124,7 +131,9 @@ impl Job {
             ..defaults
         };
         // Models are read (and checked) before the world.
-        let mut objects = load_objects(&shot)?;
+        let (catchers, mut objects): (Vec<SceneObject>, Vec<SceneObject>) = load_objects(&shot)?
+            .into_iter()
+            .partition(|o| o.material == Material::Catcher);
         let mut keys = Keys::of(&shot, reads_diffuse(&objects));
         let flat = match (shot.keys.iter().all(|k| k.fov.is_none()), frames.first()) {
             (true, Some(&f)) => Some(view_at(&shot, &camera, f as f64)?.flat),
@@ -206,6 +215,7 @@ impl Job {
             lens,
             flat,
             objects,
+            catchers,
             keys,
             worlds,
             far,

@@ -2,13 +2,19 @@
 //! by the world at the frame's key and composited over it.
 
 use super::scene_baker::Level;
-use super::{Frame, FrameLayers, FrameWorld, Job};
+use super::{Frame, FrameLayers, FrameWorld, Job, SHADOW_EDGE};
 use crate::error::Result;
 use crate::filter::{render_flat_cached, render_flat_with, Sampler};
+use crate::math::geom::FaceSet;
 use crate::pipeline::motion::{render_motion_cached, MotionOptions};
+use crate::pipeline::objects::SceneObject;
 use crate::pipeline::objects::{composite, render_objects_in, FrameCamera, ObjectOptions, Shading};
+use crate::pipeline::shadows::shadow_layer;
+use crate::scene::Instance;
 use crate::shading::diffuse_keys::DiffuseBlend;
+use crate::shading::occlusion::WorldLight;
 use crate::shading::Environment;
+use crate::world::bake::bake;
 use crate::world::Image;
 
 impl Job {
@@ -138,6 +144,10 @@ impl Job {
             self.lens.as_ref(),
             &ObjectOptions::default(),
         )?;
+        let mut objects = objects;
+        if !self.catchers.is_empty() {
+            objects.shadow = Some(self.shadow_layer(world.env, frame as f64)?);
+        }
         Ok(Frame {
             image: composite(&background, &objects),
             layers: Some(FrameLayers {
@@ -145,6 +155,37 @@ impl Job {
                 objects,
             }),
         })
+    }
+
+    /// The shadow layer at frame time `t`: the catchers as the camera sees them, every near
+    /// object hiding the light of `sampler`'s world from them.
+    fn shadow_layer(&self, sampler: &Sampler, t: f64) -> Result<Vec<glam::Vec3>> {
+        let light = match sampler.pyramid() {
+            Some(p) => WorldLight::with_edge(p.base(), SHADOW_EDGE),
+            None => {
+                let world = sampler
+                    .world()
+                    .expect("a sampler without a pyramid keeps its world");
+                WorldLight::new(&bake(world, SHADOW_EDGE, FaceSet::ALL))
+            }
+        };
+        let place = |objects: &[SceneObject]| -> Vec<Instance> {
+            objects
+                .iter()
+                .enumerate()
+                .map(|(i, o)| Instance::new(o.shape.clone(), i, &o.path.at(t)))
+                .collect()
+        };
+        let camera = self.frame_camera(t)?;
+        Ok(shadow_layer(
+            &place(&self.catchers),
+            &place(&self.objects),
+            &light,
+            &camera.view,
+            camera.eye,
+            self.shot.width,
+            self.shot.height,
+        ))
     }
 
     /// The camera at frame time `t`: its view and its position, as the objects see it.
