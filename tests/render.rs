@@ -197,7 +197,7 @@ fn shipped_shots_validate_and_render_a_frame() {
         let img = read_image(&frame).unwrap();
         let s = img.stats();
         assert!(s.non_finite() == 0 && s.mean > 0.01, "{shot}: {s:?}");
-        let channels = exr_channels(&frame);
+        let channels = common::exr_channels(&frame);
         let (w, h) = (img.width, img.height);
         let rgb = |prefix: &str| -> [&Vec<f32>; 3] {
             ["R", "G", "B"].map(|c| {
@@ -253,24 +253,6 @@ fn shipped_shots_validate_and_render_a_frame() {
             "{shot}: a preview code {worst} away from the frame's"
         );
     }
-}
-
-/// Every channel of an OpenEXR file by its full name, as `f32`, read by the `exr` crate.
-fn exr_channels(path: &Path) -> std::collections::BTreeMap<String, Vec<f32>> {
-    let image = exr::prelude::read_all_flat_layers_from_file(path).unwrap();
-    let mut out = std::collections::BTreeMap::new();
-    for layer in &image.layer_data {
-        let prefix = layer
-            .attributes
-            .layer_name
-            .as_ref()
-            .map_or(String::new(), |n| format!("{n}."));
-        for c in &layer.channel_data.list {
-            let values: Vec<f32> = c.sample_data.values_as_f32().collect();
-            out.insert(format!("{prefix}{}", c.name), values);
-        }
-    }
-    out
 }
 
 /// The first PNG under `dir`, at any depth.

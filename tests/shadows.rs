@@ -172,26 +172,6 @@ fn the_shadow_layer_matches_the_brute_force_at_every_pixel() {
     assert!(shadowed > 100, "{shadowed} shadowed pixels");
 }
 
-/// Every channel of an OpenEXR file by its full name, as `f32`, read by the `exr` crate.
-fn exr_channels(path: &std::path::Path) -> std::collections::BTreeMap<String, Vec<f32>> {
-    let image = exr::prelude::read_all_flat_layers_from_file(path).unwrap();
-    let mut out = std::collections::BTreeMap::new();
-    for layer in &image.layer_data {
-        let prefix = layer
-            .attributes
-            .layer_name
-            .as_ref()
-            .map_or(String::new(), |n| format!("{n}."));
-        for c in &layer.channel_data.list {
-            out.insert(
-                format!("{prefix}{}", c.name),
-                c.sample_data.values_as_f32().collect(),
-            );
-        }
-    }
-    out
-}
-
 /// A shot with a matte ball over a `Catcher` ground, from the command line: the frame has
 /// `shadow.R/G/B`, the ball's shadow is in it, the composite is the background times the
 /// shadow with the objects over it, and the catcher is seen by no ray: every other layer is
@@ -221,7 +201,7 @@ fn a_catcher_takes_shadows_and_is_seen_by_no_ray() {
         let path = dir.path().join(format!("{name}.ron"));
         std::fs::write(&path, text).unwrap();
         common::worldproj_ok(&["render", path.to_str().unwrap()]);
-        exr_channels(&dir.path().join(format!("{name}.1.exr")))
+        common::exr_channels(&dir.path().join(format!("{name}.1.exr")))
     };
     let with = shot(true, "with");
     let without = shot(false, "without");

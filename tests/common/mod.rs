@@ -257,3 +257,23 @@ pub fn model_by_hand(path: &Path) -> (usize, Vec3, Vec3) {
     }
     (triangles, lo, hi)
 }
+
+/// Every channel of an OpenEXR file by its full name, as `f32`, read by the `exr` crate.
+pub fn exr_channels(path: &Path) -> std::collections::BTreeMap<String, Vec<f32>> {
+    let image = exr::prelude::read_all_flat_layers_from_file(path).unwrap();
+    let mut out = std::collections::BTreeMap::new();
+    for layer in &image.layer_data {
+        let prefix = layer
+            .attributes
+            .layer_name
+            .as_ref()
+            .map_or(String::new(), |n| format!("{n}."));
+        for c in &layer.channel_data.list {
+            out.insert(
+                format!("{prefix}{}", c.name),
+                c.sample_data.values_as_f32().collect(),
+            );
+        }
+    }
+    out
+}
