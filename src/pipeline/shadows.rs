@@ -40,29 +40,35 @@ pub fn shadow_layer(
     width: usize,
     height: usize,
 ) -> Vec<Vec3> {
-    let at = |x: usize, y: usize| -> Seen {
+    // The world's unblocked irradiance of the last normal asked for: a plane's every pixel
+    // asks for the same one.
+    type Memo = Option<(DVec3, DVec3)>;
+    let at = |x: usize, y: usize, memo: &mut Memo| -> Seen {
+        let open = Seen {
+            catcher: None,
+            share: Vec3::ONE,
+        };
         let uv = DVec2::new(
             (x as f64 + 0.5) / width as f64,
             (y as f64 + 0.5) / height as f64,
         );
         let Some(dir) = view.dir_from_uv(uv) else {
-            return Seen {
-                catcher: None,
-                share: Vec3::ONE,
-            };
+            return open;
         };
-        match closest_hit(catchers, eye, dir) {
-            Some(hit) => Seen {
-                catcher: Some(hit.id),
-                share: ratio(
-                    light.irradiance(hit.normal),
-                    light.hidden(hit.point, hit.normal, blockers),
-                ),
-            },
-            None => Seen {
-                catcher: None,
-                share: Vec3::ONE,
-            },
+        let Some(hit) = closest_hit(catchers, eye, dir) else {
+            return open;
+        };
+        let total = match *memo {
+            Some((n, e)) if n == hit.normal => e,
+            _ => {
+                let e = light.irradiance(hit.normal);
+                *memo = Some((hit.normal, e));
+                e
+            }
+        };
+        Seen {
+            catcher: Some(hit.id),
+            share: ratio(total, light.hidden(hit.point, hit.normal, blockers)),
         }
     };
     if width == 0 || height == 0 {
@@ -71,14 +77,14 @@ pub fn shadow_layer(
     // The coarse grid: every STEP-th pixel, and the last row and column.
     let xs: Vec<usize> = grid_coords(width);
     let ys: Vec<usize> = grid_coords(height);
-    let coarse: Vec<Seen> = ys
-        .par_iter()
-        .flat_map_iter(|&y| xs.iter().map(move |&x| (x, y)).collect::<Vec<_>>())
-        .map(|(x, y)| at(x, y))
-        .collect();
     let gw = xs.len();
+    let coarse: Vec<Seen> = (0..gw * ys.len())
+        .into_par_iter()
+        .map_init(|| None, |memo, k| at(xs[k % gw], ys[k / gw], memo))
+        .collect();
     let mut out = vec![Vec3::ONE; width * height];
     out.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
+        let mut memo = None;
         // The coarse rows around y.
         let j = ys
             .partition_point(|&c| c <= y)
@@ -110,7 +116,7 @@ pub fn shadow_layer(
                 let bottom = corners[2].share.lerp(corners[3].share, fx);
                 top.lerp(bottom, fy)
             } else {
-                at(x, y).share
+                at(x, y, &mut memo).share
             };
         }
     });
