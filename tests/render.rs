@@ -177,6 +177,7 @@ fn shipped_shots_validate_and_render_a_frame() {
         ("scene_world", 0, true),
         ("plate1_flyby", 0, true),
         ("timelapse_sky", 0, true),
+        ("plate_shadows", 0, true),
     ] {
         let path = repo().join("shots").join(format!("{shot}.ron"));
         let out = dir.path().join(shot);
@@ -210,14 +211,18 @@ fn shipped_shots_validate_and_render_a_frame() {
         assert!(frame_rgb.iter().all(|c| c.len() == w * h), "{shot}");
         if objects {
             let (bg, fg, alpha) = (rgb("background."), rgb("objects."), &channels["objects.A"]);
+            // With a catcher, the background under the objects is shadowed.
+            let shadow = channels.contains_key("shadow.R").then(|| rgb("shadow."));
+            assert_eq!(shadow.is_some(), shot == "plate_shadows", "{shot}");
             assert_eq!(&channels["A"], alpha, "{shot}");
             let mut covered = 0;
             for i in 0..w * h {
                 let a = alpha[i];
                 covered += (a > 0.0) as usize;
                 for c in 0..3 {
-                    let (got, b, f) = (frame_rgb[c][i], bg[c][i], fg[c][i]);
-                    if a == 0.0 && f == 0.0 {
+                    let (got, f) = (frame_rgb[c][i], fg[c][i]);
+                    let b = shadow.map_or(bg[c][i], |s| bg[c][i] * s[c][i]);
+                    if a == 0.0 && f == 0.0 && shadow.is_none() {
                         assert_eq!(got.to_bits(), b.to_bits(), "{shot}: pixel {i}");
                     }
                     // Each of the three was rounded to half float: 2^-11 of each.
