@@ -166,6 +166,16 @@ fn scene_worlds_parse_and_bad_ones_are_placed() {
             "not a Scene",
             7,
         ),
+        (
+            text_of(BALL, "", &|t| {
+                t.replace(
+                    "material: Env(diffuse: (0.5, 0.5, 0.5))",
+                    "material: Catcher",
+                )
+            }),
+            "a Catcher belongs among the shot's objects",
+            5,
+        ),
     ];
     for (text, want, line) in cases {
         let msg = match Shot::parse(&path, &text) {

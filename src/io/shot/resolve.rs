@@ -24,7 +24,7 @@ use crate::pipeline::frames::{frame_number_error, MAX_FRAMES};
 use crate::pipeline::motion::Shutter;
 use crate::pipeline::objects::ObjectKey;
 use crate::projection::{LensOption, LensOptions};
-use crate::shading::Light;
+use crate::shading::{Light, Material};
 use crate::world::image::check_size;
 use crate::world::BelowHorizon;
 
@@ -418,7 +418,7 @@ impl Resolver<'_> {
             other => other.map(|d| d.0),
         };
         let start = scene_objects_field(self.text).unwrap_or(0);
-        let objects = self.objects_from(objects, start)?;
+        let objects = self.objects_from(objects, start, false)?;
         Ok(WorldSpec::Scene(Box::new(SceneSpec {
             objects,
             sky,
@@ -440,14 +440,16 @@ impl Resolver<'_> {
         let start = field_offsets(self.text, "objects")
             .find(|&at| Some(at) != scene)
             .unwrap_or(0);
-        self.objects_from(raw, start)
+        self.objects_from(raw, start, true)
     }
 
-    /// Objects listed after the `objects` field at byte `field`.
+    /// Objects listed after the `objects` field at byte `field`; `catchers`: whether a
+    /// `Catcher` may be among them (the shot's own objects, not a Scene world's).
     pub(super) fn objects_from(
         &self,
         raw: Vec<raw::Object>,
         field: usize,
+        catchers: bool,
     ) -> Result<Vec<ObjectSpec>> {
         let mut out: Vec<ObjectSpec> = Vec::with_capacity(raw.len());
         for (i, o) in raw.into_iter().enumerate() {
@@ -467,6 +469,14 @@ impl Resolver<'_> {
                 .material
                 .check()
                 .map_err(|(field, msg)| here(field, msg))?;
+            if material == Material::Catcher && !catchers {
+                return Err(here(
+                    "material",
+                    "a Catcher belongs among the shot's objects, not a Scene world's (a scene's \
+                     objects are baked into its world, and no ray sees a catcher)"
+                        .into(),
+                ));
+            }
             let keys = self.object_keys(&o.name, start, &o.keys)?;
             out.push(ObjectSpec {
                 name: o.name,
