@@ -9,7 +9,7 @@ use glam::{DVec3, Vec3};
 use worldproj::filter::{BuildOptions, Filter, FilterOptions, Sampler};
 use worldproj::scene::{Instance, Placement, Shape, SurfaceHit};
 use worldproj::shading::diffuse::{DiffuseMap, DiffuseMethod};
-use worldproj::shading::{Environment, GlassMode, Material, RayCone, Sight};
+use worldproj::shading::{Environment, GlassMode, Material, Paths, RayCone, Sight};
 use worldproj::world::World;
 
 fn bench(c: &mut Criterion) {
@@ -46,11 +46,7 @@ fn bench(c: &mut Criterion) {
         .filter_map(|i| {
             let (x, y) = ((i % 200) as f64 - 100.0, (i / 200) as f64 - 100.0);
             let d = DVec3::new(x * 0.0026, y * 0.0026, -1.0).normalize();
-            let ray = RayCone {
-                dir: d,
-                dx: DVec3::X * step,
-                dy: DVec3::Y * step,
-            };
+            let ray = RayCone::pinhole(d, DVec3::X * step, DVec3::Y * step);
             inst.intersect(DVec3::ZERO, d, f64::INFINITY)
                 .map(|h| (h, ray))
         })
@@ -88,7 +84,7 @@ fn bench(c: &mut Criterion) {
         g.bench_function(*name, |b| {
             b.iter(|| {
                 hits.iter()
-                    .map(|(h, r)| m.shade(&env, Sight::Instant((h, r, &inst))))
+                    .map(|(h, r)| m.shade(&env, Sight::Instant((h, r, &inst)), &Paths::WORLD))
                     .sum::<Vec3>()
             })
         });

@@ -53,7 +53,10 @@ fn run(path: &Path, frame: i64, n: usize) -> Result<()> {
             w,
             h,
             None,
-            &ObjectOptions::default(),
+            &ObjectOptions {
+                light_paths: job.shot.light_paths,
+                ..ObjectOptions::default()
+            },
         )?;
         best = best.min(t0.elapsed().as_secs_f64());
         ours = Some(l);
@@ -69,6 +72,7 @@ fn run(path: &Path, frame: i64, n: usize) -> Result<()> {
         w,
         h,
         n,
+        job.shot.light_paths,
     )?;
     let tref = t0.elapsed().as_secs_f64();
     let tone = |c: f32| c / (1.0 + c);

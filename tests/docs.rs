@@ -270,6 +270,7 @@ fn probes() -> BTreeMap<&'static str, (Kind, String)> {
     put("shutter", Kind::Shot, with("shutter: (@),"));
     put("exr", Kind::Shot, with("exr: (@),"));
     put("diffuse", Kind::Shot, with("diffuse: (@every: 1),"));
+    put("light_paths", Kind::Shot, with("light_paths: (@),"));
     put("objects", Kind::Shot, with(&object("@", sphere, env, "")));
     put(
         "objects.shape: Sphere(...)",

@@ -44,11 +44,12 @@ const VALIDATION_USES_UP_TO: &str = "pipeline";
 /// What validation may name of shading: its types and constants, never a function (the
 /// references share no shading code with what they judge; `validation::materials` computes
 /// the materials from their definitions).
-const VALIDATION_FROM_SHADING: [&str; 6] = [
+const VALIDATION_FROM_SHADING: [&str; 7] = [
     "Environment",
     "Material",
     "GlassMode",
     "Light",
+    "LightPaths",
     "ChromeTable",
     "HIGHLIGHT_WIDTH",
 ];
@@ -747,7 +748,7 @@ fn the_check_finds_the_hidden_upward_imports_of_the_fixture() {
         "src/scene/mod.rs:5: scene uses validation (crate::validation::truth): no layer uses validation",
         "src/validation/mod.rs:3: validation uses io (crate::io::save): validation uses only math to pipeline",
         "src/validation/mod.rs:5: validation uses scheduler (crate::scheduler::run): validation uses only math to pipeline",
-        "src/validation/mod.rs:7: validation uses shading::fresnel (crate::shading::fresnel::fresnel_dielectric): validation names only shading's types and constants (Environment, Material, GlassMode, Light, ChromeTable, HIGHLIGHT_WIDTH)",
+        "src/validation/mod.rs:7: validation uses shading::fresnel (crate::shading::fresnel::fresnel_dielectric): validation names only shading's types and constants (Environment, Material, GlassMode, Light, LightPaths, ChromeTable, HIGHLIGHT_WIDTH)",
     ];
     assert_eq!(
         r.faults,

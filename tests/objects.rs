@@ -21,7 +21,7 @@ use worldproj::scene::{Instance, MeshShape, Placement, Shape};
 use worldproj::shading::chrome::ChromeTable;
 use worldproj::shading::diffuse::{DiffuseMap, DiffuseMethod};
 use worldproj::shading::glass::{glass_lookups, MAX_INTERNAL_BOUNCES};
-use worldproj::shading::{Environment, GlassMode, Light, Material, RayCone};
+use worldproj::shading::{Environment, GlassMode, Light, LightPaths, Material, RayCone};
 use worldproj::validation::objects::{glass_sphere_radiance, sphere_reference, RefSphere};
 use worldproj::world::{Image, World};
 
@@ -89,6 +89,19 @@ fn render(
     w: usize,
     h: usize,
 ) -> ObjectLayers {
+    render_paths(objects, sampler, diffuse, view, w, h, LightPaths::default())
+}
+
+/// [`render`] with light paths `paths` between the objects.
+fn render_paths(
+    objects: &[SceneObject],
+    sampler: &Sampler,
+    diffuse: &DiffuseMap,
+    view: View,
+    w: usize,
+    h: usize,
+    paths: LightPaths,
+) -> ObjectLayers {
     let env = Environment::new(sampler, diffuse);
     let cam = move |_t: f64| {
         Ok(FrameCamera {
@@ -105,7 +118,10 @@ fn render(
         w,
         h,
         None,
-        &ObjectOptions::default(),
+        &ObjectOptions {
+            light_paths: paths,
+            ..ObjectOptions::default()
+        },
     )
     .unwrap()
 }
@@ -184,7 +200,9 @@ fn three_shapes(m: &Material) -> Vec<SceneObject> {
 fn furnace_shows_dc_plus_sc_times_l_everywhere() {
     // Under a constant world of radiance L, D = L and S = L for every cone: an Env material
     // shows (dc + sc) L at every covered pixel, for every roughness, at grazing hits and on
-    // degenerate normals; the composite is L (1 + alpha (dc + sc - 1)).
+    // degenerate normals; the composite is L (1 + alpha (dc + sc - 1)). The objects are
+    // shaded each as if alone (`light_paths: (bounces: 0, occlusion: false)`): seeing and
+    // shadowing each other, they would not be a furnace.
     let l = Vec3::new(0.5, 1.0, 2.0);
     let (sampler, diffuse) = prepared(move |_| l, 64);
     let (w, h) = (96, 64);
@@ -198,7 +216,7 @@ fn furnace_shows_dc_plus_sc_times_l_everywhere() {
     ] {
         let m = env_material(dc, sc, rough);
         let objects = three_shapes(&m);
-        let layers = render(&objects, &sampler, &diffuse, view, w, h);
+        let layers = render_paths(&objects, &sampler, &diffuse, view, w, h, LightPaths::NONE);
         assert_finite(&layers);
         let k = dc + sc;
         let mut covered = 0;
@@ -1429,7 +1447,18 @@ fn moving_objects_match_the_brute_force_reference() {
     let ours =
         render_objects(&objects, &env, &cam, 1.0, Some(&shutter), w, h, None, &opts).unwrap();
     let still = render_objects(&objects, &env, &cam, 1.0, None, w, h, None, &opts).unwrap();
-    let reference = objects_reference(&objects, &env, &cam, 1.0, Some(&shutter), w, h, 16).unwrap();
+    let reference = objects_reference(
+        &objects,
+        &env,
+        &cam,
+        1.0,
+        Some(&shutter),
+        w,
+        h,
+        16,
+        opts.light_paths,
+    )
+    .unwrap();
     assert_finite(&ours);
     let judge = |l: &ObjectLayers| {
         let e = level_error(&l.colour, &l.alpha, &reference);
@@ -1447,7 +1476,8 @@ fn moving_objects_match_the_brute_force_reference() {
     // Still, over the pixels every sample covers: on this code 53.4 dB (a root-mean-square
     // difference of 0.002 after Reinhard, the reference's noise and D's interpolation). A
     // shading error of a few percent is 0.01 there (40 dB): the bound, 45 dB, lies between.
-    let still_ref = objects_reference(&objects, &env, &cam, 1.0, None, w, h, 16).unwrap();
+    let still_ref =
+        objects_reference(&objects, &env, &cam, 1.0, None, w, h, 16, opts.light_paths).unwrap();
     let shading = |l: &ObjectLayers| level_error(&l.colour, &l.alpha, &still_ref).interior_psnr;
     let still_psnr = shading(&still);
     let mut brighter = objects.clone();
@@ -1562,11 +1592,11 @@ fn a_glass_slab_shifts_the_view_but_does_not_bend_it() {
         DVec3::new(0.3, -0.2, -1.0).normalize(),
         DVec3::new(-0.5, 0.1, -0.8).normalize(),
     ] {
-        let ray = RayCone {
-            dir: d,
-            dx: d.any_orthonormal_vector() * 1e-3,
-            dy: d.cross(d.any_orthonormal_vector()) * 1e-3,
-        };
+        let ray = RayCone::pinhole(
+            d,
+            d.any_orthonormal_vector() * 1e-3,
+            d.cross(d.any_orthonormal_vector()) * 1e-3,
+        );
         let hit = inst.intersect(DVec3::ZERO, d, f64::INFINITY).unwrap();
         let mut out = worldproj::shading::glass::Lookups::default();
         glass_lookups(
@@ -1576,6 +1606,7 @@ fn a_glass_slab_shifts_the_view_but_does_not_bend_it() {
             1.5,
             Vec3::ONE,
             GlassMode::Traced,
+            2e-3,
             &mut out,
         );
         // The reflection, then the exits after 0, 1, 2, ... inner reflections: forward
@@ -1585,13 +1616,13 @@ fn a_glass_slab_shifts_the_view_but_does_not_bend_it() {
         for (k, l) in out.iter().enumerate().skip(1) {
             let want = if k % 2 == 1 { d } else { mirror };
             assert!(
-                (l.fp.dir - want).length() < 1e-9,
+                (l.fp().dir - want).length() < 1e-9,
                 "{d} exit {k}: {}",
-                l.fp.dir
+                l.fp().dir
             );
         }
         // Nor does it magnify: the forward exit's footprint is the ray's own.
-        let fp = out[1].fp;
+        let fp = out[1].fp();
         assert!((fp.dx - ray.dx).length() < 1e-9 && (fp.dy - ray.dy).length() < 1e-9);
         // Fresnel at both faces: the straight-through share is (1 - R)^2 of the light.
         let r = worldproj::shading::fresnel::fresnel_dielectric(-d.z, 1.5).reflected;

@@ -213,7 +213,11 @@ fn shipped_shots_validate_and_render_a_frame() {
             let (bg, fg, alpha) = (rgb("background."), rgb("objects."), &channels["objects.A"]);
             // With a catcher, the background under the objects is shadowed.
             let shadow = channels.contains_key("shadow.R").then(|| rgb("shadow."));
-            assert_eq!(shadow.is_some(), shot == "plate_shadows", "{shot}");
+            // A shadow layer exactly in the shots with a catcher.
+            let catcher = std::fs::read_to_string(&path)
+                .unwrap()
+                .contains("material: Catcher");
+            assert_eq!(shadow.is_some(), catcher, "{shot}");
             assert_eq!(&channels["A"], alpha, "{shot}");
             let mut covered = 0;
             for i in 0..w * h {

@@ -10,7 +10,7 @@ use glam::{DVec3, Vec3};
 use worldproj::filter::{BuildOptions, Filter, FilterOptions, Sampler};
 use worldproj::pipeline::scene_bake::bake_scene;
 use worldproj::shading::diffuse::{DiffuseMap, DiffuseMethod};
-use worldproj::shading::Environment;
+use worldproj::shading::{Environment, LightPaths};
 use worldproj::validation::scenes::{baked_against_direct, ball_scene, EdgeSpheres};
 use worldproj::world::World;
 
@@ -57,13 +57,22 @@ fn a_baked_scene_seen_as_lat_long_is_the_scene_rendered_lat_long() {
 
 #[test]
 fn a_baked_cube_of_spheres_matches_their_directions_at_every_edge_and_corner() {
-    // Under a constant sky a Lambertian sphere shows exactly its albedo (D = L = 1). Spheres
-    // sit on the cube's edges and corners as seen from the centre, each of its own colour.
+    // Under a constant sky a Lambertian sphere shows exactly its albedo (D = L = 1), lit as
+    // if alone (`light_paths: (bounces: 0, occlusion: false)`). Spheres sit on the cube's
+    // edges and corners as seen from the centre, each of its own colour.
     let sky = sampler_of(World::Function(Arc::new(|_| Vec3::ONE)), 64);
     let diffuse = DiffuseMap::compute(sky.pyramid().unwrap().base(), DiffuseMethod::default(), 32);
     let env_sky = Environment::new(&sky, &diffuse);
     let spheres = EdgeSpheres::new();
-    let cube = bake_scene(&spheres.objects, &env_sky, DVec3::ZERO, 1.0, 64).unwrap();
+    let cube = bake_scene(
+        &spheres.objects,
+        &env_sky,
+        DVec3::ZERO,
+        1.0,
+        64,
+        LightPaths::NONE,
+    )
+    .unwrap();
     let a = spheres.agreement(&cube);
     // Texels whose coverage differs from the silhouette are within a texel of it; well
     // inside, the colour is the albedo.

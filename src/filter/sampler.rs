@@ -9,9 +9,10 @@ use super::sphere::{SphereTables, SPHERE_RADIUS};
 use super::texels::{Level, Pyramid};
 use super::{BuildOptions, Filter, FilterOptions, Footprint};
 use crate::error::Result;
-use crate::math::geom::FaceUv;
+use crate::math::geom::{CubeFace, FaceUv};
 use crate::world::bake::pyramid;
 use crate::world::image::check_size;
+use crate::world::mip::texel_solid_angle;
 use crate::world::{BelowHorizon, Interp, Lookup, MipCube, World};
 
 /// Face edge of the cube a function of direction (the procedural sky, an analytic world) is
@@ -69,6 +70,8 @@ enum Source {
         below: BelowHorizon,
         /// Texel tables of the levels small enough for whole-sphere filtering.
         sphere: SphereTables,
+        /// [`Sampler::radiance_range`].
+        range: (f32, f32),
     },
 }
 
@@ -110,6 +113,7 @@ impl Sampler {
         };
         let pyramid = Pyramid::from_mip(mip);
         let sphere = SphereTables::new(&pyramid);
+        let range = radiance_range(&pyramid);
         Ok(Sampler {
             filter,
             opts,
@@ -117,6 +121,7 @@ impl Sampler {
                 pyramid,
                 below,
                 sphere,
+                range,
             },
         })
     }
@@ -159,6 +164,16 @@ impl Sampler {
         }
     }
 
+    /// The world's mean radiance (over directions) and its largest radiance, each the
+    /// largest of the three channels, from the pyramid's base level: what a path that may
+    /// still look anywhere can carry at most (`None` for a sampler without a pyramid).
+    pub fn radiance_range(&self) -> Option<(f32, f32)> {
+        let Source::Pyramid { range, .. } = &self.source else {
+            return None;
+        };
+        Some(*range)
+    }
+
     /// Bytes of texel memory the sampler holds (the pyramid, borders included, or the world).
     pub fn bytes(&self) -> usize {
         match &self.source {
@@ -188,6 +203,7 @@ impl Sampler {
                 pyramid,
                 below,
                 sphere,
+                ..
             } => (pyramid, *below, sphere),
         };
         let p = match mip.base().locate(fp.dir, below) {
@@ -303,4 +319,27 @@ fn blend_levels(mip: &Pyramid, lod: f64, zone: f64, f: impl Fn(&Level) -> Vec3) 
         return a;
     }
     a * (1.0 - t) + f(mip.level(l0 + 1)) * t
+}
+/// The mean radiance over directions (texels weighted by their solid angle) and the largest
+/// radiance of `pyramid`'s base level, each the largest of its three channels; faces not
+/// built count as black.
+fn radiance_range(pyramid: &Pyramid) -> (f32, f32) {
+    let base = pyramid.base();
+    let n = base.size;
+    let (mut sum, mut weight, mut max) = (0.0f64, 0.0f64, 0.0f32);
+    for face in CubeFace::ALL {
+        for y in 0..base.rows(face) {
+            for x in 0..n {
+                let c = base.get(face, x, y).max_element();
+                let w = texel_solid_angle(n, x, y);
+                if c.is_finite() {
+                    sum += c as f64 * w;
+                    max = max.max(c);
+                }
+                weight += w;
+            }
+        }
+    }
+    let mean = if weight > 0.0 { sum / weight } else { 0.0 };
+    (mean as f32, max)
 }

@@ -15,6 +15,7 @@ use crate::filter::render_flat_with;
 use crate::math::geom::{CubeFace, FaceSet};
 use crate::projection::{Flat, Lens, View};
 use crate::shading::Environment;
+use crate::shading::LightPaths;
 use crate::world::cubemap::CubeMap;
 use crate::world::image::check_size;
 
@@ -33,21 +34,33 @@ pub fn face_view(face: CubeFace) -> View {
 }
 
 /// `objects` at frame time `frame`, seen from `centre` over the sky that `env` samples
-/// (which also shades them), rendered into a full cube of `size` texels a face edge.
+/// (which also shades them), rendered into a full cube of `size` texels a face edge, the
+/// objects seeing and shadowing each other as `paths` says.
 pub fn bake_scene(
     objects: &[SceneObject],
     env: &Environment,
     centre: DVec3,
     frame: f64,
     size: usize,
+    paths: LightPaths,
 ) -> Result<CubeMap> {
-    bake_scene_faces(objects, env, centre, frame, size, FaceSet::ALL, &|| true)
+    bake_scene_faces(
+        objects,
+        env,
+        centre,
+        frame,
+        size,
+        FaceSet::ALL,
+        paths,
+        &|| true,
+    )
 }
 
 /// [`bake_scene`] of the faces in `faces` only; the others are left black (for a world that
 /// only a camera reads, which planning showed never sees them). `keep_going` is asked before
 /// each face: when it says no, the bake ends with [`Error::Stopped`], so a signal is
 /// answered within a face rather than a whole cube.
+#[allow(clippy::too_many_arguments)]
 pub fn bake_scene_faces(
     objects: &[SceneObject],
     env: &Environment,
@@ -55,6 +68,7 @@ pub fn bake_scene_faces(
     frame: f64,
     size: usize,
     faces: FaceSet,
+    paths: LightPaths,
     keep_going: &(dyn Fn() -> bool + Sync),
 ) -> Result<CubeMap> {
     check_size("a baked cube face", size as u64, 6 * size as u64)?;
@@ -75,7 +89,10 @@ pub fn bake_scene_faces(
             size,
             size,
             None,
-            &ObjectOptions::default(),
+            &ObjectOptions {
+                light_paths: paths,
+                ..ObjectOptions::default()
+            },
         )?;
         cube.faces[face.index()] = composite(&sky, &near);
     }

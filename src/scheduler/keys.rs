@@ -29,7 +29,7 @@ use crate::math::geom::FaceSet;
 use crate::pipeline::camera::{Keyframe, RotationInterp};
 use crate::pipeline::motion::Shutter;
 use crate::scene::Placement;
-use crate::shading::{Light, Material};
+use crate::shading::{Light, LightPaths, Material};
 
 /// SHA-256 of `tag` and `value`'s canonical form.
 fn digest<T: Serialize>(tag: &str, value: &T) -> [u8; 32] {
@@ -81,12 +81,13 @@ struct Settings<'a> {
     objects: &'a [ObjectSpec],
     lights: &'a [Light],
     diffuse: Option<DiffuseKeys>,
+    light_paths: LightPaths,
     motion_blur: bool,
 }
 
 /// The settings fingerprint (16 hex digits) of every frame of `shot`: a function of
 /// everything that decides a frame's pixels (the world, lens, camera, resolution, filter,
-/// bake, shutter, objects, lights, diffuse keys, preview tone map, and whether motion blur
+/// bake, shutter, objects, lights, diffuse keys, light paths, preview tone map, and whether motion blur
 /// is on), not of the shot's name, where its file lies, its frame range or its output
 /// names. Written into every EXR frame, so that `--skip-existing` knows a frame of this shot
 /// from one of another. Files count by what they are: the same shot run from another
@@ -116,9 +117,11 @@ pub fn settings_fingerprint(shot: &Shot, motion_blur: bool) -> String {
         objects: &s.objects,
         lights: &s.lights,
         diffuse: s.diffuse,
+        light_paths: s.light_paths,
         motion_blur,
     };
-    hex(&digest("worldproj settings v2", &settings), 16)
+    // v3: light paths between objects (step 12) change the pixels of every frame before.
+    hex(&digest("worldproj settings v3", &settings), 16)
 }
 
 /// A file by its bytes (32 hex digits of SHA-256), or a folder by the names and bytes of
@@ -210,6 +213,8 @@ pub struct SceneInputs {
     pub size: usize,
     pub bake_size: Option<usize>,
     pub lights: Vec<Light>,
+    /// How the scene's objects see and shadow each other.
+    pub light_paths: LightPaths,
     pub filter: FilterOptions,
     pub sky: SkyInput,
     /// The scene's objects' shapes, in the scene's order.
@@ -239,7 +244,7 @@ pub struct BakeKey<'a> {
 impl BakeKey<'_> {
     /// The cache key (32 hex digits).
     pub fn key(&self) -> CacheKey {
-        CacheKey(hex(&digest("worldproj scene bake v2", self), 32))
+        CacheKey(hex(&digest("worldproj scene bake v3", self), 32))
     }
 }
 

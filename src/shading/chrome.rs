@@ -4,10 +4,11 @@
 //! pixel filter's weight over the range of elevations the cone covers, from running integrals
 //! of the table (exact for its piecewise-linear colour), in O(1) whatever the cone's size.
 
-use super::environment::{Invalid, Sample, Sight};
+use super::environment::{leave_offset, Invalid, Sample, Sight};
 use super::light::MAX_RADIANCE;
 use super::light::{self, Light};
-use super::rays::{facing_normal, reflection_footprint, RayCone};
+use super::paths::Paths;
+use super::rays::{facing_normal, reflected_ray, reflection_footprint, RayCone};
 use super::Environment;
 use crate::filter::Footprint;
 use crate::math::numeric::Finite;
@@ -249,13 +250,24 @@ impl ChromeSchema {
 pub(super) fn shade(
     env: &Environment,
     seen: &Sight,
+    paths: &Paths,
     table: &ChromeTable,
     highlights: bool,
 ) -> Vec3 {
     let n = |(h, r, _): Sample| facing_normal(h.normal, -r.dir);
     let elevation = |s: Sample| elevation_spread(&reflection_footprint(s.0, n(s), s.1));
-    let ((e0, _), (_, spread), (e1, _)) = seen.ends(elevation);
-    let mut c = table.filtered(e0, spread, e1 - e0);
+    let m = seen.middle();
+    let ray = reflected_ray(m.0, n(m), m.1, leave_offset(m.2));
+    let mut c = paths.seen(&ray, |part| match part {
+        None => {
+            let ((e0, _), (_, spread), (e1, _)) = seen.ends(elevation);
+            table.filtered(e0, spread, e1 - e0)
+        }
+        Some(q) => {
+            let (e, spread) = elevation_spread(q);
+            table.filtered(e, spread, 0.0)
+        }
+    });
     if highlights && !env.lights.is_empty() {
         c += match *seen {
             Sight::Instant(s) => highlight(env.lights, s.0, n(s), s.1),
@@ -270,7 +282,7 @@ pub(super) fn shade(
 /// The lights' highlights on `hit` (unit normal `n` facing the viewer) seen along `ray`.
 fn highlight(lights: &[Light], hit: &SurfaceHit, n: DVec3, ray: &RayCone) -> Vec3 {
     let dd = [ray.dx, ray.dy];
-    let dn = dd.map(|d| hit.normal_change(hit.point_change(ray.dir, d)));
+    let dn = ray.normal_changes(hit);
     light::highlights(lights, hit.point, n, ray.dir, dn, dd)
 }
 
@@ -290,7 +302,7 @@ fn swept_highlights(
     let path = (nm - n0).length() + (n1 - nm).length() + (vm - v0).length() + (v1 - vm).length();
     let steps = ((8.0 * path / light::HIGHLIGHT_WIDTH).ceil() as usize).clamp(1, 64);
     let dd = [m.1.dx, m.1.dy];
-    let dn = dd.map(|d| m.0.normal_change(m.0.point_change(m.1.dir, d)));
+    let dn = m.1.normal_changes(m.0);
     let quad = |x0: DVec3, xm: DVec3, x1: DVec3, s: f64| {
         (x0 * (2.0 * (1.0 - s) * (0.5 - s))
             + xm * (4.0 * s * (1.0 - s))

@@ -22,9 +22,10 @@
 use glam::Vec3;
 use serde::Deserialize;
 
-use super::environment::{fresnel_weight, widen, Invalid, Sample, Sight};
+use super::environment::{fresnel_weight, leave_offset, widen, Invalid, Sample, Sight};
 use super::fresnel::{MAX_IOR, MIN_IOR};
-use super::rays::{facing_normal, reflection_footprint};
+use super::paths::Paths;
+use super::rays::{facing_normal, reflected_ray};
 use super::Environment;
 use super::Material;
 use crate::math::numeric::Finite;
@@ -106,25 +107,35 @@ impl EnvSchema {
 pub(super) fn shade(
     env: &Environment,
     seen: &Sight,
+    paths: &Paths,
     diffuse: Vec3,
     specular: Vec3,
     roughness: f64,
     ior: Option<f64>,
 ) -> Vec3 {
     let n = |(h, r, _): Sample| facing_normal(h.normal, -r.dir);
+    let m = seen.middle();
     let mut c = Vec3::ZERO;
     if diffuse != Vec3::ZERO {
-        c += diffuse * seen.sum(|s| env.diffuse.eval(n(s))) / seen.weight();
+        let d = seen.sum(|s| env.diffuse.eval(n(s))) / seen.weight();
+        // The light the other near objects hide, at the middle (D = E / pi).
+        let hidden = paths.hidden(m.0.point, n(m), m.0.id) / std::f64::consts::PI;
+        c += diffuse * (d - hidden.as_vec3()).max(Vec3::ZERO);
     }
     let specular = specular * seen.mean(|s| fresnel_weight(ior, n(s), s.1.dir));
     if specular != Vec3::ZERO {
-        let m = seen.middle();
-        let fp = widen(reflection_footprint(m.0, n(m), m.1), roughness);
+        let mut ray = reflected_ray(m.0, n(m), m.1, leave_offset(m.2));
+        let fp = widen(ray.footprint(), roughness);
+        ray.d_d = [fp.dx, fp.dy];
         let mirror = |s: Sample| {
             let (d, n) = (s.1.dir, n(s));
             (d - n * (2.0 * d.dot(n))).normalize()
         };
-        c += specular * seen.world(env, &fp, mirror);
+        c += specular
+            * paths.seen(&ray, |part| match part {
+                None => seen.world(env, &fp, mirror),
+                Some(q) => env.lookup(q),
+            });
     }
     c
 }

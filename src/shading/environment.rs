@@ -176,6 +176,12 @@ impl<'a> Environment<'a> {
     }
 }
 
+/// How far off a surface of object `inst` a ray leaving it starts, towards the side it goes
+/// to: above the rounding of the mesh's f32 intersection test, far below anything seen.
+pub(super) fn leave_offset(inst: &Instance) -> f64 {
+    1e-5 * inst.radius
+}
+
 /// The Fresnel weight of a surface of refractive index `ior` (1 without one) seen along unit
 /// `dir` with unit normal `n` facing the viewer.
 pub(super) fn fresnel_weight(ior: Option<f64>, n: DVec3, dir: DVec3) -> f32 {

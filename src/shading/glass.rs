@@ -23,15 +23,16 @@
 //! leaves the object gets the factor and its inverse, so the weights here leave both out.
 //! `tint` colours the light that passes through, once a pass whatever the thickness.
 
-use super::environment::{Invalid, Sample, Sight};
+use super::environment::{leave_offset, Invalid, Sample, Sight};
 use super::fresnel::{MAX_IOR, MIN_IOR};
 use super::Environment;
 use crate::math::numeric::Finite;
 use glam::{DVec3, Vec3};
 
 use super::fresnel::fresnel_dielectric;
+use super::paths::{Paths, Ray};
 #[cfg(doc)]
-use super::rays::reflection_footprint;
+use super::rays::reflected_ray;
 use super::rays::{facing_normal, reflection, RayCone};
 use crate::filter::Footprint;
 use crate::scene::{Instance, SurfaceHit};
@@ -57,16 +58,37 @@ crate::named!(GlassMode {
 /// box can hold light by total internal reflection a few times before it leaves.
 pub const MAX_INTERNAL_BOUNCES: usize = 8;
 
-/// The share of a pixel's light left inside under which a traced path stops: a sphere of
-/// ior 1.5 face on keeps (1 - R) R^2, about 0.0015, after two inner reflections, which is
-/// dropped (the glass sphere's reference sums every exit up to [`MAX_INTERNAL_BOUNCES`]).
-const MIN_WEIGHT: f64 = 2e-3;
+/// A traced path ends when what it may still carry, the light left inside times a bound of
+/// the world's radiance, is under this share of the world's mean radiance
+/// ([`path_floor`]). A path ended by its weight alone misses the sun: a glass ball of ior 1.5
+/// face on keeps (1 - R) R^2, about 0.0015 of the light, after two inner reflections, and
+/// where that path looks at a sun of a thousand times the sky it is most of the pixel.
+pub const MIN_CONTRIBUTION: f64 = 2e-3;
 
-/// One world lookup of a glass pixel.
+/// The light left inside under which a traced path ends, in a world of mean radiance `mean`
+/// whose radiance is at most `max`: [`MIN_CONTRIBUTION`] `* mean / max`, or
+/// [`MIN_CONTRIBUTION`] itself where the world gives no bound.
+pub fn path_floor(range: Option<(f32, f32)>) -> f64 {
+    match range {
+        Some((mean, max)) if mean > 0.0 && max >= mean => {
+            MIN_CONTRIBUTION * mean as f64 / max as f64
+        }
+        _ => MIN_CONTRIBUTION,
+    }
+}
+
+/// One world lookup of a glass pixel: its weight and the ray that leaves the glass.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Lookup {
     pub weight: Vec3,
-    pub fp: Footprint,
+    pub ray: Ray,
+}
+
+impl Lookup {
+    /// The world footprint the lookup reads.
+    pub fn fp(&self) -> Footprint {
+        self.ray.footprint()
+    }
 }
 
 /// The lookups of one glass pixel, held without allocating: at most the outer reflection and
@@ -82,7 +104,12 @@ impl Default for Lookups {
         Lookups {
             items: [Lookup {
                 weight: Vec3::ZERO,
-                fp: Footprint::NOWHERE,
+                ray: Ray {
+                    o: DVec3::ZERO,
+                    d: Footprint::NOWHERE.dir,
+                    d_o: [DVec3::ZERO; 2],
+                    d_d: [Footprint::NOWHERE.dx, Footprint::NOWHERE.dy],
+                },
             }; MAX_INTERNAL_BOUNCES + 2],
             len: 0,
         }
@@ -107,25 +134,6 @@ impl std::ops::Deref for Lookups {
 
     fn deref(&self) -> &[Lookup] {
         &self.items[..self.len]
-    }
-}
-
-/// A ray with its origin's and direction's change per output pixel along x and y.
-#[derive(Clone, Copy, Debug)]
-struct DiffRay {
-    o: DVec3,
-    d: DVec3,
-    d_o: [DVec3; 2],
-    d_d: [DVec3; 2],
-}
-
-impl DiffRay {
-    fn footprint(&self) -> Footprint {
-        Footprint {
-            dir: self.d,
-            dx: self.d_d[0],
-            dy: self.d_d[1],
-        }
     }
 }
 
@@ -156,14 +164,10 @@ pub fn refraction(
     Some((t.normalize(), [change(changes[0]), change(changes[1])]))
 }
 
-/// The distance a ray leaving a surface starts off it, towards the side it goes to: above
-/// the rounding of the mesh's f32 intersection test, far below anything seen.
-fn offset(inst: &Instance) -> f64 {
-    1e-5 * inst.radius
-}
-
 /// The world lookups of a glass surface of index `ior` and `tint` that `ray` hits at `hit`
-/// on `inst` (the object hit), written into `out` (cleared first).
+/// on `inst` (the object hit), written into `out` (cleared first). A traced path ends where
+/// the light left inside falls under `floor` ([`path_floor`]).
+#[allow(clippy::too_many_arguments)]
 pub fn glass_lookups(
     hit: &SurfaceHit,
     ray: &RayCone,
@@ -171,24 +175,27 @@ pub fn glass_lookups(
     ior: f64,
     tint: Vec3,
     mode: GlassMode,
+    floor: f64,
     out: &mut Lookups,
 ) {
     out.clear();
     let d = ray.dir;
     let n = facing_normal(hit.normal, -d);
     let f = fresnel_dielectric(-n.dot(d), ior);
-    let d_p = [hit.point_change(d, ray.dx), hit.point_change(d, ray.dy)];
+    let d_p = ray.point_changes(hit);
     let d_n = [hit.normal_change(d_p[0]), hit.normal_change(d_p[1])];
     let changes = [(ray.dx, d_n[0]), (ray.dy, d_n[1])];
+    let hair = leave_offset(inst);
     if f.reflected > 0.0 {
-        // The mirror's footprint ([`reflection_footprint`]), from the changes made once.
+        // The mirror's ray ([`reflected_ray`]), from the changes made once.
         let (m, d_m) = reflection(d, n, changes);
         out.push(Lookup {
             weight: Vec3::splat(f.reflected as f32),
-            fp: Footprint {
-                dir: m,
-                dx: d_m[0],
-                dy: d_m[1],
+            ray: Ray {
+                o: hit.point + hit.geometric * hair,
+                d: m,
+                d_o: d_p,
+                d_d: d_m,
             },
         });
     }
@@ -199,16 +206,19 @@ pub fn glass_lookups(
     let Some((t, d_t)) = refraction(d, n, ior, changes) else {
         return;
     };
-    let mut r = DiffRay {
+    let mut r = Ray {
         o: hit.point,
         d: t,
         d_o: d_p,
         d_d: d_t,
     };
     if mode == GlassMode::Bent {
+        // Bent: the ray goes on from the surface (into it) to the world, meeting nothing of
+        // its own object.
+        r.o = hit.point - hit.geometric * hair;
         out.push(Lookup {
             weight: tint * w as f32,
-            fp: r.footprint(),
+            ray: r,
         });
         return;
     }
@@ -219,7 +229,7 @@ pub fn glass_lookups(
         let inner = match round {
             Some((c, radius)) => Inner::on_sphere(c, radius, r.o, r.d),
             None => inst
-                .intersect(r.o + side * offset(inst), r.d, f64::INFINITY)
+                .intersect(r.o + side * hair, r.d, f64::INFINITY)
                 .map(Inner::Hit),
         };
         let Some(h) = inner else {
@@ -227,7 +237,10 @@ pub fn glass_lookups(
             // world as it is.
             out.push(Lookup {
                 weight: tint * w as f32,
-                fp: r.footprint(),
+                ray: Ray {
+                    o: r.o + side * hair,
+                    ..r
+                },
             });
             return;
         };
@@ -242,19 +255,21 @@ pub fn glass_lookups(
         if let Some((e, d_e)) = refraction(r.d, n, 1.0 / ior, changes) {
             out.push(Lookup {
                 weight: tint * (w * (1.0 - f.reflected)) as f32,
-                fp: Footprint {
-                    dir: e,
-                    dx: d_e[0],
-                    dy: d_e[1],
+                ray: Ray {
+                    // Out of the object: the inner hit's geometric normal faces inside.
+                    o: h.point() - h.geometric() * hair,
+                    d: e,
+                    d_o: d_p,
+                    d_d: d_e,
                 },
             });
         }
         w *= f.reflected;
-        if w < MIN_WEIGHT {
+        if w < floor {
             return;
         }
         let (m, d_m) = reflection(r.d, n, changes);
-        r = DiffRay {
+        r = Ray {
             o: h.point(),
             d: m,
             d_o: d_p,
@@ -399,26 +414,28 @@ impl GlassSchema {
     }
 }
 
-/// The colour of the surface `seen`: the world over each of its lookups (the Fresnel split,
-/// bent once or traced through the object, [`glass_lookups`]). Over a stretch of the shutter
-/// each lookup is swept from the start's direction to the end's, with the middle's
-/// footprint and weight by Simpson's rule, where the three see the same sequence of
-/// surfaces; else (a ray crossing the critical angle) the stretch is Simpson's rule over the
-/// three instants.
+/// The colour of the surface `seen`: what each of its lookups sees (the Fresnel split, bent
+/// once or traced through the object, [`glass_lookups`]): a near object within `paths`'
+/// bounces, else the world. Over a stretch of the shutter each lookup is swept from the
+/// start's direction to the end's, with the middle's footprint and weight by Simpson's rule,
+/// where the three see the same sequence of surfaces; else (a ray crossing the critical
+/// angle) the stretch is Simpson's rule over the three instants.
 pub(super) fn shade(
     env: &Environment,
     seen: &Sight,
+    paths: &Paths,
     ior: f64,
     tint: Vec3,
     mode: GlassMode,
 ) -> Vec3 {
+    let floor = path_floor(env.sampler.radiance_range());
     let of = |(h, r, i): Sample| {
         let mut out = Lookups::default();
-        glass_lookups(h, r, i, ior, tint, mode, &mut out);
+        glass_lookups(h, r, i, ior, tint, mode, floor, &mut out);
         out
     };
     match *seen {
-        Sight::Instant(s) => lookups(env, &of(s)),
+        Sight::Instant(s) => lookups(env, paths, &of(s)),
         Sight::Stretch(_) => {
             let (l0, lm, l1) = seen.ends(of);
             if l0.len() == lm.len() && lm.len() == l1.len() {
@@ -426,17 +443,21 @@ pub(super) fn shade(
                     .zip(l0.iter().zip(l1.iter()))
                     .map(|(m, (a, b))| {
                         let w = (a.weight + m.weight * 4.0 + b.weight) / 6.0;
-                        let s = env.sampler.sample_swept_with(
-                            &m.fp,
-                            a.fp.dir,
-                            b.fp.dir,
-                            &env.reflection,
-                        );
-                        w * s.unwrap_or(Vec3::ZERO)
+                        let fp = m.fp();
+                        w * paths.seen(&m.ray, |part| match part {
+                            None => env
+                                .sampler
+                                .sample_swept_with(&fp, a.ray.d, b.ray.d, &env.reflection)
+                                .unwrap_or(Vec3::ZERO),
+                            Some(q) => env.lookup(q),
+                        })
                     })
                     .sum()
             } else {
-                (lookups(env, &l0) + lookups(env, &lm) * 4.0 + lookups(env, &l1)) / 6.0
+                (lookups(env, paths, &l0)
+                    + lookups(env, paths, &lm) * 4.0
+                    + lookups(env, paths, &l1))
+                    / 6.0
             }
         }
     }
@@ -449,18 +470,22 @@ pub(super) fn shade(
 /// report's "cost of glass" table).
 pub const MINOR_WEIGHT: f32 = 0.1;
 
-/// The sum of glass lookups: those of [`MINOR_WEIGHT`] or more by EWA, the rest by the
-/// cheap trilinear lookup.
-pub(super) fn lookups(env: &Environment, lookups: &[Lookup]) -> Vec3 {
+/// The sum of what glass lookups see: a near object within `paths`' bounces, else the world,
+/// by EWA for those of [`MINOR_WEIGHT`] or more and by the cheap trilinear lookup for the
+/// rest.
+pub(super) fn lookups(env: &Environment, paths: &Paths, lookups: &[Lookup]) -> Vec3 {
     lookups
         .iter()
         .map(|l| {
-            let s = if l.weight.max_element() < MINOR_WEIGHT {
-                env.sampler.sample_cheap(&l.fp, &env.reflection)
-            } else {
-                env.sampler.sample_with(&l.fp, &env.reflection)
+            let world = |fp: &Footprint| {
+                if l.weight.max_element() < MINOR_WEIGHT {
+                    env.sampler.sample_cheap(fp, &env.reflection)
+                } else {
+                    env.sampler.sample_with(fp, &env.reflection)
+                }
+                .unwrap_or(Vec3::ZERO)
             };
-            l.weight * s.unwrap_or(Vec3::ZERO)
+            l.weight * paths.seen(&l.ray, |part| world(part.unwrap_or(&l.fp())))
         })
         .sum()
 }

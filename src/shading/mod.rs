@@ -17,11 +17,13 @@ pub mod fresnel;
 pub mod glass;
 pub mod light;
 pub mod occlusion;
+pub mod paths;
 pub mod rays;
 
 pub use environment::{Environment, Sight};
 pub use glass::GlassMode;
 pub use light::Light;
+pub use paths::{LightPaths, Near, Paths, Ray};
 pub use rays::RayCone;
 
 use std::sync::Arc;
@@ -161,21 +163,22 @@ impl Material {
 impl Material {
     /// The colour of the surface `seen`, at an instant or over a stretch of the shutter
     /// (its start, middle and end, each with the object hit then: the caller splits a
-    /// longer path into stretches that turn little). Each material's `shade` is written
-    /// once over [`Sight`].
-    pub fn shade(&self, env: &Environment, seen: Sight) -> Vec3 {
+    /// longer path into stretches that turn little), its reflections and refractions
+    /// meeting what `paths` lets them ([`Paths::WORLD`]: the world alone). Each material's
+    /// `shade` is written once over [`Sight`].
+    pub fn shade(&self, env: &Environment, seen: Sight, paths: &Paths) -> Vec3 {
         match *self {
             Material::Env {
                 diffuse,
                 specular,
                 roughness,
                 ior,
-            } => env::shade(env, &seen, diffuse, specular, roughness, ior),
+            } => env::shade(env, &seen, paths, diffuse, specular, roughness, ior),
             Material::Chrome {
                 ref table,
                 highlights,
-            } => chrome::shade(env, &seen, table, highlights),
-            Material::Glass { ior, tint, mode } => glass::shade(env, &seen, ior, tint, mode),
+            } => chrome::shade(env, &seen, paths, table, highlights),
+            Material::Glass { ior, tint, mode } => glass::shade(env, &seen, paths, ior, tint, mode),
             // Never met by a ray: the renderer keeps catchers out of the objects it traces.
             Material::Catcher => Vec3::ZERO,
         }

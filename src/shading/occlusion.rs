@@ -19,8 +19,10 @@
 
 use glam::{DVec3, Vec3};
 
-use crate::math::geom::CubeFace;
+use crate::filter::Sampler;
+use crate::math::geom::{CubeFace, FaceSet};
 use crate::scene::Instance;
+use crate::world::bake::bake;
 use crate::world::cubemap::FaceTexels;
 use crate::world::mip::texel_solid_angle;
 
@@ -44,12 +46,26 @@ impl Node {
     }
 }
 
+/// The face edge of the world's light that shadows and occlusion are computed from
+/// ([`WorldLight::of`]).
+pub const LIGHT_EDGE: usize = 32;
+
+/// The level of detail of the world's light in renders ([`WorldLight::with_detail`]): a
+/// block is decided whole once its angle is at most this share of a blocker's angular
+/// radius. Against the brute force over every texel, the shadow layer of `plate_shadows`
+/// keeps within the step's goals (`worldproj report --only paths`).
+pub const LIGHT_DETAIL: f64 = 0.15;
+
 /// The world's texels as a quadtree of light for visibility queries (see the module notes).
 pub struct WorldLight {
     /// The face edge of level 0.
     n: usize,
     /// Level `k` has `g_k` blocks a face side; nodes are indexed `face * g * g + y * g + x`.
     levels: Vec<(usize, Vec<Node>)>,
+    /// With a level of detail ([`WorldLight::with_detail`]): a block whose angle is at most
+    /// this share of a blocker's angular radius is decided whole, by one shadow ray through
+    /// its axis.
+    detail: Option<f64>,
 }
 
 /// A near object as it may hide the world from a point: its bounding cone from there.
@@ -211,7 +227,38 @@ impl WorldLight {
             }
             levels.push((g, nodes));
         }
-        WorldLight { n, levels }
+        WorldLight {
+            n,
+            levels,
+            detail: None,
+        }
+    }
+
+    /// This tree deciding a block whole, by one shadow ray through its axis, once its angle
+    /// is at most `share` of the angular radius of the blockers it meets: a large, near
+    /// blocker's wide penumbra takes as many rays as a small one's, and the texels of a
+    /// block split by a silhouette count all or nothing (the report's figures give the
+    /// error).
+    pub fn with_detail(self, share: f64) -> WorldLight {
+        WorldLight {
+            detail: Some(share),
+            ..self
+        }
+    }
+
+    /// The world `sampler` reads as light, [`LIGHT_EDGE`] texels a face edge (its pyramid's
+    /// base level reduced, or its world baked), at the renders' [`LIGHT_DETAIL`].
+    pub fn of(sampler: &Sampler) -> WorldLight {
+        match sampler.pyramid() {
+            Some(p) => WorldLight::with_edge(p.base(), LIGHT_EDGE),
+            None => {
+                let world = sampler
+                    .world()
+                    .expect("a sampler without a pyramid keeps its world");
+                WorldLight::new(&bake(world, LIGHT_EDGE, FaceSet::ALL))
+            }
+        }
+        .with_detail(LIGHT_DETAIL)
     }
 
     /// The face edge of the texels.
@@ -245,8 +292,17 @@ impl WorldLight {
     /// The part of [`WorldLight::irradiance`] at `p` (normal `n`) that `blockers` hide: the
     /// texels whose centre direction from `p` meets one of them, per channel.
     pub fn hidden(&self, p: DVec3, n: DVec3, blockers: &[Instance]) -> DVec3 {
+        self.hidden_by(p, n, blockers.iter())
+    }
+
+    /// [`WorldLight::hidden`] by the blockers `blockers` yields.
+    pub fn hidden_by<'i>(
+        &self,
+        p: DVec3,
+        n: DVec3,
+        blockers: impl Iterator<Item = &'i Instance>,
+    ) -> DVec3 {
         let cones: Vec<Cone> = blockers
-            .iter()
             .map(|inst| {
                 let to = inst.centre - p;
                 let d = to.length();
@@ -268,6 +324,9 @@ impl WorldLight {
                 }
             })
             .collect();
+        if cones.is_empty() {
+            return DVec3::ZERO;
+        }
         let mut sum = DVec3::ZERO;
         let top = self.levels.len() - 1;
         let mut stack: Vec<(usize, usize)> = (0..6).map(|f| (top, f)).collect();
@@ -285,8 +344,24 @@ impl WorldLight {
                 c.exact
                     .is_some_and(|r| r.minus_holds(node.half, node.axis.dot(c.axis)))
             });
+            let coarse = level > 0
+                && node.half.above(t)
+                && self.detail.is_some_and(|share| {
+                    let angle = node.half.sin.atan2(node.half.cos);
+                    cones
+                        .iter()
+                        .filter(|c| meets(c))
+                        .all(|c| angle <= share * c.half.sin.atan2(c.half.cos))
+                });
             if inside && node.half.above(t) {
                 sum += node.on(n);
+            } else if coarse {
+                let blocked = cones
+                    .iter()
+                    .any(|c| meets(c) && c.inst.blocks(p, node.axis, f64::INFINITY));
+                if blocked {
+                    sum += node.on(n);
+                }
             } else if level == 0 {
                 let blocked = || {
                     cones

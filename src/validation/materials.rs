@@ -44,10 +44,10 @@ use crate::filter::{Footprint, Sampler};
 use crate::math::geom::{CubeFace, FaceUv};
 use crate::math::Rng;
 use crate::projection::cube::{dir_from_face_uv, face_uv_from_dir};
-use crate::scene::{Instance, SurfaceHit};
+use crate::scene::{closest_hit, Instance, SurfaceHit};
 use crate::shading::chrome::ChromeTable;
 use crate::shading::light::HIGHLIGHT_WIDTH;
-use crate::shading::{GlassMode, Light, Material};
+use crate::shading::{GlassMode, Light, LightPaths, Material};
 use crate::world::cubemap::{BelowHorizon, FaceTexels, Lookup};
 use crate::world::mip::texel_solid_angle;
 
@@ -65,12 +65,30 @@ pub const GLASS_BOUNCES: usize = 32;
 /// The share of the light left inside a glass object under which it is dropped.
 pub const GLASS_FLOOR: f64 = 1e-6;
 
+/// The largest face edge of the level whose texels are tested for visibility by the
+/// references' occlusion (a shadow ray each, per sample): coarser than D's own level, as the
+/// renderer's (`occlusion::WorldLight`, 32 a face).
+pub const HIDDEN_SOURCE_EDGE: usize = 32;
+
 /// The world as the references read it, with D made on first use.
 pub struct RefWorld<'a> {
     sampler: &'a Sampler,
     lights: &'a [Light],
     below: BelowHorizon,
     irradiance: OnceLock<Irradiance>,
+    /// Each texel of a level of at most [`HIDDEN_SOURCE_EDGE`] a face: its direction and
+    /// `L dW`, made on first use.
+    texels: OnceLock<Vec<(DVec3, DVec3)>>,
+}
+
+/// The near objects a reference ray may meet, each placed at the sample's time (`placed[id]`
+/// with `materials[id]`), and how far paths go between them (`light_paths:`): a reflected or
+/// refracted ray meets the nearest object while bounces are left, else the world; with
+/// occlusion, D at a point is less the light the other objects hide from it, texel by texel.
+pub struct RefScene<'a> {
+    pub placed: &'a [Instance],
+    pub materials: &'a [&'a Material],
+    pub paths: LightPaths,
 }
 
 impl<'a> RefWorld<'a> {
@@ -81,7 +99,75 @@ impl<'a> RefWorld<'a> {
             lights,
             below: sampler.half_cube_policy().unwrap_or(BelowHorizon::Error),
             irradiance: OnceLock::new(),
+            texels: OnceLock::new(),
         }
+    }
+
+    /// What a ray from `o` along unit `d` sees: the nearest near object of `scene` while
+    /// `left` bounces are left, shaded with one fewer; else the world.
+    fn along(&self, scene: &RefScene, left: u32, o: DVec3, d: DVec3, rng: &mut Rng) -> Vec3 {
+        if left > 0 {
+            if let Some(h) = closest_hit(scene.placed, o, d) {
+                return self.shade(scene, left - 1, &h, d, rng);
+            }
+        }
+        self.radiance(d)
+    }
+
+    /// `sum L max(0, n . w) dW` over the texels whose direction `w` from `p` meets another
+    /// object of `scene` than `id`, per channel: the light they hide.
+    fn hidden(&self, scene: &RefScene, id: usize, p: DVec3, n: DVec3) -> DVec3 {
+        let others: Vec<Instance> = scene
+            .placed
+            .iter()
+            .filter(|i| i.id != id)
+            .cloned()
+            .collect();
+        if others.is_empty() {
+            return DVec3::ZERO;
+        }
+        let texels = self.texels.get_or_init(|| self.visibility_texels());
+        texels
+            .iter()
+            .filter(|(w, _)| n.dot(*w) > 0.0 && closest_hit(&others, p, *w).is_some())
+            .map(|&(w, ldw)| ldw * n.dot(w))
+            .sum()
+    }
+
+    fn visibility_texels(&self) -> Vec<(DVec3, DVec3)> {
+        let mut texels = Vec::new();
+        let mut add = |n: usize,
+                       rows: &dyn Fn(CubeFace) -> usize,
+                       l: &dyn Fn(DVec3, CubeFace, usize, usize) -> Vec3| {
+            for face in CubeFace::ALL {
+                for y in 0..rows(face) {
+                    for x in 0..n {
+                        let uv =
+                            DVec2::new((x as f64 + 0.5) / n as f64, (y as f64 + 0.5) / n as f64);
+                        let w = dir_from_face_uv(FaceUv { face, uv });
+                        let ldw = l(w, face, x, y).as_dvec3() * texel_solid_angle(n, x, y);
+                        texels.push((w, ldw));
+                    }
+                }
+            }
+        };
+        match self.sampler.pyramid() {
+            Some(p) => {
+                let level: &Level = p
+                    .levels
+                    .iter()
+                    .find(|l| l.size <= HIDDEN_SOURCE_EDGE)
+                    .unwrap_or_else(|| p.levels.last().expect("a pyramid has a level"));
+                add(level.size, &|f| level.rows(f), &|_, f, x, y| {
+                    level.stored(f, x, y)
+                });
+            }
+            None => {
+                let n = HIDDEN_SOURCE_EDGE;
+                add(n, &|_| n, &|w, _, _, _| self.radiance(w));
+            }
+        }
+        texels
     }
 
     /// The world's radiance along unit `d`.
@@ -108,17 +194,21 @@ impl<'a> RefWorld<'a> {
         self.irradiance.get_or_init(|| Irradiance::of(self)).at(n)
     }
 
-    /// The colour of `hit` on `inst` (material `material`) seen along unit `d`; `rng` draws
-    /// a rough reflection's direction.
+    /// The colour of `hit` (on `scene.placed[hit.id]`, of `scene.materials[hit.id]`) seen
+    /// along unit `d`, its reflections and refractions meeting near objects while `left`
+    /// bounces are left; `rng` draws a rough reflection's direction.
     pub fn shade(
         &self,
-        material: &Material,
-        inst: &Instance,
+        scene: &RefScene,
+        left: u32,
         hit: &SurfaceHit,
         d: DVec3,
         rng: &mut Rng,
     ) -> Vec3 {
+        let (material, inst) = (scene.materials[hit.id], &scene.placed[hit.id]);
         let n = facing(hit.normal, -d);
+        // A ray leaving the surface starts off it by a hair, on the side it goes to.
+        let hair = 1e-5 * inst.radius;
         match material {
             Material::Env {
                 diffuse,
@@ -128,7 +218,12 @@ impl<'a> RefWorld<'a> {
             } => {
                 let mut c = Vec3::ZERO;
                 if *diffuse != Vec3::ZERO {
-                    c += *diffuse * self.irradiance(n);
+                    let mut e = self.irradiance(n);
+                    if scene.paths.occlusion {
+                        let hidden = self.hidden(scene, hit.id, hit.point, n) * FRAC_1_PI;
+                        e = (e - hidden.as_vec3()).max(Vec3::ZERO);
+                    }
+                    c += *diffuse * e;
                 }
                 let f = ior.map_or(1.0, |eta| fresnel(-d.dot(n), eta).0);
                 let specular = *specular * f as f32;
@@ -137,19 +232,32 @@ impl<'a> RefWorld<'a> {
                     if *roughness > 0.0 {
                         r = in_lobe(r, roughness * FRAC_PI_2, rng);
                     }
-                    c += specular * self.radiance(r);
+                    c += specular
+                        * self.along(scene, left, hit.point + hit.geometric * hair, r, rng);
                 }
                 c
             }
             Material::Chrome { table, highlights } => {
                 let r = mirror(d, n);
-                let mut c = chrome_colour(table, r.y.clamp(-1.0, 1.0).asin().to_degrees());
+                let o = hit.point + hit.geometric * hair;
+                let met = (left > 0)
+                    .then(|| closest_hit(scene.placed, o, r))
+                    .flatten();
+                let mut c = match met {
+                    Some(h) => self.shade(scene, left - 1, &h, r, rng),
+                    None => chrome_colour(table, r.y.clamp(-1.0, 1.0).asin().to_degrees()),
+                };
                 if *highlights {
                     c += self.highlights(hit.point, n, d);
                 }
                 c
             }
-            Material::Glass { ior, tint, mode } => self.glass(inst, hit, d, *ior, *tint, *mode),
+            Material::Glass { ior, tint, mode } => {
+                let seen = |o: DVec3, w: DVec3, rng: &mut Rng| self.along(scene, left, o, w, rng);
+                self.glass(inst, hit, d, *ior, *tint, *mode, &mut |o, w| {
+                    seen(o, w, rng)
+                })
+            }
             // A catcher is no surface a ray meets: nothing of it is seen.
             Material::Catcher => Vec3::ZERO,
         }
@@ -189,7 +297,9 @@ impl<'a> RefWorld<'a> {
         sum
     }
 
-    /// Glass of index `ior` hit at `hit` on `inst` along unit `d`.
+    /// Glass of index `ior` hit at `hit` on `inst` along unit `d`, each ray that leaves it
+    /// coloured by `seen(origin, direction)`.
+    #[allow(clippy::too_many_arguments)]
     fn glass(
         &self,
         inst: &Instance,
@@ -198,30 +308,31 @@ impl<'a> RefWorld<'a> {
         ior: f64,
         tint: Vec3,
         mode: GlassMode,
+        seen: &mut dyn FnMut(DVec3, DVec3) -> Vec3,
     ) -> Vec3 {
+        // Off the surface by a hair, into the side the ray goes to.
+        let hair = 1e-5 * inst.radius;
         let n = facing(hit.normal, -d);
         let (r, through) = fresnel(-d.dot(n), ior);
-        let mut c = self.radiance(mirror(d, n)) * r as f32;
+        let mut c = seen(hit.point + hit.geometric * hair, mirror(d, n)) * r as f32;
         let Some(mut t) = through.map(|cos_t| refract(d, n, ior, cos_t)) else {
             return c;
         };
         let mut w = 1.0 - r;
         if mode == GlassMode::Bent {
-            return c + tint * self.radiance(t) * w as f32;
+            return c + tint * seen(hit.point - hit.geometric * hair, t) * w as f32;
         }
-        // Off the surface by a hair, into the side the ray goes to.
-        let hair = 1e-5 * inst.radius;
         let (mut o, mut inside) = (hit.point, -hit.geometric);
         for _ in 0..=GLASS_BOUNCES {
             let Some(h) = inst.intersect(o + inside * hair, t, f64::INFINITY) else {
                 // Rounding at a grazing entry: the ray leaves as it is.
-                return c + tint * self.radiance(t) * w as f32;
+                return c + tint * seen(o + inside * hair, t) * w as f32;
             };
             let n = facing(h.normal, -t);
             let (r, through) = fresnel(-t.dot(n), 1.0 / ior);
             if let Some(cos_t) = through {
                 let out = refract(t, n, 1.0 / ior, cos_t);
-                c += tint * self.radiance(out) * (w * (1.0 - r)) as f32;
+                c += tint * seen(h.point - h.geometric * hair, out) * (w * (1.0 - r)) as f32;
             }
             w *= r;
             if w < GLASS_FLOOR {

@@ -11,6 +11,7 @@
 pub mod materials;
 pub mod metrics;
 pub mod objects;
+pub mod paths;
 pub mod reference;
 pub mod scenes;
 pub mod shadows;

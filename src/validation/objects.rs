@@ -15,9 +15,9 @@ use crate::pipeline::motion::Shutter;
 use crate::pipeline::objects::{FrameCamera, SceneObject};
 use crate::projection::View;
 use crate::scene::{closest_hit, Instance};
-use crate::shading::Environment;
+use crate::shading::{Environment, LightPaths, Material};
 
-use super::materials::RefWorld;
+use super::materials::{RefScene, RefWorld};
 
 /// A sphere in world space.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -251,8 +251,11 @@ pub fn lobe_integral(
 /// adaptive sampling, and none of the renderer's shading code: what the renderer's
 /// filtering, motion blur and antialiasing estimate, judged with many samples. The world and
 /// the lights are `env`'s sampler and lights; D is that world's own (`env`'s diffuse map, a
-/// single map or key frames' blend, is the renderer's, and is not read). Colour is
-/// premultiplied; `interior` marks pixels every sample of which hit.
+/// single map or key frames' blend, is the renderer's, and is not read). Reflections and
+/// refractions meet the other objects (and the same one) as `paths` says, and with its
+/// occlusion D is less the light the other objects hide, texel by texel
+/// ([`super::materials::RefScene`]). Colour is premultiplied; `interior` marks pixels every
+/// sample of which hit.
 #[allow(clippy::too_many_arguments)]
 pub fn objects_reference(
     objects: &[SceneObject],
@@ -263,7 +266,9 @@ pub fn objects_reference(
     w: usize,
     h: usize,
     n: usize,
+    paths: LightPaths,
 ) -> Result<RefLayers> {
+    let materials: Vec<&Material> = objects.iter().map(|o| &o.material).collect();
     let samples = n * n;
     // A time per sample slot: `samples` strata of the exposure.
     let time_of = |u: f64| match shutter {
@@ -296,11 +301,13 @@ pub fn objects_reference(
                 .enumerate()
                 .map(|(id, o)| Instance::new(o.shape.clone(), id, &o.path.at(t)))
                 .collect();
+            let scene = RefScene {
+                placed: &placed,
+                materials: &materials,
+                paths,
+            };
             Ok(match closest_hit(&placed, cam.eye, d) {
-                Some(hit) => {
-                    let inst = &placed[hit.id];
-                    Seen::Hit(world.shade(&objects[hit.id].material, inst, &hit, d, rng))
-                }
+                Some(hit) => Seen::Hit(world.shade(&scene, paths.bounces, &hit, d, rng)),
                 None => Seen::Miss,
             })
         },

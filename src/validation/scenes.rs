@@ -16,7 +16,7 @@ use crate::pipeline::scene_bake::bake_scene;
 use crate::projection::cube::dir_from_face_uv;
 use crate::projection::{Flat, View};
 use crate::scene::Shape;
-use crate::shading::{Environment, GlassMode, Material};
+use crate::shading::{Environment, GlassMode, LightPaths, Material};
 use crate::world::cubemap::CubeMap;
 use crate::world::{BelowHorizon, DirFn, World};
 
@@ -215,14 +215,19 @@ pub fn baked_against_direct(
             eye: centre,
         })
     };
-    let o = ObjectOptions::default();
+    // Both renders light each object as if alone: the case judges the bake's geometry and
+    // resampling, not the light between objects.
+    let o = ObjectOptions {
+        light_paths: LightPaths::NONE,
+        ..ObjectOptions::default()
+    };
     let near = render_objects(objects, env, &camera_at, 1.0, None, w, h, None, &o)?;
     let covered = near.alpha.iter().filter(|&&a| a > 0.0).count() as f64 / (w * h) as f64;
     let direct = composite(&bg, &near);
     let tone = |c: Vec3| c / (Vec3::ONE + c);
     let mut out = Vec::with_capacity(bakes.len());
     for &(from, size) in bakes {
-        let cube = bake_scene(objects, env, from, 1.0, size)?;
+        let cube = bake_scene(objects, env, from, 1.0, size, LightPaths::NONE)?;
         let build = BuildOptions {
             bake_size: Some(size),
             ..BuildOptions::default()

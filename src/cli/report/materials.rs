@@ -197,7 +197,10 @@ fn chrome(opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
     let env = job.environment().expect("the shot has objects");
     let camera_at = |t: f64| job.frame_camera(t);
     let f = frame as f64;
-    let o = worldproj::pipeline::objects::ObjectOptions::default();
+    let o = worldproj::pipeline::objects::ObjectOptions {
+        light_paths: job.shot.light_paths,
+        ..worldproj::pipeline::objects::ObjectOptions::default()
+    };
     let (ms, ours) = timed(reps.min(3), || {
         worldproj::pipeline::objects::render_objects(
             &job.objects,
@@ -213,7 +216,17 @@ fn chrome(opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
     })?;
     let n = if opts.quick { 4 } else { 8 };
     let t0 = Instant::now();
-    let reference = objects_reference(&job.objects, &env, &camera_at, f, None, w, h, n)?;
+    let reference = objects_reference(
+        &job.objects,
+        &env,
+        &camera_at,
+        f,
+        None,
+        w,
+        h,
+        n,
+        job.shot.light_paths,
+    )?;
     let ref_s = t0.elapsed().as_secs_f64();
     let e = level_error(&ours.colour, &ours.alpha, &reference);
     writeln!(

@@ -11,6 +11,7 @@ mod keys;
 mod materials;
 mod motion;
 mod objects;
+mod paths;
 mod still;
 mod worlds;
 
@@ -82,6 +83,8 @@ pub enum Section {
     Objects,
     /// Worlds rendered from models (worlds.md).
     Worlds,
+    /// Objects that see and shadow each other, and shadows on catchers (paths.md).
+    Paths,
     /// Diffuse keys every N frames against a map per frame (keys.md, keys.png).
     Keys,
 }
@@ -155,6 +158,12 @@ pub fn run(a: ReportArgs) -> Result<()> {
         write_text(&opts.out.join("worlds.md"), &md)?;
         say!("{md}")?;
         written.push("worlds.md");
+    }
+    if matches!(opts.only, None | Some(Section::Paths)) {
+        let md = paths::section(&opts, reps)?;
+        write_text(&opts.out.join("paths.md"), &md)?;
+        say!("{md}")?;
+        written.push("paths.md");
     }
     // Long (minutes): the whole shot ten times; only when asked for.
     if opts.only == Some(Section::Keys) {

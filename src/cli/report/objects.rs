@@ -367,14 +367,27 @@ fn moving(opts: &ReportOptions, reps: usize, md: &mut String) -> Result<()> {
     let shutter = job.shot.shutter.as_ref();
     let f = frame as f64;
     let render = |shutter| {
-        let o = ObjectOptions::default();
+        let o = ObjectOptions {
+            light_paths: job.shot.light_paths,
+            ..ObjectOptions::default()
+        };
         render_objects(&job.objects, &env, &camera_at, f, shutter, w, h, None, &o)
     };
     let (ours_ms, ours) = timed(reps.min(3), || render(shutter))?;
     let (still_ms, still) = timed(reps.min(3), || render(None))?;
     let n = if opts.quick { 8 } else { 16 };
     let t0 = Instant::now();
-    let reference = objects_reference(&job.objects, &env, &camera_at, f, shutter, w, h, n)?;
+    let reference = objects_reference(
+        &job.objects,
+        &env,
+        &camera_at,
+        f,
+        shutter,
+        w,
+        h,
+        n,
+        job.shot.light_paths,
+    )?;
     let ref_ms = t0.elapsed().as_secs_f64() * 1e3;
     writeln!(md, "## Moving objects against brute force\n")?;
     writeln!(

@@ -15,7 +15,7 @@ use worldproj::io::shot::{Shot, WorldSpec};
 use worldproj::pipeline::scene_bake::bake_scene;
 use worldproj::scheduler::bake_scene_cube;
 use worldproj::shading::diffuse::{DiffuseMap, DiffuseMethod};
-use worldproj::shading::Environment;
+use worldproj::shading::{Environment, LightPaths};
 use worldproj::validation::scenes::{baked_against_direct, ball_scene, EdgeSpheres};
 use worldproj::world::World;
 
@@ -67,7 +67,14 @@ fn edges(md: &mut String) -> Result<()> {
     let env = Environment::new(&sky, &diffuse);
     let spheres = EdgeSpheres::new();
     for size in [64usize, 256] {
-        let cube = bake_scene(&spheres.objects, &env, DVec3::ZERO, 1.0, size)?;
+        let cube = bake_scene(
+            &spheres.objects,
+            &env,
+            DVec3::ZERO,
+            1.0,
+            size,
+            LightPaths::NONE,
+        )?;
         let a = spheres.agreement(&cube);
         writeln!(
             md,

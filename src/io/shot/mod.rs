@@ -23,7 +23,7 @@ use crate::pipeline::motion::Shutter;
 use crate::pipeline::objects::ObjectKey;
 use crate::projection::{LensOptions, ProjectionKind};
 use crate::shading::diffuse_keys::KeyInterp;
-use crate::shading::{Light, Material};
+use crate::shading::{Light, LightPaths, Material};
 use crate::world::sky::Sky;
 
 mod patterns;
@@ -185,6 +185,8 @@ pub struct Shot {
     pub lights: Vec<Light>,
     /// Diffuse keys (`diffuse:`), when given.
     pub diffuse: Option<DiffuseKeys>,
+    /// How far light paths go between near objects (`light_paths:`; the defaults without).
+    pub light_paths: LightPaths,
 }
 
 impl Shot {
@@ -346,10 +348,32 @@ impl Shot {
             }),
             None => None,
         };
+        let light_paths = match raw.light_paths {
+            None => LightPaths::default(),
+            Some(p) => {
+                let default = LightPaths::default();
+                let bounces = p.bounces.unwrap_or(default.bounces);
+                if bounces > LightPaths::MAX_BOUNCES {
+                    return Err(r.err(
+                        "bounces",
+                        ":",
+                        format!(
+                            "light_paths: bounces must be from 0 to {}, got {bounces}",
+                            LightPaths::MAX_BOUNCES
+                        ),
+                    ));
+                }
+                LightPaths {
+                    bounces,
+                    occlusion: p.occlusion.unwrap_or(default.occlusion),
+                }
+            }
+        };
         Ok(Shot {
             objects,
             lights,
             diffuse,
+            light_paths,
             world,
             world_place,
             name: raw.name,

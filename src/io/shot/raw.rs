@@ -48,6 +48,19 @@ pub struct Shot {
     /// Diffuse maps at key frames every N frames, interpolated between.
     #[serde(default)]
     pub diffuse: Option<Diffuse>,
+    /// How far light paths go between near objects.
+    #[serde(default)]
+    pub light_paths: Option<LightPaths>,
+}
+
+/// `light_paths: (bounces: 2, occlusion: true)`, either field left out for its default.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LightPaths {
+    #[serde(default)]
+    pub bounces: Option<u32>,
+    #[serde(default)]
+    pub occlusion: Option<bool>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -6,6 +6,7 @@
 use glam::{DVec2, Vec3};
 
 use super::frame::{ObjectFrame, PATH_STEPS};
+use super::near::NearAt;
 use super::tiles::closest_of;
 use super::{Px, EMPTY};
 use crate::scene::SurfaceHit;
@@ -70,11 +71,7 @@ impl ObjectFrame<'_, '_> {
                     p.rays
                         .dir_jacobian(self.centre_uv(x, y) + o * DVec2::new(sx, sy))?
                 };
-                let ray = RayCone {
-                    dir: j.dir,
-                    dx: j.d_du * (sx * spread),
-                    dy: j.d_dv * (sy * spread),
-                };
+                let ray = RayCone::pinhole(j.dir, j.d_du * (sx * spread), j.d_dv * (sy * spread));
                 let hit = match followed {
                     Some(id) => p.inst[id].intersect(p.cam.eye, ray.dir, f64::INFINITY)?,
                     None => {
@@ -107,7 +104,12 @@ impl ObjectFrame<'_, '_> {
                 (&m.0, &m.1, &poses[k].inst[id]),
                 (&b.0, &b.1, &poses[j].inst[id]),
             ]);
-            c += material.shade(self.env_of(id), stretch) * share;
+            // Paths leave from the stretch's middle, among the objects placed then.
+            let near = NearAt {
+                frame: self,
+                inst: &poses[k].inst,
+            };
+            c += material.shade(self.env_of(id), stretch, &self.paths_through(&near)) * share;
         }
         let mid = at(PATH_STEPS / 2)?.0;
         Some(Px {

@@ -1,18 +1,19 @@
 //! One frame of the object renderer: the camera and the objects placed at each shutter time,
 //! and its two passes as methods (probes, then the pixels the probes find hard).
 
-use glam::{DVec2, DVec3, Vec3};
+use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 
 use super::classify::{Kind, Probes};
+use super::occlusion::SphereOcclusion;
 use super::rays::Pose;
 use super::tiles::{closest_of, TileCones, Tiles};
 use super::{FrameCamera, ObjectLayers, ObjectOptions, SceneObject, Shading};
 use crate::error::Result;
 use crate::filter::LensFootprints;
 use crate::pipeline::motion::Shutter;
-use crate::scene::{Instance, SurfaceHit};
-use crate::shading::{Environment, RayCone, Sight};
+use crate::scene::Instance;
+use crate::shading::{Environment, RayCone};
 
 /// Steps of the exposure the swept shading of a moving pixel can split its path into.
 pub(super) const PATH_STEPS: usize = 16;
@@ -34,7 +35,7 @@ impl<'a> std::ops::Deref for State<'a> {
 /// One frame's objects, as the passes see them.
 pub(super) struct ObjectFrame<'a, 'e> {
     pub(super) objects: &'a [SceneObject],
-    shading: &'a Shading<'a, 'e>,
+    pub(super) shading: &'a Shading<'a, 'e>,
     pub(super) opts: &'a ObjectOptions,
     pub(super) frame: f64,
     pub(super) width: usize,
@@ -53,6 +54,9 @@ pub(super) struct ObjectFrame<'a, 'e> {
     pub(super) probe_times: Vec<usize>,
     /// Every object's id, for paths that follow whichever object is nearest.
     pub(super) all_ids: Vec<u32>,
+    /// Per object, with occlusion: a diffuse sphere's hidden light by its normal
+    /// ([`SphereOcclusion`]); `None` for the others (asked point by point).
+    pub(super) occlusion: Vec<Option<SphereOcclusion>>,
 }
 
 impl<'a, 'e> ObjectFrame<'a, 'e> {
@@ -128,6 +132,19 @@ impl<'a, 'e> ObjectFrame<'a, 'e> {
             _ => vec![],
         };
         let k_mid = states.len() / 2;
+        let occlusion = objects
+            .iter()
+            .enumerate()
+            .map(|(id, o)| {
+                let sphere = states[k_mid].inst[id].round_sphere();
+                match (shading.light, sphere) {
+                    (Some(_), Some((c, r))) if o.material.reads_diffuse() => {
+                        Some(SphereOcclusion::new(id, c, r))
+                    }
+                    _ => None,
+                }
+            })
+            .collect();
         let probe_times: Vec<usize> = {
             let mut v = vec![0, k_mid, states.len() - 1];
             v.dedup();
@@ -147,6 +164,7 @@ impl<'a, 'e> ObjectFrame<'a, 'e> {
             k_mid,
             probe_times,
             all_ids: (0..objects.len() as u32).collect(),
+            occlusion,
         })
     }
 
@@ -163,11 +181,7 @@ impl<'a, 'e> ObjectFrame<'a, 'e> {
     /// The ray through pixel (x, y)'s centre at time k, with its change per pixel.
     fn centre_ray(&self, k: usize, x: usize, y: usize) -> Option<RayCone> {
         let j = self.states[k].centre_jacobian(x, y, self.centre_uv(x, y))?;
-        Some(RayCone {
-            dir: j.dir,
-            dx: j.d_du * self.sx,
-            dy: j.d_dv * self.sy,
-        })
+        Some(RayCone::pinhole(j.dir, j.d_du * self.sx, j.d_dv * self.sy))
     }
 
     fn centre_dir(&self, k: usize, x: usize, y: usize) -> Option<DVec3> {
@@ -177,14 +191,6 @@ impl<'a, 'e> ObjectFrame<'a, 'e> {
     /// The environment object `id` is shaded from.
     pub(super) fn env_of(&self, id: usize) -> &Environment<'e> {
         self.shading.envs[self.shading.env_of[id]]
-    }
-
-    /// A hit shaded by its object's material, seen along `ray`.
-    pub(super) fn shade(&self, hit: &SurfaceHit, ray: &RayCone, inst: &[Instance]) -> Vec3 {
-        self.objects[hit.id].material.shade(
-            self.env_of(hit.id),
-            Sight::Instant((hit, ray, &inst[hit.id])),
-        )
     }
 
     /// Pass 1: the centre probes, against the objects each pixel's tile can see. In a still
@@ -297,7 +303,7 @@ impl<'a, 'e> ObjectFrame<'a, 'e> {
 mod tests {
     use std::sync::Arc;
 
-    use glam::{DMat3, DVec2};
+    use glam::{DMat3, DVec2, Vec3};
 
     use super::*;
     use crate::filter::{Filter, FilterOptions, Sampler};
@@ -354,6 +360,7 @@ mod tests {
         let shading = Shading {
             envs: &[&env],
             env_of: &[0],
+            light: None,
         };
         let opts = ObjectOptions::default();
         let camera_at = move |_t: f64| -> Result<FrameCamera> { Ok(cam) };

@@ -38,12 +38,15 @@ use crate::filter::LensFootprints;
 use crate::math::Rng;
 use crate::projection::View;
 use crate::scene::{Placement, Shape};
-use crate::shading::{Environment, Material};
+use crate::shading::occlusion::WorldLight;
+use crate::shading::{Environment, LightPaths, Material};
 use crate::world::Image;
 
 mod classify;
 mod follow;
 mod frame;
+mod near;
+mod occlusion;
 mod rays;
 mod supersample;
 mod tiles;
@@ -162,6 +165,9 @@ pub struct ObjectOptions {
     pub times: usize,
     /// Seeds the jitter (with the pixel and frame), so a frame renders the same every time.
     pub seed: u64,
+    /// How far reflections and refractions go between the objects, and whether they hide
+    /// the world's light from each other (the shot's `light_paths:`).
+    pub light_paths: LightPaths,
 }
 
 impl Default for ObjectOptions {
@@ -174,6 +180,7 @@ impl Default for ObjectOptions {
             normal_cos: 0.95,
             times: 32,
             seed: 0x0b1e_c7a1,
+            light_paths: LightPaths::default(),
         }
     }
 }
@@ -249,9 +256,14 @@ pub fn render_objects(
     centres: Option<&LensFootprints>,
     opts: &ObjectOptions,
 ) -> Result<ObjectLayers> {
+    let light = opts
+        .light_paths
+        .needs_light(objects.iter().map(|o| &o.material))
+        .then(|| WorldLight::of(env.sampler));
     let shading = Shading {
         envs: &[env],
         env_of: &vec![0; objects.len()],
+        light: light.as_ref(),
     };
     render_objects_in(
         objects, &shading, camera_at, frame, shutter, width, height, centres, opts,
@@ -263,6 +275,9 @@ pub fn render_objects(
 pub struct Shading<'a, 'e> {
     pub envs: &'a [&'a Environment<'e>],
     pub env_of: &'a [usize],
+    /// The world's light the objects hide from each other, with `occlusion` on
+    /// ([`LightPaths::occlusion`]); `None` hides nothing.
+    pub light: Option<&'a WorldLight>,
 }
 
 /// [`render_objects`] with each object shaded from its own environment.

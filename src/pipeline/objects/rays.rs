@@ -99,11 +99,7 @@ impl PixelRays {
                 d_dv: j.d_dv * self.step.y,
             }
         };
-        Some(RayCone {
-            dir: j.dir,
-            dx: j.d_du * spread,
-            dy: j.d_dv * spread,
-        })
+        Some(RayCone::pinhole(j.dir, j.d_du * spread, j.d_dv * spread))
     }
 }
 

@@ -93,10 +93,6 @@ pub fn reads_diffuse(objects: &[SceneObject]) -> bool {
 /// Face edge of the diffuse illumination map.
 pub const DIFFUSE_EDGE: usize = 32;
 
-/// The face edge of the world's light that shadows on catchers are computed from
-/// ([`crate::shading::occlusion::WorldLight::with_edge`]).
-pub const SHADOW_EDGE: usize = 32;
-
 /// A rendered frame: the image written as the frame's RGB (the composite, when the shot has
 /// objects) and, with objects, the levels it was composited from.
 pub struct Frame {

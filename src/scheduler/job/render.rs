@@ -2,10 +2,9 @@
 //! by the world at the frame's key and composited over it.
 
 use super::scene_baker::Level;
-use super::{Frame, FrameLayers, FrameWorld, Job, SHADOW_EDGE};
+use super::{Frame, FrameLayers, FrameWorld, Job};
 use crate::error::Result;
 use crate::filter::{render_flat_cached, render_flat_with, Sampler};
-use crate::math::geom::FaceSet;
 use crate::pipeline::motion::{render_motion_cached, MotionOptions};
 use crate::pipeline::objects::SceneObject;
 use crate::pipeline::objects::{composite, render_objects_in, FrameCamera, ObjectOptions, Shading};
@@ -14,7 +13,6 @@ use crate::scene::Instance;
 use crate::shading::diffuse_keys::DiffuseBlend;
 use crate::shading::occlusion::WorldLight;
 use crate::shading::Environment;
-use crate::world::bake::bake;
 use crate::world::Image;
 
 impl Job {
@@ -130,11 +128,17 @@ impl Job {
             .collect();
         let camera_at = |t: f64| self.frame_camera(t);
         let shutter = self.shot.shutter.as_ref().filter(|_| motion_blur);
+        let paths = self.shot.light_paths;
+        // The world's light, for the catchers' shadows and the objects' occlusion of each
+        // other (only where a diffuse object has another beside it).
+        let occludes = paths.needs_light(self.objects.iter().map(|o| &o.material));
+        let light = (occludes || !self.catchers.is_empty()).then(|| WorldLight::of(world.env));
         let objects = render_objects_in(
             &self.objects,
             &Shading {
                 envs: &envs,
                 env_of: &env_of,
+                light: light.as_ref().filter(|_| occludes),
             },
             &camera_at,
             frame as f64,
@@ -142,11 +146,14 @@ impl Job {
             self.shot.width,
             self.shot.height,
             self.lens.as_ref(),
-            &ObjectOptions::default(),
+            &ObjectOptions {
+                light_paths: paths,
+                ..ObjectOptions::default()
+            },
         )?;
         let mut objects = objects;
-        if !self.catchers.is_empty() {
-            objects.shadow = Some(self.shadow_layer(world.env, frame as f64)?);
+        if let (false, Some(light)) = (self.catchers.is_empty(), &light) {
+            objects.shadow = Some(self.shadow_layer(light, frame as f64)?);
         }
         Ok(Frame {
             image: composite(&background, &objects),
@@ -158,17 +165,8 @@ impl Job {
     }
 
     /// The shadow layer at frame time `t`: the catchers as the camera sees them, every near
-    /// object hiding the light of `sampler`'s world from them.
-    fn shadow_layer(&self, sampler: &Sampler, t: f64) -> Result<Vec<glam::Vec3>> {
-        let light = match sampler.pyramid() {
-            Some(p) => WorldLight::with_edge(p.base(), SHADOW_EDGE),
-            None => {
-                let world = sampler
-                    .world()
-                    .expect("a sampler without a pyramid keeps its world");
-                WorldLight::new(&bake(world, SHADOW_EDGE, FaceSet::ALL))
-            }
-        };
+    /// object hiding `light` (the world's) from them.
+    fn shadow_layer(&self, light: &WorldLight, t: f64) -> Result<Vec<glam::Vec3>> {
         let place = |objects: &[SceneObject]| -> Vec<Instance> {
             objects
                 .iter()
@@ -180,7 +178,7 @@ impl Job {
         Ok(shadow_layer(
             &place(&self.catchers),
             &place(&self.objects),
-            &light,
+            light,
             &camera.view,
             camera.eye,
             self.shot.width,

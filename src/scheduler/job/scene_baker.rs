@@ -14,7 +14,7 @@ use crate::pipeline::scene_bake::bake_scene_faces;
 use crate::scheduler::cache::CacheKey;
 use crate::scheduler::keys::{self, BakeKey, BakeObject, SceneInputs, ShapeInput, SkyInput};
 use crate::shading::diffuse::{DiffuseMap, DiffuseMethod};
-use crate::shading::Environment;
+use crate::shading::{Environment, LightPaths};
 use crate::world::cubemap::CubeMap;
 use crate::world::BelowHorizon;
 
@@ -125,6 +125,7 @@ impl SceneBaker {
             size: scene.size,
             bake_size: shot.bake_size,
             lights: shot.lights.clone(),
+            light_paths: bake_paths(shot.light_paths),
             filter: *opts,
             sky: SkyInput::of(&scene.sky)?,
             shapes: scene
@@ -250,8 +251,20 @@ impl SceneBaker {
             t,
             self.spec.size,
             self.faces,
+            bake_paths(shot.light_paths),
             &|| stop.requested().is_none(),
         )
+    }
+}
+
+/// The light paths of a scene's bake: the shot's bounces, without occlusion. The scene's
+/// objects see each other in the bake, but do not yet shadow each other there: a texel of
+/// the ground asked point by point costs a bake minutes at 1024 a face (the near objects'
+/// shadows fall on a scene's ground through a catcher).
+fn bake_paths(shot: LightPaths) -> LightPaths {
+    LightPaths {
+        occlusion: false,
+        ..shot
     }
 }
 
