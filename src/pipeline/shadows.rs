@@ -5,12 +5,15 @@
 //!
 //! Shadows are smooth where the occluder is far, so the layer is computed exactly on every
 //! [`STEP`]th pixel and, in each block between four such pixels, interpolated when the four
-//! see the same catcher (or none) and agree within [`SMOOTH`]; every other block is computed
-//! pixel by pixel: the shadow's edges, contact shadows and the catcher's own edges.
+//! see the same catcher (or none) and either agree within [`SMOOTH`] or predict the exact
+//! value at the block's centre within it (a penumbra that changes evenly); every other block
+//! is computed pixel by pixel: the shadow's edges, contact shadows and the catcher's own
+//! edges.
 
 use glam::{DVec2, DVec3, Vec3};
 use rayon::prelude::*;
 
+use crate::filter::kernel::pixel_weight;
 use crate::projection::View;
 use crate::scene::{closest_hit, Instance};
 use crate::shading::occlusion::{ratio, WorldLight};
@@ -82,6 +85,48 @@ pub fn shadow_layer(
         .into_par_iter()
         .map_init(|| None, |memo, k| at(xs[k % gw], ys[k / gw], memo))
         .collect();
+    // A block is interpolated when its four corners see the same catcher (or none) and,
+    // agreeing within SMOOTH or not, the exact value at its centre is within SMOOTH of the
+    // bilinear one there: a penumbra that changes evenly is interpolated, a curved one
+    // (contact shadows, a shadow's edge) is computed pixel by pixel.
+    let gh = ys.len();
+    let smooth: Vec<bool> = (0..gw * gh)
+        .into_par_iter()
+        .map_init(
+            || None,
+            |memo, k| {
+                let (i, j) = (k % gw, k / gw);
+                let (i1, j1) = ((i + 1).min(gw - 1), (j + 1).min(gh - 1));
+                let c = [
+                    coarse[j * gw + i],
+                    coarse[j * gw + i1],
+                    coarse[j1 * gw + i],
+                    coarse[j1 * gw + i1],
+                ];
+                if !c.iter().all(|s| s.catcher == c[0].catcher) {
+                    return false;
+                }
+                let (lo, hi) = c
+                    .iter()
+                    .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), s| {
+                        (lo.min(s.share), hi.max(s.share))
+                    });
+                if (hi - lo).max_element() <= SMOOTH {
+                    return true;
+                }
+                // The centre, exactly, against the corners' mean (bilinear there).
+                let (cx, cy) = ((xs[i] + xs[i1]) / 2, (ys[j] + ys[j1]) / 2);
+                let fx = span_fraction(xs[i], xs[i1], cx);
+                let fy = span_fraction(ys[j], ys[j1], cy);
+                let guess = c[0]
+                    .share
+                    .lerp(c[1].share, fx)
+                    .lerp(c[2].share.lerp(c[3].share, fx), fy);
+                let exact = at(cx, cy, memo);
+                exact.catcher == c[0].catcher && (exact.share - guess).abs().max_element() <= SMOOTH
+            },
+        )
+        .collect();
     let mut out = vec![Vec3::ONE; width * height];
     out.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
         let mut memo = None;
@@ -103,13 +148,8 @@ pub fn shadow_layer(
                 coarse[j1 * gw + i],
                 coarse[j1 * gw + i1],
             ];
-            let same = corners.iter().all(|c| c.catcher == corners[0].catcher);
-            let (lo, hi) = corners
-                .iter()
-                .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), c| {
-                    (lo.min(c.share), hi.max(c.share))
-                });
-            *px = if same && (hi - lo).max_element() <= SMOOTH {
+            let block = j * gw + i;
+            *px = if smooth[block] {
                 let fx = span_fraction(xs[i], xs[i1], x);
                 let fy = span_fraction(ys[j], ys[j1], y);
                 let top = corners[0].share.lerp(corners[1].share, fx);
@@ -121,6 +161,120 @@ pub fn shadow_layer(
         }
     });
     out
+}
+
+/// The camera and the catchers at one time of the shutter.
+pub struct AtTime<'a> {
+    pub view: &'a View,
+    pub eye: DVec3,
+    pub catchers: &'a [Instance],
+}
+
+/// `layer` (the shadow layer at the shutter's middle, `mid`, `width x height`) over the
+/// shutter: each pixel the mean, over `times`, of the layer where `mid` sees the catcher
+/// point that pixel's centre sees at that time (read bilinearly; 1 where it sees no catcher,
+/// or the point leaves the frame). The shadow is taken to stand still on the catcher for
+/// the shutter (the camera's motion is what moves it across the frame); the objects'
+/// motion within the shutter moves their shadows only from frame to frame.
+pub fn over_shutter(
+    layer: &[Vec3],
+    mid: &AtTime,
+    times: &[AtTime],
+    width: usize,
+    height: usize,
+) -> Vec<Vec3> {
+    if times.is_empty() {
+        return layer.to_vec();
+    }
+    let read = |uv: DVec2| -> Vec3 {
+        let (fx, fy) = (uv.x * width as f64 - 0.5, uv.y * height as f64 - 0.5);
+        if !(fx > -0.5 && fy > -0.5 && fx < width as f64 - 0.5 && fy < height as f64 - 0.5) {
+            return Vec3::ONE;
+        }
+        let (x0, y0) = (fx.floor().max(0.0) as usize, fy.floor().max(0.0) as usize);
+        let (x1, y1) = ((x0 + 1).min(width - 1), (y0 + 1).min(height - 1));
+        let (tx, ty) = (
+            (fx - x0 as f64).clamp(0.0, 1.0) as f32,
+            (fy - y0 as f64).clamp(0.0, 1.0) as f32,
+        );
+        let v = |x: usize, y: usize| layer[y * width + x];
+        v(x0, y0)
+            .lerp(v(x1, y0), tx)
+            .lerp(v(x0, y1).lerp(v(x1, y1), tx), ty)
+    };
+    let mut out = vec![Vec3::ONE; width * height];
+    out.par_chunks_mut(width.max(1))
+        .enumerate()
+        .for_each(|(y, row)| {
+            for (x, px) in row.iter_mut().enumerate() {
+                let uv = DVec2::new(
+                    (x as f64 + 0.5) / width as f64,
+                    (y as f64 + 0.5) / height as f64,
+                );
+                let mut sum = Vec3::ZERO;
+                for t in times {
+                    let seen = t.view.dir_from_uv(uv).and_then(|d| {
+                        let hit = closest_hit(t.catchers, t.eye, d.normalize())?;
+                        mid.view.uv_from_dir(hit.point - mid.eye)
+                    });
+                    sum += seen.map_or(Vec3::ONE, read);
+                }
+                *px = sum / times.len() as f32;
+            }
+        });
+    out
+}
+
+/// `layer` (`width x height`, sampled at the pixels' centres) filtered over each pixel: the
+/// pixel filter's kernel ([`pixel_weight`], radius one pixel) over the layer's bilinear
+/// reconstruction, which is a 3 x 3 convolution whose weights are the kernel integrated
+/// against each neighbour's tent (the frame's edges held).
+pub fn filter_over_pixels(layer: &[Vec3], width: usize, height: usize) -> Vec<Vec3> {
+    let w = pixel_filter_weights();
+    let at = |x: isize, y: isize| {
+        let x = x.clamp(0, width as isize - 1) as usize;
+        let y = y.clamp(0, height as isize - 1) as usize;
+        layer[y * width + x]
+    };
+    let mut out = vec![Vec3::ONE; width * height];
+    out.par_chunks_mut(width.max(1))
+        .enumerate()
+        .for_each(|(y, row)| {
+            for (x, px) in row.iter_mut().enumerate() {
+                let mut sum = Vec3::ZERO;
+                for (k, wk) in w.iter().enumerate() {
+                    let (dx, dy) = (k as isize % 3 - 1, k as isize / 3 - 1);
+                    sum += at(x as isize + dx, y as isize + dy) * *wk;
+                }
+                *px = sum;
+            }
+        });
+    out
+}
+
+/// The 3 x 3 weights of [`filter_over_pixels`], row by row, summing to 1: the kernel times
+/// the tents `(1 - |u - dx|) (1 - |v - dy|)`, integrated by the midpoint rule on a 64 x 64
+/// grid over the kernel's square.
+fn pixel_filter_weights() -> [f32; 9] {
+    const N: usize = 64;
+    let mut w = [0.0f64; 9];
+    for j in 0..N {
+        for i in 0..N {
+            let u = (i as f64 + 0.5) / N as f64 * 2.0 - 1.0;
+            let v = (j as f64 + 0.5) / N as f64 * 2.0 - 1.0;
+            let k = pixel_weight(u * u + v * v);
+            if k <= 0.0 {
+                continue;
+            }
+            for (n, wn) in w.iter_mut().enumerate() {
+                let (dx, dy) = ((n % 3) as f64 - 1.0, (n / 3) as f64 - 1.0);
+                let tent = (1.0 - (u - dx).abs()).max(0.0) * (1.0 - (v - dy).abs()).max(0.0);
+                *wn += k * tent;
+            }
+        }
+    }
+    let total: f64 = w.iter().sum();
+    w.map(|x| (x / total) as f32)
 }
 
 /// `0, STEP, 2 STEP, ...` below `n`, and `n - 1`.
@@ -138,5 +292,32 @@ fn span_fraction(a: usize, b: usize, x: usize) -> f32 {
         (x - a) as f32 / (b - a) as f32
     } else {
         0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The weights are the kernel's own: symmetric, the centre the largest, summing to 1;
+    /// a constant layer stays constant and a linear ramp stays the same ramp (the tents
+    /// reconstruct it exactly, and the kernel is symmetric).
+    #[test]
+    fn the_pixel_filter_keeps_constants_and_ramps() {
+        let w = pixel_filter_weights();
+        assert!((w.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+        assert!(w[4] > w[1] && w[1] > w[0] && w[0] > 0.0);
+        assert_eq!((w[1], w[3]), (w[7], w[5]));
+        let (width, height) = (7, 5);
+        let ramp: Vec<Vec3> = (0..width * height)
+            .map(|i| Vec3::splat(0.1 * (i % width) as f32 + 0.05 * (i / width) as f32))
+            .collect();
+        let out = filter_over_pixels(&ramp, width, height);
+        for y in 1..height - 1 {
+            for x in 1..width - 1 {
+                let i = y * width + x;
+                assert!((out[i] - ramp[i]).abs().max_element() < 1e-5, "({x}, {y})");
+            }
+        }
     }
 }

@@ -5,15 +5,20 @@ use super::scene_baker::Level;
 use super::{Frame, FrameLayers, FrameWorld, Job};
 use crate::error::Result;
 use crate::filter::{render_flat_cached, render_flat_with, Sampler};
+use crate::pipeline::motion::Shutter;
 use crate::pipeline::motion::{render_motion_cached, MotionOptions};
 use crate::pipeline::objects::SceneObject;
 use crate::pipeline::objects::{composite, render_objects_in, FrameCamera, ObjectOptions, Shading};
-use crate::pipeline::shadows::shadow_layer;
+use crate::pipeline::shadows::{filter_over_pixels, over_shutter, shadow_layer, AtTime};
 use crate::scene::Instance;
 use crate::shading::diffuse_keys::DiffuseBlend;
 use crate::shading::occlusion::WorldLight;
 use crate::shading::Environment;
 use crate::world::Image;
+
+/// Shutter times the shadow layer is averaged over: each a ray to the catcher and a lookup
+/// a pixel, far cheaper than the layer itself.
+pub const SHADOW_TIMES: usize = 8;
 
 impl Job {
     /// What the shot's objects are shaded from, for a world that never changes: the
@@ -153,7 +158,7 @@ impl Job {
         )?;
         let mut objects = objects;
         if let (false, Some(light)) = (self.catchers.is_empty(), &light) {
-            objects.shadow = Some(self.shadow_layer(light, frame as f64)?);
+            objects.shadow = Some(self.shadow_layer(light, frame as f64, shutter)?);
         }
         Ok(Frame {
             image: composite(&background, &objects),
@@ -164,26 +169,61 @@ impl Job {
         })
     }
 
-    /// The shadow layer at frame time `t`: the catchers as the camera sees them, every near
-    /// object hiding `light` (the world's) from them.
-    fn shadow_layer(&self, light: &WorldLight, t: f64) -> Result<Vec<glam::Vec3>> {
-        let place = |objects: &[SceneObject]| -> Vec<Instance> {
+    /// The shadow layer of frame time `t`: the catchers as the camera sees them, every near
+    /// object hiding `light` (the world's) from them, at `t`; over `shutter`, each pixel the
+    /// mean over [`SHADOW_TIMES`] times of the shadow on the catcher point it sees then
+    /// ([`over_shutter`]); then filtered over each pixel ([`filter_over_pixels`]).
+    fn shadow_layer(
+        &self,
+        light: &WorldLight,
+        t: f64,
+        shutter: Option<&Shutter>,
+    ) -> Result<Vec<glam::Vec3>> {
+        let place = |objects: &[SceneObject], t: f64| -> Vec<Instance> {
             objects
                 .iter()
                 .enumerate()
                 .map(|(i, o)| Instance::new(o.shape.clone(), i, &o.path.at(t)))
                 .collect()
         };
+        let (w, h) = (self.shot.width, self.shot.height);
         let camera = self.frame_camera(t)?;
-        Ok(shadow_layer(
-            &place(&self.catchers),
-            &place(&self.objects),
+        let catchers = place(&self.catchers, t);
+        let layer = shadow_layer(
+            &catchers,
+            &place(&self.objects, t),
             light,
             &camera.view,
             camera.eye,
-            self.shot.width,
-            self.shot.height,
-        ))
+            w,
+            h,
+        );
+        let layer = match shutter.filter(|s| s.length() > 0.0) {
+            Some(s) => {
+                let at = (0..SHADOW_TIMES)
+                    .map(|k| {
+                        let tk = t + s.time_at((k as f64 + 0.5) / SHADOW_TIMES as f64);
+                        Ok((self.frame_camera(tk)?, place(&self.catchers, tk)))
+                    })
+                    .collect::<Result<Vec<_>>>()?;
+                let times: Vec<AtTime> = at
+                    .iter()
+                    .map(|(cam, inst)| AtTime {
+                        view: &cam.view,
+                        eye: cam.eye,
+                        catchers: inst,
+                    })
+                    .collect();
+                let mid = AtTime {
+                    view: &camera.view,
+                    eye: camera.eye,
+                    catchers: &catchers,
+                };
+                over_shutter(&layer, &mid, &times, w, h)
+            }
+            None => layer,
+        };
+        Ok(filter_over_pixels(&layer, w, h))
     }
 
     /// The camera at frame time `t`: its view and its position, as the objects see it.
