@@ -78,7 +78,7 @@ pub struct RefWorld<'a> {
     irradiance: OnceLock<Irradiance>,
     /// Each texel of a level of at most [`HIDDEN_SOURCE_EDGE`] a face: its direction and
     /// `L dW`, made on first use.
-    texels: OnceLock<Vec<(DVec3, DVec3)>>,
+    visibility: OnceLock<Vec<(DVec3, DVec3)>>,
 }
 
 /// The near objects a reference ray may meet, each placed at the sample's time (`placed[id]`
@@ -99,7 +99,7 @@ impl<'a> RefWorld<'a> {
             lights,
             below: sampler.half_cube_policy().unwrap_or(BelowHorizon::Error),
             irradiance: OnceLock::new(),
-            texels: OnceLock::new(),
+            visibility: OnceLock::new(),
         }
     }
 
@@ -126,7 +126,9 @@ impl<'a> RefWorld<'a> {
         if others.is_empty() {
             return DVec3::ZERO;
         }
-        let texels = self.texels.get_or_init(|| self.visibility_texels());
+        let texels = self
+            .visibility
+            .get_or_init(|| self.texels(HIDDEN_SOURCE_EDGE));
         texels
             .iter()
             .filter(|(w, _)| n.dot(*w) > 0.0 && closest_hit(&others, p, *w).is_some())
@@ -134,7 +136,9 @@ impl<'a> RefWorld<'a> {
             .sum()
     }
 
-    fn visibility_texels(&self) -> Vec<(DVec3, DVec3)> {
+    /// Each texel of the first level of the world's pyramid at most `edge` a face (of the
+    /// world itself at `edge` without one): its centre direction and `L dW`.
+    fn texels(&self, edge: usize) -> Vec<(DVec3, DVec3)> {
         let mut texels = Vec::new();
         let mut add = |n: usize,
                        rows: &dyn Fn(CubeFace) -> usize,
@@ -156,15 +160,14 @@ impl<'a> RefWorld<'a> {
                 let level: &Level = p
                     .levels
                     .iter()
-                    .find(|l| l.size <= HIDDEN_SOURCE_EDGE)
+                    .find(|l| l.size <= edge)
                     .unwrap_or_else(|| p.levels.last().expect("a pyramid has a level"));
                 add(level.size, &|f| level.rows(f), &|_, f, x, y| {
                     level.stored(f, x, y)
                 });
             }
             None => {
-                let n = HIDDEN_SOURCE_EDGE;
-                add(n, &|_| n, &|w, _, _, _| self.radiance(w));
+                add(edge, &|_| edge, &|w, _, _, _| self.radiance(w));
             }
         }
         texels
@@ -413,40 +416,7 @@ struct Irradiance {
 impl Irradiance {
     fn of(world: &RefWorld) -> Irradiance {
         // Each source texel: its direction and L dW.
-        let mut texels: Vec<(DVec3, DVec3)> = Vec::new();
-        let mut add = |n: usize,
-                       rows: &dyn Fn(CubeFace) -> usize,
-                       l: &dyn Fn(CubeFace, usize, usize) -> Vec3| {
-            for face in CubeFace::ALL {
-                for y in 0..rows(face) {
-                    for x in 0..n {
-                        let uv =
-                            DVec2::new((x as f64 + 0.5) / n as f64, (y as f64 + 0.5) / n as f64);
-                        let w = dir_from_face_uv(FaceUv { face, uv });
-                        texels.push((w, l(face, x, y).as_dvec3() * texel_solid_angle(n, x, y)));
-                    }
-                }
-            }
-        };
-        match world.sampler.pyramid() {
-            Some(p) => {
-                let level: &Level = p
-                    .levels
-                    .iter()
-                    .find(|l| l.size <= IRRADIANCE_SOURCE_EDGE)
-                    .unwrap_or_else(|| p.levels.last().expect("a pyramid has a level"));
-                add(level.size, &|f| level.rows(f), &|f, x, y| {
-                    level.stored(f, x, y)
-                });
-            }
-            None => {
-                let n = IRRADIANCE_SOURCE_EDGE;
-                add(n, &|_| n, &|face, x, y| {
-                    let uv = DVec2::new((x as f64 + 0.5) / n as f64, (y as f64 + 0.5) / n as f64);
-                    world.radiance(dir_from_face_uv(FaceUv { face, uv }))
-                });
-            }
-        }
+        let texels = world.texels(IRRADIANCE_SOURCE_EDGE);
         let m = IRRADIANCE_GRID;
         let faces = CubeFace::ALL
             .iter()

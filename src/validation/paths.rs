@@ -16,12 +16,12 @@
 use std::sync::Arc;
 use std::time::Instant;
 
-use glam::{DMat3, DQuat, DVec2, DVec3, Vec3};
+use glam::{DMat3, DVec2, DVec3, Vec3};
 
 use super::objects::{objects_reference, RefLayers};
 use crate::error::Result;
 use crate::pipeline::objects::{
-    render_objects, FrameCamera, ObjectKey, ObjectLayers, ObjectOptions, ObjectPath, SceneObject,
+    render_objects, FrameCamera, ObjectLayers, ObjectOptions, SceneObject,
 };
 use crate::projection::{LensOptions, ProjectionKind, View};
 use crate::scene::Shape;
@@ -29,17 +29,7 @@ use crate::shading::{Environment, GlassMode, LightPaths, Material};
 use crate::world::World;
 
 fn still(name: &str, radius: f64, material: Material, position: DVec3) -> SceneObject {
-    SceneObject {
-        name: name.into(),
-        shape: Shape::Sphere { radius },
-        material,
-        path: ObjectPath::new(&[ObjectKey {
-            frame: 1.0,
-            position,
-            rotation: DQuat::IDENTITY,
-            scale: DVec3::ONE,
-        }]),
-    }
+    SceneObject::still(name, Shape::Sphere { radius }, material, position)
 }
 
 /// A pinhole at the origin looking down -Z.
