@@ -103,9 +103,9 @@ fn the_ground_shadow_matches_the_brute_force() {
 }
 
 /// The shadow layer of a frame looking down at the ground past the ball and Suzanne, pixel
-/// by pixel against the brute force at each pixel centre's ground point: the layer computes
-/// every fourth pixel and interpolates only smooth blocks, so it must stay within the step's
-/// goal (mean absolute error 0.01, 99th percentile 0.05) and far inside it.
+/// by pixel against the brute force at each pixel centre's ground point: the layer reads a
+/// lattice that interpolates only smooth cells, so it must stay within the step's goal (mean
+/// absolute error 0.01, 99th percentile 0.05) and far inside it.
 #[test]
 fn the_shadow_layer_matches_the_brute_force_at_every_pixel() {
     use worldproj::pipeline::shadows::shadow_layer;
@@ -243,10 +243,10 @@ fn a_catcher_takes_shadows_and_is_seen_by_no_ray() {
 /// them and read there from the frame's `shadow.R/G/B` (bilinearly), the shadow changes from
 /// one frame to the next only as the pixel grid's place on the ground moves: the layer has
 /// no noise. Points where the shadow changes fast across the ground (more than 0.02 a pixel:
-/// its edge) are left out. The step's goal is under 0.002; on this code the test sees 0.0076
-/// (it prints it; the world's light decided a block at a time, `occlusion::LIGHT_DETAIL`,
-/// and the layer interpolated between exact pixels, both in the frame's pixels; with every
-/// pixel exact and no blocks, 0.0032), so the bound here is 0.01: the goal is open.
+/// its edge) are left out. The step's goal, and the bound here, is under 0.002: the shadow on
+/// a flat catcher is kept on a lattice fixed to the ground (`pipeline::shadows::lattice`),
+/// so only the pixels' sampling of it moves; the test prints what it sees (0.0012 on this
+/// code; 0.0076 when the layer was computed in the frame's own pixels).
 #[test]
 fn the_shadow_does_not_flicker_as_the_camera_moves() {
     const SLOPE: f32 = 0.02;
@@ -346,7 +346,7 @@ fn the_shadow_does_not_flicker_as_the_camera_moves() {
     );
     eprintln!("the shadow changes by at most {worst} from frame to frame at {points} points");
     assert!(
-        worst < 0.01,
+        worst < 0.002,
         "the shadow changes by {worst} from frame to frame"
     );
 }

@@ -117,8 +117,12 @@ enum Local {
         radius: f64,
     },
     Plane,
-    /// Edges of the hit triangle and its vertex normals' differences, in object space.
+    /// Edges of the hit triangle and its vertex normals' differences, in object space; the
+    /// triangle and the hit's barycentric coordinates (of its second and third vertices).
     Mesh {
+        triangle: u32,
+        u: f64,
+        v: f64,
         e1: DVec3,
         e2: DVec3,
         dn1: DVec3,
@@ -174,6 +178,16 @@ impl Instance {
     /// uniform scale.
     pub fn round_sphere(&self) -> Option<(DVec3, f64)> {
         self.round.map(|_| (self.centre, self.radius))
+    }
+
+    /// The world-space point of object-space point `p`.
+    pub fn world_point(&self, p: DVec3) -> DVec3 {
+        self.position + self.object_from_world.inverse() * p
+    }
+
+    /// The unit world-space normal of object-space normal `n` (zero stays zero).
+    pub fn world_normal(&self, n: DVec3) -> DVec3 {
+        (self.normal_to_world * n).normalize_or_zero()
     }
 
     /// Whether `other` stands exactly where this one does.
@@ -335,6 +349,9 @@ impl Instance {
                 let t = (p - o).dot(d) / d.length_squared();
                 let n = n0 * (1.0 - u - v) + n1 * u + n2 * v;
                 let local = Local::Mesh {
+                    triangle: h.triangle,
+                    u,
+                    v,
                     e1,
                     e2,
                     dn1: n1 - n0,
@@ -383,6 +400,18 @@ fn ray_sphere(o: DVec3, d: DVec3, r: f64, t_max: f64) -> Option<f64> {
 }
 
 impl SurfaceHit {
+    /// On a mesh, the hit triangle (an index into the mesh's triangles), the hit's
+    /// barycentric weight of each of its vertices, and whether it is seen from the back of
+    /// its vertex normals (the shading normal was flipped to face the ray).
+    pub fn mesh_corners(&self) -> Option<(usize, [f64; 3], bool)> {
+        match self.local {
+            Local::Mesh { triangle, u, v, .. } => {
+                Some((triangle as usize, [1.0 - u - v, u, v], self.flipped))
+            }
+            _ => None,
+        }
+    }
+
     /// How the unit shading normal changes when the hit point moves by `dp` (world space,
     /// in the tangent plane): exact for spheres (analytic) and planes (zero), from the
     /// interpolated vertex normals for meshes.
@@ -391,7 +420,9 @@ impl SurfaceHit {
         let dm_obj = match self.local {
             Local::Sphere { radius } => dp_obj / radius,
             Local::Plane => return DVec3::ZERO,
-            Local::Mesh { e1, e2, dn1, dn2 } => {
+            Local::Mesh {
+                e1, e2, dn1, dn2, ..
+            } => {
                 // dp = du e1 + dv e2, solved in the triangle's plane (least squares).
                 let (a, b, c) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
                 let det = a * c - b * b;

@@ -258,7 +258,7 @@ pub(super) fn shade(
     let elevation = |s: Sample| elevation_spread(&reflection_footprint(s.0, n(s), s.1));
     let m = seen.middle();
     let ray = reflected_ray(m.0, n(m), m.1, leave_offset(m.2));
-    let mut c = paths.seen(&ray, |part| match part {
+    let mut c = paths.leaving(m.0, &ray).seen(&ray, |part| match part {
         None => {
             let ((e0, _), (_, spread), (e1, _)) = seen.ends(elevation);
             table.filtered(e0, spread, e1 - e0)

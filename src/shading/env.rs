@@ -119,7 +119,7 @@ pub(super) fn shade(
     if diffuse != Vec3::ZERO {
         let d = seen.sum(|s| env.diffuse.eval(n(s))) / seen.weight();
         // The light the other near objects hide, at the middle (D = E / pi).
-        let hidden = paths.hidden(m.0.point, n(m), m.0.id) / std::f64::consts::PI;
+        let hidden = paths.hidden(m.0, n(m)) / std::f64::consts::PI;
         c += diffuse * (d - hidden.as_vec3()).max(Vec3::ZERO);
     }
     let specular = specular * seen.mean(|s| fresnel_weight(ior, n(s), s.1.dir));
@@ -132,7 +132,7 @@ pub(super) fn shade(
             (d - n * (2.0 * d.dot(n))).normalize()
         };
         c += specular
-            * paths.seen(&ray, |part| match part {
+            * paths.leaving(m.0, &ray).seen(&ray, |part| match part {
                 None => seen.world(env, &fp, mirror),
                 Some(q) => env.lookup(q),
             });

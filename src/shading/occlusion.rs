@@ -85,6 +85,8 @@ struct Cone<'a> {
 struct Arc {
     cos: f64,
     sin: f64,
+    /// The angle itself (radians).
+    rad: f64,
 }
 
 impl Arc {
@@ -94,13 +96,15 @@ impl Arc {
         Arc {
             cos: (1.0 - sin * sin).sqrt(),
             sin,
+            rad: sin.asin(),
         }
     }
 
     /// The angle `a` (radians, in [0, pi]).
     fn of(a: f64) -> Arc {
-        let (sin, cos) = a.clamp(0.0, std::f64::consts::PI).sin_cos();
-        Arc { cos, sin }
+        let rad = a.clamp(0.0, std::f64::consts::PI);
+        let (sin, cos) = rad.sin_cos();
+        Arc { cos, sin, rad }
     }
 
     /// Half-angle pi: every direction.
@@ -108,6 +112,7 @@ impl Arc {
         Arc {
             cos: -1.0,
             sin: 0.0,
+            rad: std::f64::consts::PI,
         }
     }
 
@@ -347,11 +352,10 @@ impl WorldLight {
             let coarse = level > 0
                 && node.half.above(t)
                 && self.detail.is_some_and(|share| {
-                    let angle = node.half.sin.atan2(node.half.cos);
                     cones
                         .iter()
                         .filter(|c| meets(c))
-                        .all(|c| angle <= share * c.half.sin.atan2(c.half.cos))
+                        .all(|c| node.half.rad <= share * c.half.rad)
                 });
             if inside && node.half.above(t) {
                 sum += node.on(n);

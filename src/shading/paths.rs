@@ -21,6 +21,7 @@ use glam::{DVec3, Vec3};
 pub use super::rays::Ray;
 use super::Material;
 use crate::filter::Footprint;
+use crate::scene::SurfaceHit;
 
 /// How far light paths go between near objects (`light_paths: (bounces: 2, occlusion: true)`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -80,8 +81,8 @@ pub trait Near: Sync {
     /// after this one); `None` where it meets none.
     fn shade(&self, ray: &Ray, paths: &Paths) -> Option<Vec3>;
     /// The world's irradiance (`sum L max(0, n . w) dW`, per channel) that the other near
-    /// objects hide from point `p` of object `id` with unit normal `n`.
-    fn hidden(&self, p: DVec3, n: DVec3, id: usize) -> DVec3;
+    /// objects hide from the point `hit` (of object `hit.id`) with unit normal `n`.
+    fn hidden(&self, hit: &SurfaceHit, n: DVec3) -> DVec3;
 }
 
 /// What a material's rays may meet: the near objects and the bounces left, or the world
@@ -112,6 +113,18 @@ impl<'a> Paths<'a> {
             left: light.bounces,
             occlusion: light.occlusion,
             split: true,
+        }
+    }
+
+    /// These paths for `ray` reflected at `hit`: unchanged where it leaves the surface, with
+    /// no bounces where its direction points into it (a shading normal bent from the
+    /// geometric one, near a silhouette, mirrors some directions below the surface; traced,
+    /// they would meet the object's own inside). Such a ray reads the world, as in the paper.
+    pub fn leaving(&self, hit: &SurfaceHit, ray: &Ray) -> Paths<'a> {
+        if ray.d.dot(hit.geometric) > 0.0 {
+            *self
+        } else {
+            Paths { left: 0, ..*self }
         }
     }
 
@@ -173,11 +186,11 @@ impl<'a> Paths<'a> {
             * 0.25
     }
 
-    /// The world's irradiance the other near objects hide from point `p` of object `id`
-    /// (unit normal `n`), with `occlusion` on; zero otherwise.
-    pub fn hidden(&self, p: DVec3, n: DVec3, id: usize) -> DVec3 {
+    /// The world's irradiance the other near objects hide from the point `hit` (unit normal
+    /// `n`), with `occlusion` on; zero otherwise.
+    pub fn hidden(&self, hit: &SurfaceHit, n: DVec3) -> DVec3 {
         match self.near {
-            Some(near) if self.occlusion => near.hidden(p, n, id),
+            Some(near) if self.occlusion => near.hidden(hit, n),
             _ => DVec3::ZERO,
         }
     }

@@ -5,14 +5,14 @@ use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 
 use super::classify::{Kind, Probes};
-use super::occlusion::SphereOcclusion;
+use super::occlusion::{MeshOcclusion, Occlusion, SphereOcclusion};
 use super::rays::Pose;
 use super::tiles::{closest_of, TileCones, Tiles};
 use super::{FrameCamera, ObjectLayers, ObjectOptions, SceneObject, Shading};
 use crate::error::Result;
 use crate::filter::LensFootprints;
 use crate::pipeline::motion::Shutter;
-use crate::scene::Instance;
+use crate::scene::{Instance, Shape};
 use crate::shading::{Environment, RayCone};
 
 /// Steps of the exposure the swept shading of a moving pixel can split its path into.
@@ -54,9 +54,9 @@ pub(super) struct ObjectFrame<'a, 'e> {
     pub(super) probe_times: Vec<usize>,
     /// Every object's id, for paths that follow whichever object is nearest.
     pub(super) all_ids: Vec<u32>,
-    /// Per object, with occlusion: a diffuse sphere's hidden light by its normal
-    /// ([`SphereOcclusion`]); `None` for the others (asked point by point).
-    pub(super) occlusion: Vec<Option<SphereOcclusion>>,
+    /// Per object, with occlusion: a diffuse sphere's or mesh's hidden light, kept for the
+    /// frame ([`Occlusion`]); `None` for the others (asked point by point).
+    pub(super) occlusion: Vec<Option<Occlusion>>,
 }
 
 impl<'a, 'e> ObjectFrame<'a, 'e> {
@@ -136,11 +136,16 @@ impl<'a, 'e> ObjectFrame<'a, 'e> {
             .iter()
             .enumerate()
             .map(|(id, o)| {
-                let sphere = states[k_mid].inst[id].round_sphere();
-                match (shading.light, sphere) {
-                    (Some(_), Some((c, r))) if o.material.reads_diffuse() => {
-                        Some(SphereOcclusion::new(id, c, r))
-                    }
+                let inst = &states[k_mid].inst[id];
+                if shading.light.is_none() || !o.material.reads_diffuse() {
+                    return None;
+                }
+                match (&inst.shape, inst.round_sphere()) {
+                    (_, Some((c, r))) => Some(Occlusion::Sphere(SphereOcclusion::new(id, c, r))),
+                    (Shape::Mesh(m), None) => Some(Occlusion::Mesh(MeshOcclusion::new(
+                        id,
+                        m.mesh.positions.len(),
+                    ))),
                     _ => None,
                 }
             })

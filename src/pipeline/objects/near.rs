@@ -5,6 +5,7 @@
 use glam::{DVec3, Vec3};
 
 use super::frame::ObjectFrame;
+use super::occlusion::Occlusion;
 use super::tiles::closest_of;
 use crate::scene::{Instance, SurfaceHit};
 use crate::shading::occlusion::WorldLight;
@@ -57,17 +58,19 @@ impl Near for NearAt<'_, '_, '_> {
         ))
     }
 
-    fn hidden(&self, p: DVec3, n: DVec3, id: usize) -> DVec3 {
+    fn hidden(&self, hit: &SurfaceHit, n: DVec3) -> DVec3 {
         let Some(light) = self.frame.light() else {
             return DVec3::ZERO;
         };
-        match &self.frame.occlusion[id] {
-            Some(sphere) => {
-                let mid = &self.frame.states[self.frame.k_mid].inst;
-                sphere.at(n, light, mid)
-            }
-            None => light.hidden_by(p, n, self.inst.iter().filter(|i| i.id != id)),
-        }
+        let mid = &self.frame.states[self.frame.k_mid].inst;
+        let kept = match &self.frame.occlusion[hit.id] {
+            Some(Occlusion::Sphere(sphere)) => Some(sphere.at(n, light, mid)),
+            Some(Occlusion::Mesh(mesh)) => mesh.at(hit, light, mid),
+            None => None,
+        };
+        kept.unwrap_or_else(|| {
+            light.hidden_by(hit.point, n, self.inst.iter().filter(|i| i.id != hit.id))
+        })
     }
 }
 

@@ -1,5 +1,5 @@
-//! The light the other objects hide from a diffuse sphere, kept by the sphere's normal for
-//! a frame ([`SphereOcclusion`]).
+//! The light the other objects hide from a diffuse object, kept for a frame: a sphere's by
+//! its normal ([`SphereOcclusion`]), a mesh's at its vertices ([`MeshOcclusion`]).
 
 use std::sync::OnceLock;
 
@@ -7,7 +7,7 @@ use glam::DVec3;
 
 use crate::math::geom::FaceUv;
 use crate::projection::cube::{dir_from_face_uv, face_uv_from_dir};
-use crate::scene::Instance;
+use crate::scene::{Instance, Shape, SurfaceHit};
 use crate::shading::occlusion::{WorldLight, LIGHT_EDGE};
 
 /// A diffuse sphere's hidden light by its normal: at the vertices of a grid of
@@ -61,4 +61,62 @@ impl SphereOcclusion {
         let bottom = v(i, j + 1) * (1.0 - fx) + v(i + 1, j + 1) * fx;
         top * (1.0 - fy) + bottom * fy
     }
+}
+
+/// A diffuse mesh's hidden light at its vertices (each at its position and with its normal
+/// at mid-shutter, made on first use), interpolated over a triangle by the hit's barycentric
+/// weights: the light the other objects hide changes smoothly over a surface, at the scale of
+/// the world's light's texels, far more slowly than from sample to sample. Each vertex keeps
+/// both sides: the front of its normal and, for hits seen from the back (inner faces,
+/// concave folds), the reversed normal.
+pub(super) struct MeshOcclusion {
+    id: usize,
+    vertices: Vec<[OnceLock<DVec3>; 2]>,
+}
+
+impl MeshOcclusion {
+    /// The cache of object `id`, a mesh with `vertices` vertices.
+    pub(super) fn new(id: usize, vertices: usize) -> MeshOcclusion {
+        MeshOcclusion {
+            id,
+            vertices: (0..vertices)
+                .map(|_| [OnceLock::new(), OnceLock::new()])
+                .collect(),
+        }
+    }
+
+    /// The light the objects of `placed` (at mid-shutter) other than this one hide at `hit`
+    /// (on this mesh, at the hit's own time), or `None` where the hit is not on a mesh.
+    pub(super) fn at(
+        &self,
+        hit: &SurfaceHit,
+        light: &WorldLight,
+        placed: &[Instance],
+    ) -> Option<DVec3> {
+        let (triangle, weights, back) = hit.mesh_corners()?;
+        let me = &placed[self.id];
+        let Shape::Mesh(m) = &me.shape else {
+            return None;
+        };
+        let corners = m.mesh.triangles.get(triangle)?;
+        let mut sum = DVec3::ZERO;
+        for (&v, w) in corners.iter().zip(weights) {
+            let v = v as usize;
+            let h = self.vertices.get(v)?[usize::from(back)].get_or_init(|| {
+                let p = me.world_point(m.mesh.positions[v].as_dvec3());
+                let nv = me.world_normal(m.mesh.normals[v].as_dvec3());
+                let nv = if back { -nv } else { nv };
+                let others = placed.iter().filter(|o| o.id != self.id);
+                light.hidden_by(p, nv, others)
+            });
+            sum += *h * w;
+        }
+        Some(sum)
+    }
+}
+
+/// A diffuse object's hidden light for a frame, kept by what its shape allows.
+pub(super) enum Occlusion {
+    Sphere(SphereOcclusion),
+    Mesh(MeshOcclusion),
 }

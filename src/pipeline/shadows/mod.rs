@@ -3,12 +3,16 @@
 //! objects leave ([`WorldLight::hidden`]); 1 where no catcher is seen or nothing is hidden.
 //! The compositor multiplies the background by it.
 //!
-//! Shadows are smooth where the occluder is far, so the layer is computed exactly on every
+//! On a flat catcher the shadow is a function of the point of the ground, kept on a lattice
+//! fixed to the catcher ([`lattice`]): each pixel reads it where its centre ray meets the
+//! catcher, so the shadow at a point of the ground is the same from every camera and does not
+//! crawl as the camera moves. On a mesh catcher the layer is computed exactly on every
 //! [`STEP`]th pixel and, in each block between four such pixels, interpolated when the four
-//! see the same catcher (or none) and either agree within [`SMOOTH`] or predict the exact
-//! value at the block's centre within it (a penumbra that changes evenly); every other block
-//! is computed pixel by pixel: the shadow's edges, contact shadows and the catcher's own
-//! edges.
+//! see the same catcher and either agree within [`SMOOTH`] or predict the exact value at the
+//! block's centre within it (a penumbra that changes evenly); every other block is computed
+//! pixel by pixel: the shadow's edges, contact shadows and the catcher's own edges.
+
+pub mod lattice;
 
 use glam::{DVec2, DVec3, Vec3};
 use rayon::prelude::*;
@@ -17,6 +21,7 @@ use crate::filter::kernel::pixel_weight;
 use crate::projection::View;
 use crate::scene::{closest_hit, Instance};
 use crate::shading::occlusion::{ratio, WorldLight};
+use lattice::Lattice;
 
 /// The spacing of the pixels computed first.
 pub const STEP: usize = 4;
@@ -43,9 +48,13 @@ pub fn shadow_layer(
     width: usize,
     height: usize,
 ) -> Vec<Vec3> {
-    // The world's unblocked irradiance of the last normal asked for: a plane's every pixel
-    // asks for the same one.
-    type Memo = Option<(DVec3, DVec3)>;
+    // The flat catchers' lattices, by catcher id.
+    let lattices: Vec<Option<Lattice>> = catchers
+        .iter()
+        .map(|c| Lattice::of(c, blockers, light))
+        .collect();
+    let flat = |id: Option<usize>| id.and_then(|i| lattices.get(i)?.as_ref());
+    let dir_at = |x: f64, y: f64| view.dir_from_uv(DVec2::new(x / width as f64, y / height as f64));
     let at = |x: usize, y: usize, memo: &mut Memo| -> Seen {
         let open = Seen {
             catcher: None,
@@ -61,11 +70,33 @@ pub fn shadow_layer(
         let Some(hit) = closest_hit(catchers, eye, dir) else {
             return open;
         };
-        let total = match *memo {
+        if let Some(lattice) = flat(Some(hit.id)) {
+            // The pixel's footprint on the plane: where its neighbours' centre rays meet it.
+            let (x, y) = (x as f64 + 0.5, y as f64 + 0.5);
+            let off = hit.point - eye;
+            let reach = |d: Option<DVec3>| {
+                d.map(|d| {
+                    let along = hit.geometric.dot(d);
+                    let t = hit.geometric.dot(off) / along;
+                    if along.abs() > 1e-12 && t > 0.0 {
+                        (eye + d * t - hit.point).length()
+                    } else {
+                        f64::INFINITY
+                    }
+                })
+                .unwrap_or(0.0)
+            };
+            let footprint = reach(dir_at(x + 1.0, y)).max(reach(dir_at(x, y + 1.0)));
+            return Seen {
+                catcher: Some(hit.id),
+                share: lattice.share(hit.point, hit.normal, footprint, &mut memo.lattice),
+            };
+        }
+        let total = match memo.irradiance {
             Some((n, e)) if n == hit.normal => e,
             _ => {
                 let e = light.irradiance(hit.normal);
-                *memo = Some((hit.normal, e));
+                memo.irradiance = Some((hit.normal, e));
                 e
             }
         };
@@ -83,7 +114,7 @@ pub fn shadow_layer(
     let gw = xs.len();
     let coarse: Vec<Seen> = (0..gw * ys.len())
         .into_par_iter()
-        .map_init(|| None, |memo, k| at(xs[k % gw], ys[k / gw], memo))
+        .map_init(Memo::default, |memo, k| at(xs[k % gw], ys[k / gw], memo))
         .collect();
     // A block is interpolated when its four corners see the same catcher (or none) and,
     // agreeing within SMOOTH or not, the exact value at its centre is within SMOOTH of the
@@ -92,44 +123,42 @@ pub fn shadow_layer(
     let gh = ys.len();
     let smooth: Vec<bool> = (0..gw * gh)
         .into_par_iter()
-        .map_init(
-            || None,
-            |memo, k| {
-                let (i, j) = (k % gw, k / gw);
-                let (i1, j1) = ((i + 1).min(gw - 1), (j + 1).min(gh - 1));
-                let c = [
-                    coarse[j * gw + i],
-                    coarse[j * gw + i1],
-                    coarse[j1 * gw + i],
-                    coarse[j1 * gw + i1],
-                ];
-                if !c.iter().all(|s| s.catcher == c[0].catcher) {
-                    return false;
-                }
-                let (lo, hi) = c
-                    .iter()
-                    .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), s| {
-                        (lo.min(s.share), hi.max(s.share))
-                    });
-                if (hi - lo).max_element() <= SMOOTH {
-                    return true;
-                }
-                // The centre, exactly, against the corners' mean (bilinear there).
-                let (cx, cy) = ((xs[i] + xs[i1]) / 2, (ys[j] + ys[j1]) / 2);
-                let fx = span_fraction(xs[i], xs[i1], cx);
-                let fy = span_fraction(ys[j], ys[j1], cy);
-                let guess = c[0]
-                    .share
-                    .lerp(c[1].share, fx)
-                    .lerp(c[2].share.lerp(c[3].share, fx), fy);
-                let exact = at(cx, cy, memo);
-                exact.catcher == c[0].catcher && (exact.share - guess).abs().max_element() <= SMOOTH
-            },
-        )
+        .map_init(Memo::default, |memo, k| {
+            let (i, j) = (k % gw, k / gw);
+            let (i1, j1) = ((i + 1).min(gw - 1), (j + 1).min(gh - 1));
+            let c = [
+                coarse[j * gw + i],
+                coarse[j * gw + i1],
+                coarse[j1 * gw + i],
+                coarse[j1 * gw + i1],
+            ];
+            // A flat catcher is read pixel by pixel from its lattice.
+            if !c.iter().all(|s| s.catcher == c[0].catcher) || flat(c[0].catcher).is_some() {
+                return false;
+            }
+            let (lo, hi) = c
+                .iter()
+                .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), s| {
+                    (lo.min(s.share), hi.max(s.share))
+                });
+            if (hi - lo).max_element() <= SMOOTH {
+                return true;
+            }
+            // The centre, exactly, against the corners' mean (bilinear there).
+            let (cx, cy) = ((xs[i] + xs[i1]) / 2, (ys[j] + ys[j1]) / 2);
+            let fx = span_fraction(xs[i], xs[i1], cx);
+            let fy = span_fraction(ys[j], ys[j1], cy);
+            let guess = c[0]
+                .share
+                .lerp(c[1].share, fx)
+                .lerp(c[2].share.lerp(c[3].share, fx), fy);
+            let exact = at(cx, cy, memo);
+            exact.catcher == c[0].catcher && (exact.share - guess).abs().max_element() <= SMOOTH
+        })
         .collect();
     let mut out = vec![Vec3::ONE; width * height];
     out.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
-        let mut memo = None;
+        let mut memo = Memo::default();
         // The coarse rows around y.
         let j = ys
             .partition_point(|&c| c <= y)
@@ -161,6 +190,15 @@ pub fn shadow_layer(
         }
     });
     out
+}
+
+/// What [`shadow_layer`] keeps from one pixel to the next: the world's unblocked
+/// irradiance of the last normal asked for (a plane's every pixel asks for the same one), and
+/// the lattice cell last read.
+#[derive(Default)]
+struct Memo {
+    irradiance: Option<(DVec3, DVec3)>,
+    lattice: lattice::Memo,
 }
 
 /// The camera and the catchers at one time of the shutter.
