@@ -4,6 +4,7 @@
 worldproj. Writes report/cycles.md.
 
     python3 tools/cycles.py [--worldproj target/release/worldproj] [--blender blender]
+    python3 tools/cycles.py --case catcher      # the shadow on a catcher: report/cycles_catcher.md
 
 Cycles renders with diffuse bounces 0 and glossy bounces 2: a diffuse surface takes the
 world's light where nothing blocks it (its direct light, the environment sampled with MIS),
@@ -13,6 +14,14 @@ segments, smooth shaded), its pixel filter is Blackman-Harris 1.5 pixels wide, a
 the HDRI where worldproj filters it. The truth is Cycles at many samples; errors are over the
 pixels the two balls cover whole (worldproj's alpha 1), Reinhard-toned. Blender is not in CI:
 this is a report, not a test.
+
+`--case catcher` is the same two balls standing on a diffuse ground, the camera looking down
+at their shadows, and compares the shadow ratio: worldproj's `shadow.R/G/B` layer (the ground
+a `Catcher`) against Cycles' ground rendered with the balls and without them, the ratio of
+the two (one Blender process, the same seed, so their noise is shared), over the ground's
+pixels that no ball covers. With diffuse bounces 0 the ground takes the world's light where
+nothing blocks it, as worldproj's catcher does; Cycles' own shadow-catcher pass would add the
+light the balls reflect onto the ground, which worldproj's model leaves out.
 """
 
 import argparse
@@ -28,11 +37,14 @@ import time
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 W, H, FOV = 192, 96, 40.0
+# The catcher case's camera: raised and pitched down at the balls' shadows.
+CAMERA_HEIGHT, CAMERA_PITCH = 0.6, -14.0
 
-BLENDER_SCRIPT = r'''
+BLENDER_SCRIPT = f"CAMERA_HEIGHT, CAMERA_PITCH = {CAMERA_HEIGHT}, {CAMERA_PITCH}\n" + r'''
 import bpy, sys, math
 argv = sys.argv[sys.argv.index("--") + 1:]
 hdri, out, samples, w, h, fov = argv[0], argv[1], int(argv[2]), int(argv[3]), int(argv[4]), float(argv[5])
+catcher = len(argv) > 6 and argv[6] == "catcher"
 bpy.ops.wm.read_factory_settings(use_empty=True)
 scene = bpy.context.scene
 scene.render.engine = "CYCLES"
@@ -96,11 +108,28 @@ cam_data = bpy.data.cameras.new("cam")
 cam_data.sensor_fit = "HORIZONTAL"
 cam_data.angle = math.radians(fov)
 cam = bpy.data.objects.new("cam", cam_data)
-cam.location = (0.0, 0.0, 0.0)
-cam.rotation_euler = (math.radians(90.0), 0.0, 0.0)
+cam.location = (0.0, 0.0, CAMERA_HEIGHT if catcher else 0.0)
+cam.rotation_euler = (math.radians(90.0 + (CAMERA_PITCH if catcher else 0.0)), 0.0, 0.0)
 scene.collection.objects.link(cam)
 scene.camera = cam
-bpy.ops.render.render(write_still=True)
+if catcher:
+    # The ground: worldproj's plane y = -0.5 is Blender's z = -0.5, a diffuse 0.8.
+    bpy.ops.mesh.primitive_plane_add(size=40.0, location=(0.0, 0.0, -0.5))
+    g = bpy.context.active_object
+    m = bpy.data.materials.new("ground")
+    m.use_nodes = True
+    m.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (0.8, 0.8, 0.8, 1)
+    m.node_tree.nodes["Principled BSDF"].inputs["Specular"].default_value = 0.0
+    m.node_tree.nodes["Principled BSDF"].inputs["Roughness"].default_value = 1.0
+    g.data.materials.append(m)
+    bpy.ops.render.render(write_still=True)
+    # The same ground without the balls: the ratio of the two is the shadow.
+    for name in ("mirror", "matte"):
+        bpy.data.objects[name].hide_render = True
+    scene.render.filepath = out.replace(".exr", ".open.exr")
+    bpy.ops.render.render(write_still=True)
+else:
+    bpy.ops.render.render(write_still=True)
 '''
 
 SHOT = '''Shot(
@@ -120,14 +149,34 @@ SHOT = '''Shot(
 )
 '''
 
+CATCHER_SHOT = '''Shot(
+    name: "cycles_catcher",
+    world: File(path: {hdri}, projection: equirect),
+    camera: (lens: Perspective(fov: {fov}), keys: [(frame: 1, position: (0.0, {height}, 0.0), pitch: {pitch})]),
+    resolution: ({w}, {h}),
+    frames: (1, 1),
+    output: {out},
+    exr: (half: false),
+    objects: [
+        (name: "ground", shape: Plane(size: (40.0, 40.0)), material: Catcher,
+         keys: [(frame: 1, position: (0.0, -0.5, 0.0))]),
+        (name: "mirror", shape: Sphere(radius: 0.5), material: Env(specular: (1.0, 1.0, 1.0)),
+         keys: [(frame: 1, position: (-0.65, 0.0, -4.0))]),
+        (name: "matte", shape: Sphere(radius: 0.5), material: Env(diffuse: (0.8, 0.8, 0.8)),
+         keys: [(frame: 1, position: (0.65, 0.0, -4.0))]),
+    ],
+)
+'''
 
-def read_exr(path, alpha=False):
+
+def read_exr(path, alpha=False, layer=None):
     """An EXR's R, G, B (and A) as flat float lists, decoded by ffmpeg. Both files hold an
     alpha channel, and are read with it: ffmpeg's conversion to a format without alpha
     clamps to [0, 1]."""
     fmt = "gbrapf32le"
+    pick = ["-layer", layer] if layer else []
     raw = subprocess.run(
-        ["ffmpeg", "-loglevel", "error", "-i", path, "-f", "rawvideo", "-pix_fmt", fmt, "-"],
+        ["ffmpeg", "-loglevel", "error", *pick, "-i", path, "-f", "rawvideo", "-pix_fmt", fmt, "-"],
         check=True,
         capture_output=True,
     ).stdout
@@ -148,22 +197,23 @@ def psnr(img, ref, mask):
     return 10.0 * math.log10(n / se) if se > 0 else float("inf")
 
 
-def cycles(blender, hdri, out, samples):
-    """Renders with Cycles; returns (whole-process seconds, Cycles' own render seconds)."""
+def cycles(blender, hdri, out, samples, case="visibility"):
+    """Renders with Cycles; returns (whole-process seconds, Cycles' own render seconds, all
+    its renders)."""
     script = os.path.join(os.path.dirname(out), "scene.py")
     with open(script, "w") as f:
         f.write(BLENDER_SCRIPT)
     t0 = time.perf_counter()
     p = subprocess.run(
         [blender, "-b", "--factory-startup", "-noaudio", "-P", script, "--",
-         hdri, out, str(samples), str(W), str(H), str(FOV)],
+         hdri, out, str(samples), str(W), str(H), str(FOV), case],
         capture_output=True, text=True,
     )
     wall = time.perf_counter() - t0
     if p.returncode != 0 or not os.path.exists(out):
         sys.exit(f"blender failed:\n{p.stdout[-2000:]}\n{p.stderr[-2000:]}")
     m = re.findall(r"Time: (\d+):(\d+\.\d+)", p.stdout)
-    own = int(m[-1][0]) * 60 + float(m[-1][1]) if m else float("nan")
+    own = sum(int(a) * 60 + float(b) for a, b in m) if m else float("nan")
     return wall, own
 
 
@@ -174,7 +224,10 @@ def main():
     ap.add_argument("--truth", type=int, default=2048)
     ap.add_argument("--samples", default="16,64,256")
     ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--case", choices=["visibility", "catcher"], default="visibility")
     a = ap.parse_args()
+    if a.case == "catcher":
+        return catcher(a)
     hdri = os.path.join(REPO, "assets/hdri/courtyard.exr")
     tmp = tempfile.mkdtemp(prefix="wp-cycles-")
     # worldproj, whole processes, the fastest of --runs.
@@ -249,6 +302,113 @@ def main():
         ]
     text = "\n".join(md) + "\n"
     with open(os.path.join(REPO, "report/cycles.md"), "w") as f:
+        f.write(text)
+    print(text)
+
+
+def ground_pixels():
+    """The pixels whose centre ray meets the catcher case's ground (y = -0.5 within its
+    40 m), by the camera's own geometry: a pinhole at (0, CAMERA_HEIGHT, 0) pitched by
+    CAMERA_PITCH, the lens FOV across."""
+    t = math.tan(math.radians(FOV) / 2.0)
+    p = math.radians(CAMERA_PITCH)
+    out = []
+    for y in range(H):
+        for x in range(W):
+            u = (2.0 * (x + 0.5) / W - 1.0) * t
+            v = (1.0 - 2.0 * (y + 0.5) / H) * t * H / W
+            # Camera space (u, v, -1), turned by the pitch about +X (negative: down).
+            dy = v * math.cos(p) + math.sin(p)
+            dz = v * math.sin(p) - math.cos(p)
+            if dy >= 0.0:
+                out.append(False)
+                continue
+            s = (-0.5 - CAMERA_HEIGHT) / dy
+            out.append(abs(u * s) <= 20.0 and abs(dz * s) <= 20.0)
+    return out
+
+
+def catcher(a):
+    """The shadow on a diffuse ground: worldproj's shadow layer against Cycles' ratio of the
+    ground with and without the balls; writes report/cycles_catcher.md."""
+    hdri = os.path.join(REPO, "assets/hdri/courtyard.exr")
+    tmp = tempfile.mkdtemp(prefix="wp-cycles-catcher-")
+    shot = os.path.join(tmp, "case.ron")
+    ours_exr = os.path.join(tmp, "ours.exr")
+    with open(shot, "w") as f:
+        f.write(CATCHER_SHOT.format(hdri=json.dumps(hdri), fov=FOV, w=W, h=H,
+                                    height=CAMERA_HEIGHT, pitch=CAMERA_PITCH,
+                                    out=json.dumps(ours_exr)))
+
+    def ratio(out):
+        shaded, open_ = read_exr(out), read_exr(out.replace(".exr", ".open.exr"))
+        return [[s / o if o > 0 else 1.0 for s, o in zip(shaded[c], open_[c])] for c in range(3)]
+
+    truth_exr = os.path.join(tmp, "truth.exr")
+    _, truth_own = cycles(a.blender, hdri, truth_exr, a.truth, "catcher")
+    truth = ratio(truth_exr)
+    samples = [int(x) for x in a.samples.split(",")]
+    ours_times, walls, owns = [], {s: [] for s in samples}, {s: [] for s in samples}
+    for _ in range(a.runs):
+        if os.path.exists(ours_exr):
+            os.remove(ours_exr)
+        t0 = time.perf_counter()
+        subprocess.run([a.worldproj, "render", shot, "--quiet"], check=True, capture_output=True)
+        ours_times.append(time.perf_counter() - t0)
+        for s in samples:
+            out = os.path.join(tmp, f"cycles{s}.exr")
+            wall, own = cycles(a.blender, hdri, out, s, "catcher")
+            walls[s].append(wall)
+            owns[s].append(own)
+    median = lambda v: sorted(v)[len(v) // 2]
+    alpha = read_exr(ours_exr, alpha=True)[3]
+    ground = ground_pixels()
+    mask = [ground[i] and alpha[i] == 0.0 for i in range(W * H)]
+    shadow = read_exr(ours_exr, alpha=True, layer="shadow")[:3]
+    n = sum(mask)
+    shaded = sum(1 for i in range(W * H) if mask[i] and truth[0][i] < 0.95)
+
+    def errors(img):
+        e = sorted(abs(img[c][i] - truth[c][i]) for i in range(W * H) if mask[i] for c in range(3))
+        mae = sum(e) / len(e)
+        mse = sum(x * x for x in e) / len(e)
+        return mae, e[len(e) * 99 // 100], 10.0 * math.log10(1.0 / mse) if mse > 0 else float("inf")
+
+    ours = errors(shadow)
+    rows = []
+    for s in samples:
+        mae, p99, db = errors(ratio(os.path.join(tmp, f"cycles{s}.exr")))
+        r = median([o / w for o, w in zip(ours_times, walls[s])])
+        rows.append((s, median(walls[s]), median(owns[s]), mae, p99, db, r))
+    md = [
+        "# Cycles against worldproj: the shadow on a catcher",
+        "",
+        "Written by `python3 tools/cycles.py --case catcher` (Blender 3.4 installed; not in CI). "
+        "The two balls of report/cycles.md (a mirror and a Lambertian 0.8, radius 0.5, 0.3 m "
+        f"apart) standing on the ground y = -0.5 in the courtyard HDRI, {W}x{H}, a "
+        f"{FOV:.0f}-degree lens {CAMERA_HEIGHT} m up, pitched {CAMERA_PITCH:.0f} degrees. "
+        "worldproj's ground is a `Catcher` and its figure is the `shadow` layer; Cycles' ground "
+        "is a diffuse 0.8 rendered with the balls and without them (diffuse bounces 0: the "
+        "world's light where nothing blocks it), its figure the ratio of the two. The truth is "
+        f"that ratio at {a.truth} samples ({truth_own:.1f} s of rendering for the pair). Errors "
+        f"of the ratio over the {n} ground pixels no ball covers ({shaded} of them below 0.95 "
+        f"in the truth); PSNR with a peak of 1. Times are whole processes, medians of {a.runs} "
+        "runs interleaved; a Cycles process renders both images of its pair.",
+        "",
+        "Where the models differ: worldproj's light is the world's cube at 32 texels a face "
+        "(`shading::occlusion::LIGHT_EDGE`), a shadow ray per texel its blockers cross, where "
+        "Cycles samples the full HDRI; Cycles' balls are meshes; its pixel filter is "
+        "Blackman-Harris 1.5 pixels wide. Cycles' shadow-catcher pass would also count light "
+        "the balls reflect onto the ground, which neither figure here holds.",
+        "",
+        "| renderer | process time | render time | mean abs. error | 99th percentile | PSNR | worldproj's time over this |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+        f"| worldproj, `shadow` layer | {median(ours_times):.2f} s | | {ours[0]:.4f} | {ours[1]:.4f} | {ours[2]:.1f} dB | 1 |",
+    ]
+    for s, wall, own, mae, p99, db, r in rows:
+        md.append(f"| Cycles, {s} samples | {wall:.2f} s | {own:.2f} s | {mae:.4f} | {p99:.4f} | {db:.1f} dB | {r:.3f} |")
+    text = "\n".join(md) + "\n"
+    with open(os.path.join(REPO, "report/cycles_catcher.md"), "w") as f:
         f.write(text)
     print(text)
 

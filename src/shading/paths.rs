@@ -77,9 +77,14 @@ pub trait Near: Sync {
     fn may_meet(&self, ray: &Ray) -> bool;
     /// The object a ray from `o` along unit `d` meets first, if any.
     fn first(&self, o: DVec3, d: DVec3) -> Option<usize>;
-    /// The colour of the object `ray` meets first, shaded with `paths` (the bounces left
-    /// after this one); `None` where it meets none.
-    fn shade(&self, ray: &Ray, paths: &Paths) -> Option<Vec3>;
+    /// Whether a ray from `o` along unit `d` meets any object: [`Near::first`]'s question
+    /// where only a miss matters, answered without finding the nearest.
+    fn meets(&self, o: DVec3, d: DVec3) -> bool;
+    /// The nearest object's hit along `ray`, if any.
+    fn hit(&self, ray: &Ray) -> Option<SurfaceHit>;
+    /// The colour of `hit` (what `ray` meets first, [`Near::hit`]), shaded with `paths`
+    /// (the bounces left after this one).
+    fn shade(&self, ray: &Ray, hit: &SurfaceHit, paths: &Paths) -> Vec3;
     /// The world's irradiance (`sum L max(0, n . w) dW`, per channel) that the other near
     /// objects hide from the point `hit` (of object `hit.id`) with unit normal `n`.
     fn hidden(&self, hit: &SurfaceHit, n: DVec3) -> DVec3;
@@ -92,9 +97,11 @@ pub struct Paths<'a> {
     near: Option<&'a dyn Near>,
     left: u32,
     occlusion: bool,
-    /// Whether a footprint that an object's edge crosses is split: on a path's first bounce
-    /// only (later ones are small in the frame, and splitting each would multiply).
-    split: bool,
+    /// How many times a footprint that an object's edge crosses may be split: on a path's
+    /// first bounce only (later ones are small in the frame, and splitting each would
+    /// multiply), [`SPLITS`] unless the caller's own samples resolve finer
+    /// ([`Paths::splitting`]).
+    splits: u32,
 }
 
 impl<'a> Paths<'a> {
@@ -103,7 +110,7 @@ impl<'a> Paths<'a> {
         near: None,
         left: 0,
         occlusion: false,
-        split: false,
+        splits: 0,
     };
 
     /// Paths through `near` as `light` asks.
@@ -112,7 +119,17 @@ impl<'a> Paths<'a> {
             near: Some(near),
             left: light.bounces,
             occlusion: light.occlusion,
-            split: true,
+            splits: SPLITS,
+        }
+    }
+
+    /// These paths with first-bounce footprints split at most `splits` times (at most
+    /// [`SPLITS`]): where a pixel's samples lie closer than a footprint is wide, its parts
+    /// need not be smaller than their spacing, which the samples resolve themselves.
+    pub fn splitting(self, splits: u32) -> Paths<'a> {
+        Paths {
+            splits: splits.min(SPLITS),
+            ..self
         }
     }
 
@@ -143,45 +160,45 @@ impl<'a> Paths<'a> {
         }
         let next = Paths {
             left: self.left - 1,
-            split: false,
+            splits: 0,
             ..*self
         };
-        let depth = if self.split { 0 } else { SPLITS };
-        self.part(near, &next, ray, depth, &world)
+        self.part(near, &next, ray, (self.splits, true), &world)
     }
 
-    /// [`Paths::seen`] of a part of a footprint split `depth` times.
+    /// [`Paths::seen`] of a part of a footprint that may be split `splits` more times;
+    /// `whole` when it is the whole footprint.
     fn part(
         &self,
         near: &dyn Near,
         next: &Paths,
         ray: &Ray,
-        depth: u32,
+        (splits, whole): (u32, bool),
         world: &impl Fn(Option<&Footprint>) -> Vec3,
     ) -> Vec3 {
         const CORNERS: [(f64, f64); 4] = [(-0.5, -0.5), (0.5, -0.5), (-0.5, 0.5), (0.5, 0.5)];
-        let centre = near.first(ray.o, ray.d);
-        let agree = depth >= SPLITS
+        let hit = near.hit(ray);
+        let centre = hit.as_ref().map(|h| h.id);
+        // A corner agrees when it meets what the centre meets (nothing: any object at all
+        // disagrees, which needs no nearest).
+        let agree = splits == 0
             || CORNERS.iter().all(|&(a, b)| {
                 let r = ray.quarter(2.0 * a, 2.0 * b);
-                near.first(r.o, r.d) == centre
+                match centre {
+                    None => !near.meets(r.o, r.d),
+                    Some(_) => near.first(r.o, r.d) == centre,
+                }
             });
         if agree {
-            let whole = |r: &Ray| {
-                if depth == 0 || !self.split {
-                    world(None)
-                } else {
-                    world(Some(&r.footprint()))
-                }
-            };
-            return match centre {
-                None => whole(ray),
-                Some(_) => near.shade(ray, next).unwrap_or_else(|| whole(ray)),
+            return match &hit {
+                None if whole => world(None),
+                None => world(Some(&ray.footprint())),
+                Some(h) => near.shade(ray, h, next),
             };
         }
         CORNERS
             .iter()
-            .map(|&(a, b)| self.part(near, next, &ray.quarter(a, b), depth + 1, world))
+            .map(|&(a, b)| self.part(near, next, &ray.quarter(a, b), (splits - 1, false), world))
             .sum::<Vec3>()
             * 0.25
     }

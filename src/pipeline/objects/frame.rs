@@ -13,6 +13,7 @@ use crate::error::Result;
 use crate::filter::LensFootprints;
 use crate::pipeline::motion::Shutter;
 use crate::scene::{Instance, Shape};
+use crate::shading::paths::SPLITS;
 use crate::shading::{Environment, RayCone};
 
 /// Steps of the exposure the swept shading of a moving pixel can split its path into.
@@ -230,7 +231,7 @@ impl<'a, 'e> ObjectFrame<'a, 'e> {
                             };
                             let hit = closest_of(inst, ids, eye, ray.dir);
                             if let Some(h) = &hit {
-                                colour[x] = self.shade(h, &ray, inst);
+                                colour[x] = self.shade(h, &ray, inst, SPLITS);
                                 alpha[x] = 1.0;
                                 depth[x] = h.t as f32;
                                 normal[x] = h.normal.as_vec3();

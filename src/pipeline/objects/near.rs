@@ -47,15 +47,24 @@ impl Near for NearAt<'_, '_, '_> {
         best.map(|b| b.1)
     }
 
-    fn shade(&self, ray: &Ray, paths: &Paths) -> Option<Vec3> {
-        let hit = closest_of(self.inst, &self.frame.all_ids, ray.o, ray.d)?;
+    fn meets(&self, o: DVec3, d: DVec3) -> bool {
+        self.inst
+            .iter()
+            .any(|inst| inst.blocks(o, d, f64::INFINITY))
+    }
+
+    fn hit(&self, ray: &Ray) -> Option<SurfaceHit> {
+        closest_of(self.inst, &self.frame.all_ids, ray.o, ray.d)
+    }
+
+    fn shade(&self, ray: &Ray, hit: &SurfaceHit, paths: &Paths) -> Vec3 {
         let cone = ray.cone();
         let id = hit.id;
-        Some(self.frame.objects[id].material.shade(
+        self.frame.objects[id].material.shade(
             self.frame.env_of(id),
-            Sight::Instant((&hit, &cone, &self.inst[id])),
+            Sight::Instant((hit, &cone, &self.inst[id])),
             paths,
-        ))
+        )
     }
 
     fn hidden(&self, hit: &SurfaceHit, n: DVec3) -> DVec3 {
@@ -81,13 +90,20 @@ impl<'a, 'e> ObjectFrame<'a, 'e> {
     }
 
     /// A hit shaded by its object's material, seen along `ray`, among the objects `inst`
-    /// (placed at the hit's time).
-    pub(super) fn shade(&self, hit: &SurfaceHit, ray: &RayCone, inst: &[Instance]) -> Vec3 {
+    /// (placed at the hit's time), its first bounce's footprint split at most `splits`
+    /// times ([`Paths::splitting`]).
+    pub(super) fn shade(
+        &self,
+        hit: &SurfaceHit,
+        ray: &RayCone,
+        inst: &[Instance],
+        splits: u32,
+    ) -> Vec3 {
         let near = NearAt { frame: self, inst };
         self.objects[hit.id].material.shade(
             self.env_of(hit.id),
             Sight::Instant((hit, ray, &inst[hit.id])),
-            &self.paths_through(&near),
+            &self.paths_through(&near).splitting(splits),
         )
     }
 

@@ -120,3 +120,109 @@ pub(super) enum Occlusion {
     Sphere(SphereOcclusion),
     Mesh(MeshOcclusion),
 }
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use glam::{DQuat, Vec3};
+
+    use super::*;
+    use crate::scene::mesh::TriMesh;
+    use crate::scene::{MeshShape, Placement};
+    use crate::world::CubeMap;
+
+    /// A UV sphere of `n` rings (2n segments), unit radius, smooth normals.
+    fn uv_sphere(n: usize) -> TriMesh {
+        let (mut positions, mut triangles) = (vec![], vec![]);
+        for i in 0..=n {
+            let theta = std::f32::consts::PI * i as f32 / n as f32;
+            for j in 0..2 * n {
+                let phi = std::f32::consts::PI * j as f32 / n as f32;
+                positions.push(Vec3::new(
+                    theta.sin() * phi.cos(),
+                    theta.cos(),
+                    theta.sin() * phi.sin(),
+                ));
+            }
+        }
+        let at = |i: usize, j: usize| (i * 2 * n + j % (2 * n)) as u32;
+        for i in 0..n {
+            for j in 0..2 * n {
+                triangles.push([at(i, j), at(i + 1, j + 1), at(i + 1, j)]);
+                triangles.push([at(i, j), at(i, j + 1), at(i + 1, j + 1)]);
+            }
+        }
+        TriMesh {
+            normals: positions.clone(),
+            positions,
+            triangles,
+        }
+    }
+
+    /// The hidden light a mesh keeps at its vertices, read at hits all over it, against the
+    /// light computed where each hit lies: a turned, moved and scaled mesh beside a blocking
+    /// ball under a sky with a bright patch. The two agree to within what interpolation
+    /// between vertices loses where the shadow is smooth; a mistaken vertex, transform or
+    /// side would be off by the hidden light itself.
+    #[test]
+    fn a_mesh_keeps_its_hidden_light_at_its_vertices() {
+        let mut world = CubeMap::new(16, false);
+        for (k, face) in world.faces.iter_mut().enumerate() {
+            for (i, px) in face.pixels.iter_mut().enumerate() {
+                *px = Vec3::splat(0.2 + (k * 7 + i) as f32 % 5.0 * 0.05);
+            }
+        }
+        let light = WorldLight::new(&world);
+        let mesh = Shape::Mesh(Arc::new(MeshShape::new(uv_sphere(48))));
+        let me = Instance::new(
+            mesh,
+            0,
+            &Placement {
+                position: DVec3::new(0.3, 0.1, -0.2),
+                rotation: DQuat::from_rotation_y(0.7) * DQuat::from_rotation_x(0.3),
+                scale: DVec3::splat(0.5),
+            },
+        );
+        let ball = Instance::new(
+            Shape::Sphere { radius: 0.4 },
+            1,
+            &Placement {
+                position: DVec3::new(1.4, 0.3, -0.2),
+                ..Placement::IDENTITY
+            },
+        );
+        let placed = [me.clone(), ball];
+        let cache = MeshOcclusion::new(0, 49 * 96);
+        let (mut worst, mut hidden_most, mut hits) = (0.0f64, 0.0f64, 0);
+        for k in 0..400 {
+            // Rays from all round at the mesh's centre.
+            let z = 1.0 - 2.0 * (k as f64 + 0.5) / 400.0;
+            let a = k as f64 * 2.399963;
+            let r = (1.0 - z * z).sqrt();
+            let from = DVec3::new(0.3, 0.1, -0.2) + DVec3::new(r * a.cos(), z, r * a.sin()) * 3.0;
+            let Some(hit) = me.intersect(
+                from,
+                (DVec3::new(0.3, 0.1, -0.2) - from).normalize(),
+                f64::INFINITY,
+            ) else {
+                continue;
+            };
+            hits += 1;
+            let kept = cache.at(&hit, &light, &placed).expect("a mesh hit");
+            let exact = light.hidden_by(hit.point, hit.normal, placed[1..].iter());
+            hidden_most = hidden_most.max(exact.max_element());
+            worst = worst.max((kept - exact).abs().max_element());
+        }
+        let open = light.irradiance(DVec3::X).max_element();
+        assert!(hits > 350, "{hits} hits");
+        assert!(
+            hidden_most > 0.05 * open,
+            "the ball hides {hidden_most} of {open}"
+        );
+        assert!(
+            worst < 0.1 * hidden_most,
+            "kept against exact: off by {worst}, the most hidden {hidden_most}"
+        );
+    }
+}

@@ -97,6 +97,10 @@ impl ObjectFrame<'_, '_> {
     /// A complex pixel: (whether the lens shows its centre, its values).
     pub(super) fn supersample(&self, x: usize, y: usize, miss: bool) -> (bool, Px) {
         let (grid, cover_grid, spacing) = self.grids();
+        // A sample's footprint is `spacing` pixels wide and the samples lie 2 / grid apart:
+        // its first bounce is split no finer than that ([`Paths::splitting`]): once in a
+        // moving pixel (a 2-pixel footprint, 3 x 3 samples), not at all in a still one.
+        let splits = (spacing * grid as f64 / 2.0).log2().floor().max(0.0) as u32;
         let states = &self.states;
         let Some(mid) = self.pixel_rays(self.k_mid, x, y, None) else {
             // A pixel the lens does not show at its centre stays empty, like the background's.
@@ -129,7 +133,7 @@ impl ObjectFrame<'_, '_> {
             wsum += w;
             let st = &states[k];
             if let Some(h) = closest_of(&st.inst, st.tiles.of(x, y), st.cam.eye, ray.dir) {
-                c += self.shade(&h, &ray, &st.inst).as_dvec3() * w;
+                c += self.shade(&h, &ray, &st.inst, splits).as_dvec3() * w;
                 shaded += w;
                 nsum += h.normal * w;
                 dmin = dmin.min(h.t);
@@ -182,7 +186,7 @@ impl ObjectFrame<'_, '_> {
                     };
                     let ids = st.tiles.of(x, y);
                     if let Some(h) = closest_of(&st.inst, ids, st.cam.eye, ray.dir) {
-                        c += self.shade(&h, &ray, &st.inst).as_dvec3() * w;
+                        c += self.shade(&h, &ray, &st.inst, splits).as_dvec3() * w;
                         shaded += w;
                         nsum += h.normal * w;
                     }

@@ -25,9 +25,11 @@ use crate::shading::occlusion::{ratio, WorldLight};
 /// A root cell's side, in units of the smallest blocker's bounding radius.
 pub const ROOT_CELL: f64 = 4.0;
 
-/// How many times a root cell may be halved: the finest cells are a 128th of a root's side,
-/// a 32nd of the smallest blocker's radius.
-pub const LEVELS: u32 = 7;
+/// How many times a root cell may be halved: the finest cells are a 64th of a root's side, a
+/// 16th of the smallest blocker's radius. Against the brute force a 32nd is no better in
+/// `tests/shadows.rs` (mean error 1.3e-3 either way, the same flicker) at three times the
+/// vertices; an 8th loses a fifth of the accuracy.
+pub const LEVELS: u32 = 6;
 
 /// The largest difference a cell is interpolated across (see the module notes).
 pub const SMOOTH: f32 = 1e-3;
@@ -56,8 +58,11 @@ pub struct Lattice<'a> {
     open: [DVec3; 2],
     light: &'a WorldLight,
     blockers: &'a [Instance],
-    vertices: Vec<Mutex<HashMap<(i64, i64, bool), Vec3>>>,
+    vertices: Vec<Mutex<HashMap<VertexKey, Vec3>>>,
 }
+
+/// A lattice vertex: its place in finest cells along the catcher's axes, and the side.
+type VertexKey = (i64, i64, bool);
 
 /// The leaf a point was last read from: reused for the next point in the same cell.
 #[derive(Clone, Copy, Debug, Default)]
@@ -245,7 +250,7 @@ fn bilinear(c: &[Vec3; 4], u: f64, v: f64, level: u32) -> Vec3 {
 }
 
 /// A shard for a vertex key: a mix of its coordinates.
-fn shard_of((i, j, up): (i64, i64, bool)) -> usize {
+fn shard_of((i, j, up): VertexKey) -> usize {
     let h = (i as u64)
         .wrapping_mul(0x9E37_79B9_7F4A_7C15)
         .wrapping_add((j as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F))

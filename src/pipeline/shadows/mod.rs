@@ -108,6 +108,17 @@ pub fn shadow_layer(
     if width == 0 || height == 0 {
         return vec![];
     }
+    let mut out = vec![Vec3::ONE; width * height];
+    // Only flat catchers: every pixel reads its lattice.
+    if lattices.iter().all(Option::is_some) {
+        out.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
+            let mut memo = Memo::default();
+            for (x, px) in row.iter_mut().enumerate() {
+                *px = at(x, y, &mut memo).share;
+            }
+        });
+        return out;
+    }
     // The coarse grid: every STEP-th pixel, and the last row and column.
     let xs: Vec<usize> = grid_coords(width);
     let ys: Vec<usize> = grid_coords(height);
@@ -156,7 +167,6 @@ pub fn shadow_layer(
             exact.catcher == c[0].catcher && (exact.share - guess).abs().max_element() <= SMOOTH
         })
         .collect();
-    let mut out = vec![Vec3::ONE; width * height];
     out.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
         let mut memo = Memo::default();
         // The coarse rows around y.
@@ -240,6 +250,18 @@ pub fn over_shutter(
             .lerp(v(x1, y0), tx)
             .lerp(v(x0, y1).lerp(v(x1, y1), tx), ty)
     };
+    let seen_at = |t: &AtTime, uv: DVec2| -> Option<DVec2> {
+        let d = t.view.dir_from_uv(uv)?;
+        let hit = closest_hit(t.catchers, t.eye, d.normalize())?;
+        mid.view.uv_from_dir(hit.point - mid.eye)
+    };
+    // A pixel's path across the mid-shutter layer is smooth over a shutter: it is found
+    // exactly at the first, middle and last times and read at every time on the parabola
+    // through those three; where none of the three sees a catcher, none between is taken to;
+    // where some do and some do not, or the three are far apart (more than PATH_SPAN
+    // pixels), every time is found exactly.
+    let n = times.len();
+    let (k0, km, k1) = (0, n / 2, n - 1);
     let mut out = vec![Vec3::ONE; width * height];
     out.par_chunks_mut(width.max(1))
         .enumerate()
@@ -249,19 +271,47 @@ pub fn over_shutter(
                     (x as f64 + 0.5) / width as f64,
                     (y as f64 + 0.5) / height as f64,
                 );
+                let three = (
+                    seen_at(&times[k0], uv),
+                    seen_at(&times[km], uv),
+                    seen_at(&times[k1], uv),
+                );
+                let span = DVec2::new(PATH_SPAN / width as f64, PATH_SPAN / height as f64);
                 let mut sum = Vec3::ZERO;
-                for t in times {
-                    let seen = t.view.dir_from_uv(uv).and_then(|d| {
-                        let hit = closest_hit(t.catchers, t.eye, d.normalize())?;
-                        mid.view.uv_from_dir(hit.point - mid.eye)
-                    });
-                    sum += seen.map_or(Vec3::ONE, read);
+                match three {
+                    (Some(a), Some(m), Some(b))
+                        if n >= 3
+                            && (a - m).abs().cmple(span).all()
+                            && (b - m).abs().cmple(span).all() =>
+                    {
+                        // Lagrange's parabola through (k0, a), (km, m), (k1, b).
+                        let (f0, fm, f1) = (k0 as f64, km as f64, k1 as f64);
+                        for k in 0..n {
+                            let t = k as f64;
+                            let l0 = (t - fm) * (t - f1) / ((f0 - fm) * (f0 - f1));
+                            let lm = (t - f0) * (t - f1) / ((fm - f0) * (fm - f1));
+                            let l1 = (t - f0) * (t - fm) / ((f1 - f0) * (f1 - fm));
+                            sum += read(a * l0 + m * lm + b * l1);
+                        }
+                    }
+                    // No catcher seen at any of the three (the sky): none between.
+                    (None, None, None) => sum = Vec3::splat(n as f32),
+                    _ => {
+                        for t in times {
+                            sum += seen_at(t, uv).map_or(Vec3::ONE, read);
+                        }
+                    }
                 }
-                *px = sum / times.len() as f32;
+                *px = sum / n as f32;
             }
         });
     out
 }
+
+/// How far apart (pixels) a pixel's places at the shutter's first, middle and last times may
+/// lie for the others to be read off the parabola through them: over a shutter the camera
+/// turns and moves smoothly, and the parabola's error is of the path's third derivative.
+const PATH_SPAN: f64 = 64.0;
 
 /// `layer` (`width x height`, sampled at the pixels' centres) filtered over each pixel: the
 /// pixel filter's kernel ([`pixel_weight`], radius one pixel) over the layer's bilinear
