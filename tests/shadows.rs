@@ -245,7 +245,7 @@ fn a_catcher_takes_shadows_and_is_seen_by_no_ray() {
 /// no noise. Points where the shadow changes fast across the ground (more than 0.02 a pixel:
 /// its edge) are left out. The step's goal, and the bound here, is under 0.002: the shadow on
 /// a flat catcher is kept on a lattice fixed to the ground (`pipeline::shadows::lattice`),
-/// so only the pixels' sampling of it moves; the test prints what it sees (0.0012 on this
+/// so only the pixels' sampling of it moves; the test prints what it sees (0.00084 on this
 /// code; 0.0076 when the layer was computed in the frame's own pixels).
 #[test]
 fn the_shadow_does_not_flicker_as_the_camera_moves() {

@@ -254,7 +254,7 @@ def main():
             wall, own = cycles(a.blender, hdri, out, s)
             walls[s].append(wall)
             owns[s].append(own)
-    median = lambda v: sorted(v)[len(v) // 2]
+    median = lambda v: 0.5 * (sorted(v)[(len(v) - 1) // 2] + sorted(v)[len(v) // 2])
     ours = read_exr(ours_exr, alpha=True)
     mask = [ours[3][i] >= 0.999 for i in range(W * H)]
     rows = []
@@ -360,7 +360,7 @@ def catcher(a):
             wall, own = cycles(a.blender, hdri, out, s, "catcher")
             walls[s].append(wall)
             owns[s].append(own)
-    median = lambda v: sorted(v)[len(v) // 2]
+    median = lambda v: 0.5 * (sorted(v)[(len(v) - 1) // 2] + sorted(v)[len(v) // 2])
     alpha = read_exr(ours_exr, alpha=True)[3]
     ground = ground_pixels()
     mask = [ground[i] and alpha[i] == 0.0 for i in range(W * H)]

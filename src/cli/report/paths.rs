@@ -34,6 +34,7 @@ pub fn section(opts: &ReportOptions, reps: usize) -> Result<String> {
         if opts.quick { " --quick" } else { "" }
     )?;
     catcher(opts, &mut md)?;
+    flicker(&mut md)?;
     cases(opts, &mut md)?;
     cost(opts, reps, &mut md)?;
     Ok(md)
@@ -191,6 +192,108 @@ fn cases(opts: &ReportOptions, md: &mut String) -> Result<()> {
         g.ours.second * 100.0,
         g.ours.relative * 100.0
     )?;
+    Ok(())
+}
+
+/// Flicker: a ball standing still on a catcher while the camera walks past it, five frames
+/// at 192x108 with no shutter; at the points of a 41 x 41 lattice of the ground 10 cm apart,
+/// read from each frame's shadow layer where that frame's camera sees them (bilinearly), the
+/// largest change from one frame to the next. Points where the shadow changes by more than
+/// 0.02 a pixel (its edges) are left out, as in `tests/shadows.rs`, which asserts the goal.
+fn flicker(md: &mut String) -> Result<()> {
+    const SLOPE: f32 = 0.02;
+    let (w, h) = (192usize, 108usize);
+    let hdri = Path::new(REPO).join("assets/hdri/courtyard.exr");
+    let text = format!(
+        "Shot(name: \"walk\", world: File(path: {:?}, projection: equirect),
+          camera: (lens: Perspective(fov: 60), keys: [
+            (frame: 1, position: (-0.3, 1.2, 3.0), pitch: -20),
+            (frame: 2, position: (-0.15, 1.2, 3.0), pitch: -20),
+            (frame: 3, position: (0.0, 1.2, 3.0), pitch: -20),
+            (frame: 4, position: (0.15, 1.2, 3.0), pitch: -20),
+            (frame: 5, position: (0.3, 1.2, 3.0), pitch: -20)]),
+          resolution: ({w}, {h}), frames: (1, 5), output: \"walk.{{frame}}.exr\",
+          objects: [
+            (name: \"ground\", shape: Plane(size: (40.0, 40.0)), material: Catcher,
+             keys: [(frame: 1, position: (0.0, -0.5, 0.0))]),
+            (name: \"ball\", shape: Sphere(radius: 0.5), material: Env(diffuse: (0.7, 0.7, 0.7)),
+             keys: [(frame: 1, position: (0.0, 0.0, 0.0))]),
+          ])",
+        hdri.to_string_lossy()
+    );
+    let shot = Shot::parse(&Path::new(REPO).join("walk.ron"), &text)?;
+    let frames: Vec<i64> = (1..=5).collect();
+    let job = Job::new(shot, &frames, true)?;
+    let mut seen_by = vec![];
+    for &f in &frames {
+        let frame = job.render_frame(f, true)?;
+        let shadow = frame
+            .layers
+            .and_then(|l| l.objects.shadow)
+            .ok_or_else(|| anyhow::anyhow!("frame {f} has no shadow layer"))?;
+        seen_by.push((job.frame_camera(f as f64)?, shadow));
+    }
+    let read = |layer: &[glam::Vec3], uv: DVec2| -> Option<f32> {
+        let (fx, fy) = (uv.x * w as f64 - 0.5, uv.y * h as f64 - 0.5);
+        if !(fx >= 1.0 && fy >= 1.0 && fx < w as f64 - 2.0 && fy < h as f64 - 2.0) {
+            return None;
+        }
+        let (x0, y0) = (fx as usize, fy as usize);
+        let (tx, ty) = ((fx - x0 as f64) as f32, (fy - y0 as f64) as f32);
+        let v = |x: usize, y: usize| layer[y * w + x].x;
+        let top = v(x0, y0) * (1.0 - tx) + v(x0 + 1, y0) * tx;
+        let bottom = v(x0, y0 + 1) * (1.0 - tx) + v(x0 + 1, y0 + 1) * tx;
+        Some(top * (1.0 - ty) + bottom * ty)
+    };
+    let (mut worst, mut points, mut shaded) = (0.0f32, 0, 0);
+    for i in 0..41 {
+        for j in 0..41 {
+            let p = glam::DVec3::new(-2.0 + 0.1 * i as f64, -0.5, -2.0 + 0.1 * j as f64);
+            let seen: Option<Vec<(f32, f32)>> = seen_by
+                .iter()
+                .map(|(cam, layer)| {
+                    let uv = cam.view.uv_from_dir(p - cam.eye)?;
+                    let at = read(layer, uv)?;
+                    let step = DVec2::new(1.0 / w as f64, 1.0 / h as f64);
+                    let slope = [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)]
+                        .iter()
+                        .filter_map(|&(a, b)| read(layer, uv + step * DVec2::new(a, b)))
+                        .map(|v| (v - at).abs())
+                        .fold(0.0f32, f32::max);
+                    Some((at, slope))
+                })
+                .collect();
+            let Some(seen) = seen else { continue };
+            if seen.iter().any(|&(_, slope)| slope > SLOPE) {
+                continue;
+            }
+            points += 1;
+            shaded += usize::from(seen[0].0 < 0.95);
+            for pair in seen.windows(2) {
+                worst = worst.max((pair[1].0 - pair[0].0).abs());
+            }
+        }
+    }
+    writeln!(
+        md,
+        "## No flicker
+"
+    )?;
+    writeln!(
+        md,
+        "A ball (radius 0.5) standing still on a catcher while the camera walks past it, \
+         0.15 m a frame, five frames at {w}x{h} without a shutter. At the points of a \
+         41 x 41 lattice of the ground 10 cm apart, read from each frame's `shadow` layer \
+         where that frame's camera sees them, the largest change from one frame to the next; \
+         points where the shadow changes by more than {SLOPE} a pixel (its edges) are left \
+         out, as in `tests/shadows.rs`. Goal: under 0.002.\n"
+    )?;
+    writeln!(
+        md,
+        "| points | of them in shadow | largest change frame to frame |"
+    )?;
+    writeln!(md, "| --- | --- | --- |")?;
+    writeln!(md, "| {points} | {shaded} | {worst:.5} |\n")?;
     Ok(())
 }
 
