@@ -250,7 +250,6 @@ fn a_catcher_takes_shadows_and_is_seen_by_no_ray() {
 #[test]
 fn the_shadow_does_not_flicker_as_the_camera_moves() {
     const SLOPE: f32 = 0.02;
-    use glam::DVec2;
     use worldproj::projection::{LensOptions, ProjectionKind, View};
     let dir = tempfile::tempdir().unwrap();
     let (w, h) = (192, 108);
@@ -298,48 +297,17 @@ fn the_shadow_does_not_flicker_as_the_camera_moves() {
             common::exr_channels(&dir.path().join(format!("walk.{f}.exr")))["shadow.R"].clone()
         })
         .collect();
-    let read = |layer: &[f32], uv: DVec2| -> Option<f32> {
-        let (fx, fy) = (uv.x * w as f64 - 0.5, uv.y * h as f64 - 0.5);
-        if !(fx >= 1.0 && fy >= 1.0 && fx < w as f64 - 2.0 && fy < h as f64 - 2.0) {
-            return None;
-        }
-        let (x0, y0) = (fx as usize, fy as usize);
-        let (tx, ty) = ((fx - x0 as f64) as f32, (fy - y0 as f64) as f32);
-        let v = |x: usize, y: usize| layer[y * w + x];
-        let top = v(x0, y0) * (1.0 - tx) + v(x0 + 1, y0) * tx;
-        let bottom = v(x0, y0 + 1) * (1.0 - tx) + v(x0 + 1, y0 + 1) * tx;
-        Some(top * (1.0 - ty) + bottom * ty)
-    };
-    let (mut worst, mut points, mut shaded) = (0.0f32, 0, 0);
-    for i in 0..41 {
-        for j in 0..41 {
-            let p = DVec3::new(-2.0 + 0.1 * i as f64, -0.5, -2.0 + 0.1 * j as f64);
-            let seen: Option<Vec<(f32, f32)>> = (1..=5)
-                .map(|f| {
-                    let (view, eye) = camera(f);
-                    let uv = view.uv_from_dir(p - eye)?;
-                    let at = read(&layers[f - 1], uv)?;
-                    // How fast the shadow changes there: the largest step to a neighbour.
-                    let step = DVec2::new(1.0 / w as f64, 1.0 / h as f64);
-                    let slope = [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)]
-                        .iter()
-                        .filter_map(|&(a, b)| read(&layers[f - 1], uv + step * DVec2::new(a, b)))
-                        .map(|v| (v - at).abs())
-                        .fold(0.0f32, f32::max);
-                    Some((at, slope))
-                })
-                .collect();
-            let Some(seen) = seen else { continue };
-            if seen.iter().any(|&(_, slope)| slope > SLOPE) {
-                continue;
-            }
-            points += 1;
-            shaded += (seen[0].0 < 0.95) as usize;
-            for pair in seen.windows(2) {
-                worst = worst.max((pair[1].0 - pair[0].0).abs());
-            }
-        }
-    }
+    let cameras: Vec<(View, DVec3)> = (1..=5).map(camera).collect();
+    let frames: Vec<(&View, DVec3, &[f32])> = cameras
+        .iter()
+        .zip(&layers)
+        .map(|((view, eye), layer)| (view, *eye, layer.as_slice()))
+        .collect();
+    let worldproj::validation::shadows::Flicker {
+        worst,
+        points,
+        shaded,
+    } = worldproj::validation::shadows::frame_to_frame(&frames, w, h, -0.5, SLOPE);
     assert!(
         points > 300 && shaded > 20,
         "{points} points, {shaded} in shadow"

@@ -217,6 +217,33 @@ def cycles(blender, hdri, out, samples, case="visibility"):
     return wall, own
 
 
+def median(v):
+    """The median of a list of numbers (the mean of the middle two for an even count)."""
+    v = sorted(v)
+    return 0.5 * (v[(len(v) - 1) // 2] + v[len(v) // 2])
+
+
+def interleaved(a, shot, ours_exr, hdri, tmp, samples, case):
+    """The runs interleaved: worldproj's whole process, then Cycles at each sample count
+    (into tmp/cycles{s}.exr), --runs times over. Returns worldproj's times and, per count,
+    Cycles' whole-process and own render times."""
+    ours_times, walls, owns = [], {s: [] for s in samples}, {s: [] for s in samples}
+    for _ in range(a.runs):
+        if os.path.exists(ours_exr):
+            os.remove(ours_exr)
+        t0 = time.perf_counter()
+        subprocess.run([a.worldproj, "render", shot, "--quiet"], check=True, capture_output=True)
+        ours_times.append(time.perf_counter() - t0)
+        for s in samples:
+            out = os.path.join(tmp, f"cycles{s}.exr")
+            if os.path.exists(out):
+                os.remove(out)
+            wall, own = cycles(a.blender, hdri, out, s, case)
+            walls[s].append(wall)
+            owns[s].append(own)
+    return ours_times, walls, owns
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--worldproj", default=os.path.join(REPO, "target/release/worldproj"))
@@ -239,22 +266,7 @@ def main():
     truth_wall, truth_own = cycles(a.blender, hdri, truth_exr, a.truth)
     truth = read_exr(truth_exr)
     samples = [int(x) for x in a.samples.split(",")]
-    # The runs interleaved: worldproj, then Cycles at each count, --runs times over.
-    ours_times, walls, owns = [], {s: [] for s in samples}, {s: [] for s in samples}
-    for _ in range(a.runs):
-        if os.path.exists(ours_exr):
-            os.remove(ours_exr)
-        t0 = time.perf_counter()
-        subprocess.run([a.worldproj, "render", shot, "--quiet"], check=True, capture_output=True)
-        ours_times.append(time.perf_counter() - t0)
-        for s in samples:
-            out = os.path.join(tmp, f"cycles{s}.exr")
-            if os.path.exists(out):
-                os.remove(out)
-            wall, own = cycles(a.blender, hdri, out, s)
-            walls[s].append(wall)
-            owns[s].append(own)
-    median = lambda v: 0.5 * (sorted(v)[(len(v) - 1) // 2] + sorted(v)[len(v) // 2])
+    ours_times, walls, owns = interleaved(a, shot, ours_exr, hdri, tmp, samples, "visibility")
     ours = read_exr(ours_exr, alpha=True)
     mask = [ours[3][i] >= 0.999 for i in range(W * H)]
     rows = []
@@ -348,19 +360,7 @@ def catcher(a):
     _, truth_own = cycles(a.blender, hdri, truth_exr, a.truth, "catcher")
     truth = ratio(truth_exr)
     samples = [int(x) for x in a.samples.split(",")]
-    ours_times, walls, owns = [], {s: [] for s in samples}, {s: [] for s in samples}
-    for _ in range(a.runs):
-        if os.path.exists(ours_exr):
-            os.remove(ours_exr)
-        t0 = time.perf_counter()
-        subprocess.run([a.worldproj, "render", shot, "--quiet"], check=True, capture_output=True)
-        ours_times.append(time.perf_counter() - t0)
-        for s in samples:
-            out = os.path.join(tmp, f"cycles{s}.exr")
-            wall, own = cycles(a.blender, hdri, out, s, "catcher")
-            walls[s].append(wall)
-            owns[s].append(own)
-    median = lambda v: 0.5 * (sorted(v)[(len(v) - 1) // 2] + sorted(v)[len(v) // 2])
+    ours_times, walls, owns = interleaved(a, shot, ours_exr, hdri, tmp, samples, "catcher")
     alpha = read_exr(ours_exr, alpha=True)[3]
     ground = ground_pixels()
     mask = [ground[i] and alpha[i] == 0.0 for i in range(W * H)]

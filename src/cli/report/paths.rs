@@ -18,7 +18,7 @@ use worldproj::shading::diffuse::{DiffuseMap, DiffuseMethod};
 use worldproj::shading::occlusion::{ratio, WorldLight, LIGHT_EDGE};
 use worldproj::shading::{Environment, LightPaths, Material};
 use worldproj::validation::paths::{glass_under_a_sun, mirror_beside_matte, sun_world};
-use worldproj::validation::shadows::unhidden_irradiance;
+use worldproj::validation::shadows::{frame_to_frame, unhidden_irradiance, Flicker};
 use worldproj::world::World;
 
 pub fn section(opts: &ReportOptions, reps: usize) -> Result<String> {
@@ -231,54 +231,19 @@ fn flicker(md: &mut String) -> Result<()> {
             .layers
             .and_then(|l| l.objects.shadow)
             .ok_or_else(|| anyhow::anyhow!("frame {f} has no shadow layer"))?;
-        seen_by.push((job.frame_camera(f as f64)?, shadow));
+        let red: Vec<f32> = shadow.iter().map(|v| v.x).collect();
+        seen_by.push((job.frame_camera(f as f64)?, red));
     }
-    let read = |layer: &[glam::Vec3], uv: DVec2| -> Option<f32> {
-        let (fx, fy) = (uv.x * w as f64 - 0.5, uv.y * h as f64 - 0.5);
-        if !(fx >= 1.0 && fy >= 1.0 && fx < w as f64 - 2.0 && fy < h as f64 - 2.0) {
-            return None;
-        }
-        let (x0, y0) = (fx as usize, fy as usize);
-        let (tx, ty) = ((fx - x0 as f64) as f32, (fy - y0 as f64) as f32);
-        let v = |x: usize, y: usize| layer[y * w + x].x;
-        let top = v(x0, y0) * (1.0 - tx) + v(x0 + 1, y0) * tx;
-        let bottom = v(x0, y0 + 1) * (1.0 - tx) + v(x0 + 1, y0 + 1) * tx;
-        Some(top * (1.0 - ty) + bottom * ty)
-    };
-    let (mut worst, mut points, mut shaded) = (0.0f32, 0, 0);
-    for i in 0..41 {
-        for j in 0..41 {
-            let p = glam::DVec3::new(-2.0 + 0.1 * i as f64, -0.5, -2.0 + 0.1 * j as f64);
-            let seen: Option<Vec<(f32, f32)>> = seen_by
-                .iter()
-                .map(|(cam, layer)| {
-                    let uv = cam.view.uv_from_dir(p - cam.eye)?;
-                    let at = read(layer, uv)?;
-                    let step = DVec2::new(1.0 / w as f64, 1.0 / h as f64);
-                    let slope = [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)]
-                        .iter()
-                        .filter_map(|&(a, b)| read(layer, uv + step * DVec2::new(a, b)))
-                        .map(|v| (v - at).abs())
-                        .fold(0.0f32, f32::max);
-                    Some((at, slope))
-                })
-                .collect();
-            let Some(seen) = seen else { continue };
-            if seen.iter().any(|&(_, slope)| slope > SLOPE) {
-                continue;
-            }
-            points += 1;
-            shaded += usize::from(seen[0].0 < 0.95);
-            for pair in seen.windows(2) {
-                worst = worst.max((pair[1].0 - pair[0].0).abs());
-            }
-        }
-    }
-    writeln!(
-        md,
-        "## No flicker
-"
-    )?;
+    let frames: Vec<_> = seen_by
+        .iter()
+        .map(|(cam, red)| (&cam.view, cam.eye, red.as_slice()))
+        .collect();
+    let Flicker {
+        worst,
+        points,
+        shaded,
+    } = frame_to_frame(&frames, w, h, -0.5, SLOPE);
+    writeln!(md, "## No flicker\n")?;
     writeln!(
         md,
         "A ball (radius 0.5) standing still on a catcher while the camera walks past it, \
